@@ -1,0 +1,196 @@
+"""MOTChallenge text files: ground truth, predictions and detections.
+
+A line is ``frame,id,x,y,w,h,conf,class,visibility,unused`` with 1-based frames. Both datasets
+crowdtrack is built for (DroneCrowd, UP-COUNT-TRACK) store a person as a point inside a 20 x 20
+box, so writing turns a point into the box centred on it and reading gives the box back together
+with its centre. The box is kept as read, not only its centre: the paper's HOTA is computed on
+the boxes as written (``x + w`` exactly as TrackEval does it), and files with other box sizes exist
+(the authors' GOG files use 20 x 21).
+
+The reader refuses what TrackEval would misread or crash on, with the file and line: a missing
+file, too few columns, a value that is not a number, NaN or infinity, a frame below 1 or beyond
+the sequence length, a non-integer frame or id, and the same id twice in one frame.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.types import MotTable
+
+#: The box side the datasets and the paper's code use for a point annotation (px).
+POINT_BOX_SIZE = 20.0
+
+#: Columns every line must have: frame, id, x, y, w, h, confidence.
+MIN_COLUMNS = 7
+
+#: Ids above this lose precision in the float32 parser of the authors' TrackEval fork.
+MAX_ID = 2**24
+
+_SPLIT_WHITESPACE = re.compile(r"\s+")
+
+
+@dataclass(frozen=True, slots=True)
+class _Parsed:
+    values: np.ndarray  # (N, MIN_COLUMNS) float64
+    line_of_row: np.ndarray  # (N,) 1-based line numbers, for error messages
+
+
+def read_mot(path: str | Path, *, num_frames: int | None = None, what: str = "MOT") -> MotTable:
+    """Read a MOTChallenge text file into a :class:`MotTable`.
+
+    Rows are returned grouped by frame (stable: file order inside a frame), which is the order
+    TrackEval evaluates them in; it matters for exact tie-breaking in the assignments.
+
+    Args:
+        path: the ``.txt`` file. An empty file is a valid, empty table.
+        num_frames: when given, frames beyond it are refused (TrackEval refuses them too).
+        what: a word for error messages ("ground truth", "prediction").
+
+    Returns:
+        The table of rows, frames 1-based.
+
+    Raises:
+        InputError: naming the file and line of the first problem found.
+
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "s.txt")
+    >>> _ = open(p, "w").write("2,7,10,20,20,20,1,-1,-1,-1\\n1,7,12,20,20,20,0.5,-1,-1,-1\\n")
+    >>> t = read_mot(p)
+    >>> t.frame.tolist(), t.xy.tolist()
+    ([1, 2], [[22.0, 30.0], [20.0, 30.0]])
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, f"{what} file not found")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"not a text file ({err.reason} at byte {err.start})") from None
+    parsed = _parse_text(text, path)
+    return _validate(parsed, path, num_frames=num_frames)
+
+
+def _parse_text(text: str, path: Path) -> _Parsed:
+    """Parse all lines: a fast vectorised path for clean files, a line-by-line one otherwise."""
+    lines = text.splitlines()
+    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
+    if not numbered:
+        return _Parsed(np.zeros((0, MIN_COLUMNS)), np.zeros(0, dtype=np.int64))
+    comma = "," in numbered[0][1]
+    fast = _parse_fast(numbered, comma)
+    if fast is not None:
+        return fast
+    return _parse_slow(numbered, comma, path)
+
+
+def _split(line: str, comma: bool) -> list[str]:
+    fields = [f.strip() for f in line.split(",")] if comma else _SPLIT_WHITESPACE.split(line.strip())
+    if fields and fields[-1] == "":
+        fields = fields[:-1]  # one trailing delimiter is allowed, as in TrackEval
+    return fields
+
+
+def _parse_fast(numbered: list[tuple[int, str]], comma: bool) -> _Parsed | None:
+    """Parse files whose lines all have the same column count in one numpy call."""
+    first = _split(numbered[0][1], comma)
+    ncol = len(first)
+    if ncol < MIN_COLUMNS:
+        return None
+    joined = "\n".join(ln for _, ln in numbered)
+    if comma:
+        joined = joined.replace(",", " ")
+    try:
+        flat = np.array(joined.split(), dtype=np.float64)
+    except ValueError:
+        return None
+    if flat.size != ncol * len(numbered):
+        return None
+    values = flat.reshape(len(numbered), ncol)[:, :MIN_COLUMNS]
+    lines = np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered))
+    return _Parsed(np.ascontiguousarray(values), lines)
+
+
+def _parse_slow(numbered: list[tuple[int, str]], comma: bool, path: Path) -> _Parsed:
+    """Parse line by line, to name the first bad line exactly."""
+    rows = np.empty((len(numbered), MIN_COLUMNS))
+    for r, (lineno, line) in enumerate(numbered):
+        fields = _split(line, comma)
+        if len(fields) < MIN_COLUMNS:
+            raise InputError(
+                path,
+                f"{len(fields)} columns, expected at least {MIN_COLUMNS} "
+                "(frame,id,x,y,w,h,conf[,class,visibility,unused])",
+                line=lineno,
+            )
+        for c in range(MIN_COLUMNS):
+            try:
+                rows[r, c] = float(fields[c])
+            except ValueError:
+                raise InputError(path, f"column {c + 1} is not a number: {fields[c]!r}", line=lineno) from None
+    return _Parsed(rows, np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered)))
+
+
+def _first_bad(mask: np.ndarray, parsed: _Parsed) -> int:
+    return int(parsed.line_of_row[np.flatnonzero(mask)[0]])
+
+
+def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None) -> MotTable:
+    v = parsed.values
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise InputError(path, "NaN or infinite value", line=_first_bad(bad, parsed))
+    frame_f, id_f = v[:, 0], v[:, 1]
+    bad = frame_f != np.floor(frame_f)
+    if bad.any():
+        raise InputError(path, "frame is not an integer", line=_first_bad(bad, parsed))
+    bad = frame_f < 1
+    if bad.any():
+        raise InputError(path, "frame < 1 (MOT frames are 1-based)", line=_first_bad(bad, parsed))
+    if num_frames is not None:
+        bad = frame_f > num_frames
+        if bad.any():
+            raise InputError(
+                path, f"frame beyond the sequence length {num_frames} (seqinfo.ini)", line=_first_bad(bad, parsed)
+            )
+    bad = (id_f != np.floor(id_f)) | (id_f < 0) | (id_f >= MAX_ID)
+    if bad.any():
+        raise InputError(path, f"id must be an integer in [0, {MAX_ID})", line=_first_bad(bad, parsed))
+    frame = frame_f.astype(np.int64)
+    ids = id_f.astype(np.int64)
+    order = np.argsort(frame, kind="stable")
+    table = MotTable(frame=frame[order], id=ids[order], box=v[order, 2:6], conf=v[order, 6])
+    dup = table.duplicate_mask()
+    if dup.any():
+        row = order[np.flatnonzero(dup)[0]]
+        raise InputError(
+            path, f"id {int(ids[row])} appears twice in frame {int(frame[row])}", line=int(parsed.line_of_row[row])
+        )
+    return table
+
+
+def format_mot_lines(table: MotTable) -> Iterable[str]:
+    """MOT lines for a table: ``frame,id,x,y,w,h,conf,-1,-1,-1``, floats at full precision.
+
+    Floats are written with Python's shortest round-trip repr (as the authors' writer does), so a
+    file read back gives bit-identical boxes.
+    """
+    cols = [table.frame.tolist(), table.id.tolist()] + [table.box[:, k].tolist() for k in range(4)]
+    cols.append(table.conf.tolist())
+    for f, i, x, y, w, h, c in zip(*cols, strict=True):
+        yield f"{f},{i},{x!r},{y!r},{w!r},{h!r},{c!r},-1,-1,-1\n"
+
+
+def write_mot(path: str | Path, table: MotTable) -> None:
+    """Write a table as a MOT text file (frame order), creating parent folders."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    order = np.lexsort((table.id, table.frame))
+    with path.open("w", encoding="utf-8") as fh:
+        fh.writelines(format_mot_lines(table.take(order)))

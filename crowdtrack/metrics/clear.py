@@ -1,0 +1,302 @@
+"""CLEAR MOT metrics (MOTA, MOTP, ID switches, fragmentations, MT/PT/ML) as TrackEval computes them.
+
+TrackEval's CLEAR matching is sequential: in each frame a pair that continues the previous
+frame's match gets a bonus of 1000, so frame t's assignment depends on frame t-1's. Instead of
+a Python loop over frames, the assignment is found as a fixed point: solve every frame with the
+bonuses implied by the current solution of its predecessor, and re-solve only the frames whose
+bonuses changed, until none does. The first frame needs no bonus, so after n rounds the first
+n frames are final; a fixed point therefore is exactly the sequential result, and in practice
+it is reached after a few rounds that touch only a handful of frames.
+
+With the paper's ``THRESHOLD 0.0`` a continuing pair keeps its bonus even when its boxes no longer
+overlap (``metrics.md`` section 4); such pairs are added to the graph explicitly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdtrack._arrays import concat_ranges, unique_ints
+from crowdtrack.metrics.assign import max_score_matching, pair_components, repeated_value_groups
+from crowdtrack.metrics.data import SequenceData
+from crowdtrack.metrics.similarity import EPS, PairSet
+
+#: Bonus TrackEval adds to a pair that continues the previous frame's match.
+CONTINUATION_BONUS = 1000.0
+
+
+@dataclass(frozen=True, slots=True)
+class ClearResult:
+    """CLEAR counts of one sequence (or summed over sequences) and the scores derived from them."""
+
+    TP: int
+    FN: int
+    FP: int
+    IDSW: int
+    MT: int
+    PT: int
+    ML: int
+    Frag: int
+    MOTP_sum: float
+
+    @property
+    def MOTA(self) -> float:
+        """``(TP - FP - IDSW) / max(1, TP + FN)``."""
+        return (self.TP - self.FP - self.IDSW) / max(1.0, self.TP + self.FN)
+
+    @property
+    def MODA(self) -> float:
+        """``(TP - FP) / max(1, TP + FN)``."""
+        return (self.TP - self.FP) / max(1.0, self.TP + self.FN)
+
+    @property
+    def MOTP(self) -> float:
+        """Mean similarity of the matched pairs."""
+        return self.MOTP_sum / max(1.0, self.TP)
+
+    @property
+    def recall(self) -> float:
+        """``TP / max(1, TP + FN)`` (TrackEval's ``CLR_Re``)."""
+        return self.TP / max(1.0, self.TP + self.FN)
+
+    @property
+    def precision(self) -> float:
+        """``TP / max(1, TP + FP)`` (TrackEval's ``CLR_Pr``)."""
+        return self.TP / max(1.0, self.TP + self.FP)
+
+
+def sum_clear(results: list[ClearResult]) -> ClearResult:
+    """Counts summed over sequences (TrackEval's ``combine_sequences``)."""
+    fields = ("TP", "FN", "FP", "IDSW", "MT", "PT", "ML", "Frag")
+    sums = {f: int(sum(getattr(r, f) for r in results)) for f in fields}
+    return ClearResult(**sums, MOTP_sum=float(sum(r.MOTP_sum for r in results)))
+
+
+def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0) -> ClearResult:
+    """CLEAR metrics of one sequence.
+
+    Args:
+        data: the prepared sequence.
+        pairs: same-frame pairs with similarity > 0 (IoU for the paper's protocol).
+        threshold: TrackEval's ``THRESHOLD`` (the paper: 0.0).
+
+    >>> from crowdtrack.types import MotTable
+    >>> from crowdtrack.metrics.similarity import box_iou_pairs
+    >>> gt = MotTable.from_points(np.array([1, 2]), np.array([1, 1]), np.array([[5., 5.], [6., 5.]]), np.ones(2))
+    >>> pr = MotTable.from_points(np.array([1, 2]), np.array([1, 2]), np.array([[5., 5.], [6., 5.]]), np.ones(2))
+    >>> r = compute_clear(SequenceData.from_tables(gt, pr, 2), box_iou_pairs(gt.frame, gt.box, pr.frame, pr.box))
+    >>> r.TP, r.IDSW, r.MOTA
+    (2, 1, 0.5)
+    """
+    n_gt, n_pred = len(data.gt), len(data.pred)
+    if n_pred == 0:  # ref: trackeval/metrics/clear.py:42-50
+        return ClearResult(0, n_gt, 0, 0, 0, 0, data.num_gt_ids, 0, 0.0)
+    if n_gt == 0:
+        return ClearResult(0, 0, n_pred, 0, 0, 0, 0, 0, 0.0)
+    match, match_sim = _sequential_matching(data, pairs.take(pairs.sim >= threshold - EPS), threshold <= EPS)
+    return _count(data, match, match_sim)
+
+
+class _RowLookup:
+    """Row of (frame, id) in a frame-sorted table, vectorised."""
+
+    def __init__(self, frame: np.ndarray, ids: np.ndarray, num_ids: int) -> None:
+        self.num_ids = max(1, num_ids)
+        key = frame * self.num_ids + ids
+        self.order = np.argsort(key, kind="stable")
+        self.keys = key[self.order]
+
+    def __call__(self, frame: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        q = frame * self.num_ids + ids
+        pos = np.minimum(np.searchsorted(self.keys, q), len(self.keys) - 1)
+        return np.where(self.keys[pos] == q, self.order[pos], -1)
+
+
+class _EdgeIndex:
+    """Base pairs of a sequence grouped by connected component and by frame, for partial re-solves."""
+
+    def __init__(self, data: SequenceData, base: PairSet) -> None:
+        self.base = base
+        g, k, s = base.gt_row, base.pred_row, base.sim
+        self.n_pred = max(1, len(data.pred))
+        self.key = g * self.n_pred + k  # sorted: pairs are sorted by (gt row, pred row)
+        self.comp = pair_components(g, k)
+        n_comp = int(self.comp.max()) + 1 if len(self.comp) else 0
+        self.by_comp = np.argsort(self.comp, kind="stable")
+        self.comp_start = np.searchsorted(self.comp[self.by_comp], np.arange(n_comp + 1))
+        self.comp_of_row = np.full(len(data.gt), -1)
+        self.comp_of_row[g] = self.comp
+        self.frame_start = np.searchsorted(data.gt.frame[g], np.arange(data.num_frames + 2))
+        # Frames where an assignment tie is possible are always solved whole (see assign.py).
+        tied = repeated_value_groups(self.comp, s, n_comp)
+        self.tie_frame = np.zeros(data.num_frames + 2, dtype=bool)
+        self.tie_frame[data.gt.frame[g[tied[self.comp]]]] = True
+
+    def is_pair(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Whether each (gt row, pred row) is a base pair."""
+        if len(self.key) == 0:
+            return np.zeros(len(rows), dtype=bool)
+        q = rows * self.n_pred + cols
+        pos = np.minimum(np.searchsorted(self.key, q), len(self.key) - 1)
+        return self.key[pos] == q
+
+    def edges(self, comps: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """Pair indices of the given components and whole frames (each pair once)."""
+        by_comp = self.by_comp[concat_ranges(self.comp_start[comps], self.comp_start[comps + 1])]
+        by_frame = concat_ranges(self.frame_start[frames], self.frame_start[frames + 1])
+        return unique_ints(np.concatenate([by_comp, by_frame]))
+
+
+def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Matched predicted row (or -1) and similarity of every ground-truth row.
+
+    Two batched solves give a near-final answer: one without bonuses, one with the bonuses that
+    answer implies. A pass over the frames in order then recomputes each frame's bonuses from the
+    final answer of its predecessor and re-solves only the components whose bonuses differ.
+    """
+    gt_start, pred_start = data.frame_bounds()
+    present = np.zeros(data.num_frames + 1, dtype=bool)
+    present[1:] = (np.diff(gt_start)[1:] > 0) & (np.diff(pred_start)[1:] > 0)
+    processed = np.flatnonzero(present)
+    index = _EdgeIndex(data, base)
+    continuation = _Continuation(data, processed, zero_continuation, index)
+    n_gt = len(data.gt)
+    cont = np.full(n_gt, -1)  # predicted row that continues each ground-truth row's previous match
+    match = np.full(n_gt, -1)
+    match_sim = np.zeros(n_gt)
+    all_comps = np.arange(len(index.comp_start) - 1)
+    no_frames = np.zeros(0, np.int64)
+    _solve(index, all_comps, no_frames, cont, zero_continuation, data, gt_start, match, match_sim)
+    cont = continuation.all_rows(match)
+    extra_frames = continuation.frames_with_extra(cont, np.arange(n_gt))
+    _solve(index, all_comps, extra_frames, cont, zero_continuation, data, gt_start, match, match_sim)
+    whole_before = np.zeros(data.num_frames + 2, dtype=bool)
+    whole_before[extra_frames] = True
+    for prev, t in zip(processed[:-1].tolist(), processed[1:].tolist(), strict=True):
+        rows_t = np.arange(gt_start[t], gt_start[t + 1])
+        new = continuation.frame_rows(match, prev, t, rows_t)
+        diff = rows_t[new != cont[rows_t]]
+        if len(diff) == 0:
+            continue
+        cont[rows_t] = new
+        comp = index.comp_of_row[diff]
+        extra = len(continuation.frames_with_extra(cont, rows_t)) > 0
+        if whole_before[t] or extra or index.tie_frame[t] or (comp < 0).any():
+            _solve(index, no_frames, np.array([t]), cont, zero_continuation, data, gt_start, match, match_sim)
+            whole_before[t] = extra
+        else:
+            _solve(index, np.unique(comp), no_frames, cont, zero_continuation, data, gt_start, match, match_sim)
+    return match, match_sim
+
+
+class _Continuation:
+    """Which predicted row continues each ground-truth row's match of the previous processed frame."""
+
+    def __init__(self, data: SequenceData, processed: np.ndarray, zero_continuation: bool, index: _EdgeIndex) -> None:
+        self.data = data
+        self.next_processed = np.full(data.num_frames + 1, -1)
+        self.next_processed[processed[:-1]] = processed[1:]
+        self.gt_lookup = _RowLookup(data.gt.frame, data.gt_id, data.num_gt_ids)
+        self.pred_lookup = _RowLookup(data.pred.frame, data.pred_id, data.num_pred_ids)
+        self.zero_continuation = zero_continuation
+        self.index = index
+
+    def _carry(self, match: np.ndarray, rows: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows, target = rows[match[rows] >= 0], target[match[rows] >= 0]
+        g_next = self.gt_lookup(target, self.data.gt_id[rows])
+        k_next = self.pred_lookup(target, self.data.pred_id[match[rows]])
+        ok = (g_next >= 0) & (k_next >= 0)
+        return g_next[ok], k_next[ok]
+
+    def all_rows(self, match: np.ndarray) -> np.ndarray:
+        """Continuations of every row implied by ``match``."""
+        rows = np.arange(len(match))
+        target = self.next_processed[self.data.gt.frame]
+        g_next, k_next = self._carry(match, rows[target >= 0], target[target >= 0])
+        cont = np.full(len(match), -1)
+        cont[g_next] = k_next
+        return cont
+
+    def frame_rows(self, match: np.ndarray, prev: int, frame: int, rows_t: np.ndarray) -> np.ndarray:
+        """Continuations of the rows of ``frame`` from the matches of frame ``prev``."""
+        g0, g1 = np.searchsorted(self.data.gt.frame, [prev, prev + 1])
+        rows = np.arange(g0, g1)
+        g_next, k_next = self._carry(match, rows, np.full(len(rows), frame))
+        new = np.full(len(rows_t), -1)
+        new[g_next - rows_t[0]] = k_next
+        return new
+
+    def frames_with_extra(self, cont: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Frames among ``rows`` where a continuation is not an overlapping pair (THRESHOLD 0 only)."""
+        if not self.zero_continuation:
+            return np.zeros(0, np.int64)
+        rows = rows[cont[rows] >= 0]
+        outside = ~self.index.is_pair(rows, cont[rows])
+        return np.unique(self.data.gt.frame[rows[outside]])
+
+
+def _solve(index: _EdgeIndex, comps: np.ndarray, frames: np.ndarray, cont: np.ndarray, zero_continuation: bool,
+           data: SequenceData, gt_start: np.ndarray, match: np.ndarray, match_sim: np.ndarray) -> np.ndarray:
+    """Re-solve some components and whole frames in place; return the ground-truth rows whose match changed."""
+    edges = index.edges(comps, frames)
+    g, k, s = index.base.gt_row[edges], index.base.pred_row[edges], index.base.sim[edges]
+    bonus = cont[g] == k
+    frame_rows = concat_ranges(gt_start[frames], gt_start[frames + 1])
+    if zero_continuation and len(frame_rows):
+        c = cont[frame_rows]
+        extra = frame_rows[(c >= 0) & ~index.is_pair(frame_rows, np.maximum(c, 0))]
+        g = np.concatenate([g, extra])
+        k = np.concatenate([k, cont[extra]])
+        s = np.concatenate([s, np.zeros(len(extra))])
+        bonus = np.concatenate([bonus, np.ones(len(extra), dtype=bool)])
+    score = CONTINUATION_BONUS * bonus + s  # ref: trackeval/metrics/clear.py:70-72
+    chosen = max_score_matching(g, k, score, data.gt.frame, data.pred.frame)
+    chosen &= score > 0 + EPS  # ref: trackeval/metrics/clear.py:76
+    rows = unique_ints(np.concatenate([g, frame_rows]))
+    before = match[rows].copy()
+    match[rows] = -1
+    match[g[chosen]] = k[chosen]
+    match_sim[rows] = 0.0
+    match_sim[g[chosen]] = s[chosen]
+    return rows[match[rows] != before]
+
+
+def _count(data: SequenceData, match: np.ndarray, match_sim: np.ndarray) -> ClearResult:
+    """Counts from the final matching. # ref: trackeval/metrics/clear.py:78-110"""
+    gt_start, pred_start = data.frame_bounds()
+    present = (np.diff(gt_start)[1:] > 0) & (np.diff(pred_start)[1:] > 0)
+    step_of_frame = np.zeros(data.num_frames + 1, dtype=np.int64)
+    step_of_frame[1:] = np.cumsum(present)  # index among frames with both gt and predictions
+    rows = np.flatnonzero(match >= 0)
+    gid, kid = data.gt_id[rows], data.pred_id[match[rows]]
+    step = step_of_frame[data.gt.frame[rows]]
+    order = np.lexsort((step, gid))
+    gid, kid, step = gid[order], kid[order], step[order]
+    same_gt = np.zeros(len(gid), dtype=bool)
+    same_gt[1:] = gid[1:] == gid[:-1]
+    idsw = int(np.count_nonzero(same_gt[1:] & (kid[1:] != kid[:-1])))
+    run_start = ~same_gt
+    run_start[1:] |= step[1:] != step[:-1] + 1
+    starts = np.bincount(gid[run_start], minlength=data.num_gt_ids)
+    frag = int(np.sum(starts[starts > 0] - 1))
+
+    gt_count = np.bincount(data.gt_id, minlength=data.num_gt_ids)
+    matched_count = np.bincount(gid, minlength=data.num_gt_ids)
+    has = gt_count > 0
+    ratio = matched_count[has] / gt_count[has]
+    mt = int(np.sum(ratio > 0.8))
+    pt = int(np.sum(ratio >= 0.2)) - mt
+    tp = len(rows)
+    return ClearResult(
+        TP=tp,
+        FN=len(data.gt) - tp,
+        FP=len(data.pred) - tp,
+        IDSW=idsw,
+        MT=mt,
+        PT=pt,
+        ML=data.num_gt_ids - mt - pt,
+        Frag=frag,
+        MOTP_sum=float(match_sim[rows].sum()),
+    )

@@ -1,0 +1,143 @@
+"""Every tracking metric of a set of sequences, per sequence and combined as the paper reports them.
+
+Per sequence: HOTA on 20 x 20 box IoU (the paper's), point HOTA, CLEAR and Identity at the
+paper's threshold 0.0, the id counts, and the sequence's share of the pooled trajectory AP.
+Combined (``metrics.md`` section 2): HOTA, MOTA, MOTP, IDF1 and point HOTA are plain means over
+sequences; ID-SW, GT_IDs and IDs are sums; Tr-MAE and Tr-nMAE are mean and population standard
+deviation; T-mAP and T-AP@o pool all sequences' tracks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.metrics.clear import ClearResult, compute_clear
+from crowdtrack.metrics.data import SequenceData
+from crowdtrack.metrics.hota import HOTAResult, compute_hota
+from crowdtrack.metrics.identity import IdentityResult, compute_identity
+from crowdtrack.metrics.similarity import box_iou_pairs, point_similarity_pairs
+from crowdtrack.metrics.tmap import (
+    DISTANCE_GRID,
+    RATIO_THRESHOLDS,
+    TRACK_DISTANCE,
+    TrackAPResult,
+    TrackAPSequence,
+    pooled_track_ap,
+    track_ap_sequence,
+)
+from crowdtrack.types import MotTable
+
+
+@dataclass(frozen=True, slots=True)
+class EvalConfig:
+    """How to evaluate; the defaults are the paper's protocol.
+
+    Attributes:
+        clear_threshold: TrackEval ``THRESHOLD`` for CLEAR and Identity (paper: 0.0).
+        point_tau: zero-similarity distance of point HOTA, px (``metrics.md`` section 9: 20).
+        tap_grid: also compute T-AP on the whole grid of distances 1..25 px.
+        tap_gt_frame_limit: drop ground truth after this frame in T-AP, as the toolkit's
+            hard-coded 300 does (None: use each sequence's own length, the right choice).
+    """
+
+    clear_threshold: float = 0.0
+    point_tau: float = 20.0
+    tap_grid: bool = False
+    tap_gt_frame_limit: int | None = None
+
+    @property
+    def tap_distances(self) -> tuple[float, ...]:
+        """Distance thresholds of the trajectory AP."""
+        return DISTANCE_GRID if self.tap_grid else (TRACK_DISTANCE,)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SequenceResult:
+    """All metrics of one sequence."""
+
+    name: str
+    hota: HOTAResult
+    point_hota: HOTAResult
+    clear: ClearResult
+    identity: IdentityResult
+    gt_ids: int
+    ids: int
+    track_ap: TrackAPSequence = field(repr=False)
+
+    @property
+    def count_error(self) -> int:
+        """``|GT_IDs - IDs|``: the trajectory-count error behind Tr-MAE."""
+        return abs(self.gt_ids - self.ids)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CombinedResult:
+    """The paper's columns over a set of sequences, plus our recommended extras."""
+
+    sequences: tuple[SequenceResult, ...]
+    track_ap: TrackAPResult
+
+    def _mean(self, values: list[float]) -> float:
+        return float(np.mean(values))
+
+    def summary(self) -> dict[str, float | int]:
+        """The combined numbers, keyed as in ``crowdtrack eval --json``."""
+        seqs = self.sequences
+        err = np.array([s.count_error for s in seqs], dtype=float)
+        nerr = err / np.array([s.gt_ids for s in seqs], dtype=float)
+        out: dict[str, float | int] = {
+            "HOTA": self._mean([s.hota.hota0 for s in seqs]),
+            "T-mAP": self.track_ap.t_map,
+        }
+        for o in RATIO_THRESHOLDS:
+            out[f"T-AP@{round(o * 100)}"] = self.track_ap.at(TRACK_DISTANCE, o)
+        out.update({
+            "IDSW": int(sum(s.clear.IDSW for s in seqs)),
+            "Tr-MAE": float(err.mean()),
+            "Tr-MAE-std": float(err.std()),
+            "Tr-nMAE": float(nerr.mean()),
+            "Tr-nMAE-std": float(nerr.std()),
+            "MOTA": self._mean([s.clear.MOTA for s in seqs]),
+            "MOTP": self._mean([s.clear.MOTP for s in seqs]),
+            "IDF1": self._mean([s.identity.IDF1 for s in seqs]),
+            "GT_IDs": int(sum(s.gt_ids for s in seqs)),
+            "IDs": int(sum(s.ids for s in seqs)),
+            "PointHOTA": self._mean([float(np.mean(s.point_hota.HOTA)) for s in seqs]),
+        })
+        return out
+
+
+def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
+                      config: EvalConfig = EvalConfig()) -> SequenceResult:
+    """Every metric of one sequence (rows frame-sorted, as ``read_mot`` returns them).
+
+    Raises:
+        InputError: when the ground truth holds no person (Tr-nMAE would divide by zero).
+    """
+    data = SequenceData.from_tables(gt, pred, num_frames)
+    if data.num_gt_ids == 0:
+        raise InputError(name, "ground truth has no annotated person (Tr-nMAE divides by the number of GT ids)")
+    iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box)
+    point = point_similarity_pairs(data.gt.frame, data.gt.xy, data.pred.frame, data.pred.xy, tau=config.point_tau)
+    return SequenceResult(
+        name=name,
+        hota=compute_hota(data, iou),
+        point_hota=compute_hota(data, point),
+        clear=compute_clear(data, iou, config.clear_threshold),
+        identity=compute_identity(data, iou, config.clear_threshold),
+        gt_ids=data.num_gt_ids,
+        ids=data.num_pred_ids,
+        track_ap=track_ap_sequence(data.gt, data.pred, num_frames, config.tap_distances,
+                                   RATIO_THRESHOLDS, config.tap_gt_frame_limit),
+    )
+
+
+def combine(results: list[SequenceResult], config: EvalConfig = EvalConfig()) -> CombinedResult:
+    """Combine per-sequence results in the given (sequence-list) order."""
+    if not results:
+        raise ValueError("no sequence to combine")
+    tap = pooled_track_ap([r.track_ap for r in results], config.tap_distances, RATIO_THRESHOLDS)
+    return CombinedResult(tuple(results), tap)

@@ -1,0 +1,148 @@
+"""Sparse similarity between ground-truth and predicted rows of one sequence.
+
+TrackEval builds a dense |gt| x |pred| similarity matrix per frame; almost all of it is zero
+(two 20 x 20 boxes overlap only within 20 px). Here only the pairs that can be non-zero are found,
+for all frames at once, with a KD-tree in (frame, x, y) space whose frame axis is stretched so that
+rows of different frames are never neighbours. The similarity of each pair is computed with
+exactly TrackEval's arithmetic, so that the assignments built on it reproduce TrackEval's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+EPS = float(np.finfo(float).eps)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PairSet:
+    """Pairs (ground-truth row, predicted row) of the same frame with similarity > 0.
+
+    Attributes:
+        gt_row: (P,) int64 index into the ground-truth rows.
+        pred_row: (P,) int64 index into the predicted rows.
+        sim: (P,) float64 similarity in (0, 1].
+
+    Pairs are sorted by ground-truth row, then predicted row; with rows sorted by frame this is
+    frame order, then the row order of TrackEval's per-frame matrices.
+    """
+
+    gt_row: np.ndarray
+    pred_row: np.ndarray
+    sim: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.gt_row)
+
+    def take(self, index: np.ndarray) -> PairSet:
+        """The pairs selected by an index or mask."""
+        return PairSet(self.gt_row[index], self.pred_row[index], self.sim[index])
+
+
+def same_frame_pairs(
+    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, radius: float, p: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs (i, j) with ``frame_a[i] == frame_b[j]`` and ``||xy_a[i] - xy_b[j]||_p <= radius``.
+
+    Args:
+        frame_a, frame_b: (N,), (M,) integer frame keys.
+        xy_a, xy_b: (N, 2), (M, 2) positions in px.
+        radius: search radius in px (inclusive).
+        p: Minkowski norm (2: Euclidean, ``np.inf``: Chebyshev, i.e. a square window).
+
+    Returns:
+        ``(i, j)`` int64 arrays sorted by i, then j.
+
+    >>> i, j = same_frame_pairs(np.array([1, 1]), np.array([[0., 0.], [50., 0.]]),
+    ...                         np.array([1, 2]), np.array([[3., 4.], [0., 0.]]), radius=5.0)
+    >>> i.tolist(), j.tolist()
+    ([0], [0])
+    """
+    if len(frame_a) == 0 or len(frame_b) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    lo = min(xy_a.min(), xy_b.min())
+    hi = max(xy_a.max(), xy_b.max())
+    stretch = (hi - lo) * 2.0 + 4.0 * radius + 1.0  # more than any in-frame distance
+    fa = (frame_a - frame_a.min()).astype(np.float64) * stretch
+    fb = (frame_b - frame_a.min()).astype(np.float64) * stretch
+    tree_a = cKDTree(np.column_stack([fa, xy_a - lo]))
+    tree_b = cKDTree(np.column_stack([fb, xy_b - lo]))
+    slack = radius * 1e-9 + 1e-9  # shifting by ``lo`` may round; the exact test below decides
+    found = tree_a.sparse_distance_matrix(tree_b, radius + slack, p=p, output_type="ndarray")
+    i = found["i"].astype(np.int64)
+    j = found["j"].astype(np.int64)
+    d = np.abs(xy_a[i] - xy_b[j])
+    near = np.max(d, axis=1) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    keep = (frame_a[i] == frame_b[j]) & (near <= radius)
+    i, j = i[keep], j[keep]
+    order = np.lexsort((j, i))
+    return i[order], j[order]
+
+
+def box_iou(box_a: np.ndarray, box_b: np.ndarray) -> np.ndarray:
+    """Element-wise IoU of boxes ``(x, y, w, h)``, with TrackEval's exact arithmetic.
+
+    # ref: trackeval/datasets/_base_dataset.py:251-289 (_calculate_box_ious, 'xywh')
+
+    >>> box_iou(np.array([[0., 0., 20., 20.]]), np.array([[10., 0., 20., 20.]])).tolist()
+    [0.3333333333333333]
+    """
+    ax0, ay0 = box_a[:, 0], box_a[:, 1]
+    ax1, ay1 = ax0 + box_a[:, 2], ay0 + box_a[:, 3]
+    bx0, by0 = box_b[:, 0], box_b[:, 1]
+    bx1, by1 = bx0 + box_b[:, 2], by0 + box_b[:, 3]
+    inter = np.maximum(np.minimum(ax1, bx1) - np.maximum(ax0, bx0), 0) * np.maximum(
+        np.minimum(ay1, by1) - np.maximum(ay0, by0), 0
+    )
+    area_a = (ax1 - ax0) * (ay1 - ay0)
+    area_b = (bx1 - bx0) * (by1 - by0)
+    union = area_a + area_b - inter
+    inter = np.where((area_a <= EPS) | (area_b <= EPS) | (union <= EPS), 0.0, inter)
+    union = np.where(union <= EPS, 1.0, union)
+    return inter / union
+
+
+def box_iou_pairs(frame_a: np.ndarray, box_a: np.ndarray, frame_b: np.ndarray, box_b: np.ndarray) -> PairSet:
+    """All same-frame pairs of boxes with IoU > 0, and their IoU.
+
+    The candidate search uses a Chebyshev window as large as the largest box side, which holds
+    every overlapping pair; the exact IoU then drops the rest.
+    """
+    if len(frame_a) == 0 or len(frame_b) == 0:
+        return PairSet(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+    side = float(max(box_a[:, 2:].max(), box_b[:, 2:].max(), 0.0))
+    centre_a = box_a[:, :2] + box_a[:, 2:] / 2.0
+    centre_b = box_b[:, :2] + box_b[:, 2:] / 2.0
+    i, j = same_frame_pairs(frame_a, centre_a, frame_b, centre_b, radius=side, p=np.inf)
+    iou = box_iou(box_a[i], box_b[j])
+    keep = iou > 0
+    return PairSet(i[keep], j[keep], iou[keep])
+
+
+def point_distance_pairs(
+    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Same-frame point pairs within ``radius`` px, with their Euclidean distance.
+
+    The distance is ``sqrt(dx*dx + dy*dy)`` as ``np.linalg.norm`` computes it for TrackEval's
+    euclidean similarity.
+    """
+    i, j = same_frame_pairs(frame_a, xy_a, frame_b, xy_b, radius=radius, p=2.0)
+    d = xy_a[i] - xy_b[j]
+    return i, j, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
+def point_similarity_pairs(
+    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, tau: float = 20.0
+) -> PairSet:
+    """Pairs with TrackEval's euclidean similarity ``max(0, 1 - d / tau)`` > 0.
+
+    # ref: trackeval/datasets/_base_dataset.py:291-300 (_calculate_euclidean_similarity)
+    """
+    i, j, dist = point_distance_pairs(frame_a, xy_a, frame_b, xy_b, radius=tau)
+    sim = np.maximum(0, 1 - dist / tau)
+    keep = sim > 0
+    return PairSet(i[keep], j[keep], sim[keep])

@@ -1,0 +1,77 @@
+"""Core data types: frozen batches of parallel arrays, validated once at the boundary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _check(name: str, arr: np.ndarray, shape: tuple[int | None, ...], dtype: type) -> None:
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
+    if not np.issubdtype(arr.dtype, dtype):
+        raise ValueError(f"{name}: expected dtype {np.dtype(dtype).name}, got {arr.dtype}")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class MotTable:
+    """Rows of a MOT file (ground truth, predictions or detections) as parallel arrays.
+
+    Attributes:
+        frame: (N,) int64, 1-based frame index.
+        id: (N,) int64, track id (0 for detections that have none).
+        box: (N, 4) float64, ``x_left, y_top, w, h`` in px, exactly as read.
+        conf: (N,) float64, confidence (ground truth: 0 marks a row to ignore).
+    """
+
+    frame: np.ndarray
+    id: np.ndarray
+    box: np.ndarray
+    conf: np.ndarray
+
+    def __post_init__(self) -> None:
+        _check("frame", self.frame, (None,), np.integer)
+        n = len(self.frame)
+        _check("id", self.id, (n,), np.integer)
+        _check("box", self.box, (n, 4), np.floating)
+        _check("conf", self.conf, (n,), np.floating)
+        if not (np.isfinite(self.box).all() and np.isfinite(self.conf).all()):
+            raise ValueError("box/conf: NaN or infinite values")
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    @classmethod
+    def empty(cls) -> MotTable:
+        """A table with no rows."""
+        return cls(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0))
+
+    @classmethod
+    def from_points(cls, frame: np.ndarray, ids: np.ndarray, xy: np.ndarray, conf: np.ndarray,
+                    box_size: float = 20.0) -> MotTable:
+        """Rows for points ``xy (N, 2)``, each stored as a ``box_size`` square centred on it."""
+        half = box_size / 2.0
+        n = len(xy)
+        box = np.column_stack([xy[:, 0] - half, xy[:, 1] - half, np.full(n, box_size), np.full(n, box_size)])
+        return cls(np.asarray(frame, np.int64), np.asarray(ids, np.int64), box, np.asarray(conf, np.float64))
+
+    @property
+    def xy(self) -> np.ndarray:
+        """(N, 2) box centres in px: the person's point."""
+        return self.box[:, :2] + self.box[:, 2:] / 2.0
+
+    def take(self, index: np.ndarray) -> MotTable:
+        """A new table of the rows selected by an index or boolean mask."""
+        return MotTable(self.frame[index], self.id[index], self.box[index], self.conf[index])
+
+    def duplicate_mask(self) -> np.ndarray:
+        """(N,) bool, True on every row whose (frame, id) pair occurred on an earlier row."""
+        if len(self) == 0:
+            return np.zeros(0, dtype=bool)
+        key = self.frame.astype(np.int64) * (int(self.id.max()) + 1) + self.id
+        _, first = np.unique(key, return_index=True)
+        mask = np.ones(len(self), dtype=bool)
+        mask[first] = False
+        return mask
