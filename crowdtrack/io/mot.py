@@ -15,6 +15,7 @@ the sequence length, a non-integer frame or id, and the same id twice in one fra
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +43,9 @@ class _Parsed:
     line_of_row: np.ndarray  # (N,) 1-based line numbers, for error messages
 
 
-def read_mot(path: str | Path, *, num_frames: int | None = None, what: str = "MOT") -> MotTable:
+def read_mot(
+    path: str | Path, *, num_frames: int | None = None, what: str = "MOT", unique_ids: bool = True
+) -> MotTable:
     """Read a MOTChallenge text file into a :class:`MotTable`.
 
     Rows are returned grouped by frame (stable: file order inside a frame), which is the order
@@ -52,6 +55,7 @@ def read_mot(path: str | Path, *, num_frames: int | None = None, what: str = "MO
         path: the ``.txt`` file. An empty file is a valid, empty table.
         num_frames: when given, frames beyond it are refused (TrackEval refuses them too).
         what: a word for error messages ("ground truth", "prediction").
+        unique_ids: refuse the same id twice in a frame (off for detections, whose ids mean nothing).
 
     Returns:
         The table of rows, frames 1-based.
@@ -74,7 +78,7 @@ def read_mot(path: str | Path, *, num_frames: int | None = None, what: str = "MO
     except UnicodeDecodeError as err:
         raise InputError(path, f"not a text file ({err.reason} at byte {err.start})") from None
     parsed = _parse_text(text, path)
-    return _validate(parsed, path, num_frames=num_frames)
+    return _validate(parsed, path, num_frames=num_frames, unique_ids=unique_ids)
 
 
 def _parse_text(text: str, path: Path) -> _Parsed:
@@ -103,13 +107,18 @@ def _parse_fast(numbered: list[tuple[int, str]], comma: bool) -> _Parsed | None:
     ncol = len(first)
     if ncol < MIN_COLUMNS:
         return None
-    joined = "\n".join(ln for _, ln in numbered)
-    if comma:
-        joined = joined.replace(",", " ")
-    try:
-        flat = np.array(joined.split(), dtype=np.float64)
-    except ValueError:
+    if comma and any(ln.count(",") != ncol - 1 for _, ln in numbered):
         return None
+    if not comma and any(len(ln.split()) != ncol for _, ln in numbered):
+        return None
+    joined = ",".join(ln.replace(" ", "").replace("\t", "") for _, ln in numbered) if comma else " ".join(
+        ln for _, ln in numbered)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            flat = np.fromstring(joined, dtype=np.float64, sep="," if comma else " ")
+        except ValueError:  # a token that is not a number: the line-by-line parser names it
+            return None
     if flat.size != ncol * len(numbered):
         return None
     values = flat.reshape(len(numbered), ncol)[:, :MIN_COLUMNS]
@@ -141,7 +150,7 @@ def _first_bad(mask: np.ndarray, parsed: _Parsed) -> int:
     return int(parsed.line_of_row[np.flatnonzero(mask)[0]])
 
 
-def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None) -> MotTable:
+def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None, unique_ids: bool) -> MotTable:
     v = parsed.values
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
@@ -166,7 +175,7 @@ def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None) -> MotTabl
     ids = id_f.astype(np.int64)
     order = np.argsort(frame, kind="stable")
     table = MotTable(frame=frame[order], id=ids[order], box=v[order, 2:6], conf=v[order, 6])
-    dup = table.duplicate_mask()
+    dup = table.duplicate_mask() if unique_ids else np.zeros(len(table), dtype=bool)
     if dup.any():
         row = order[np.flatnonzero(dup)[0]]
         raise InputError(

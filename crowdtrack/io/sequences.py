@@ -151,13 +151,26 @@ def prediction_files(pred_dir: str | Path, names: list[str], *, allow_missing: b
 
 
 def iter_sequence_pairs(
-    gt_dir: str | Path, pred_dir: str | Path, *, seqmap: str | Path | None = None, allow_missing: bool = False
+    gt_dir: str | Path,
+    pred_dir: str | Path,
+    *,
+    seqmap: str | Path | None = None,
+    allow_missing: bool = False,
+    detections: bool = False,
 ) -> Iterator[tuple[GroundTruthSequence, MotTable]]:
-    """Yield (ground truth, predictions) per sequence, after checking the whole set up front."""
+    """Yield (ground truth, predictions) per sequence, after checking the whole set up front.
+
+    With ``detections`` the files are per-frame detections: ids are ignored (so a repeated id in
+    a frame is no error).
+    """
     names = list_gt_sequences(gt_dir, seqmap)
     files = prediction_files(pred_dir, names, allow_missing=allow_missing)
     for n in names:
         gt = read_gt_sequence(gt_dir, n)
         path = files[n]
-        pred = MotTable.empty() if path is None else read_mot(path, num_frames=gt.info.length, what="prediction")
+        if path is None:
+            pred = MotTable.empty()
+        else:
+            pred = read_mot(path, num_frames=gt.info.length, what="detection" if detections else "prediction",
+                            unique_ids=not detections)
         yield gt, pred

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from crowdtrack._arrays import concat_ranges, unique_ints
 from crowdtrack.metrics.assign import max_score_matching, pair_components, repeated_value_groups
@@ -186,9 +187,40 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
         if whole_before[t] or extra or index.tie_frame[t] or (comp < 0).any():
             _solve(index, no_frames, np.array([t]), cont, zero_continuation, data, gt_start, match, match_sim)
             whole_before[t] = extra
-        else:
-            _solve(index, np.unique(comp), no_frames, cont, zero_continuation, data, gt_start, match, match_sim)
+        elif not _solve_few(index, unique_ints(comp), cont, match, match_sim):
+            _solve(index, no_frames, np.array([t]), cont, zero_continuation, data, gt_start, match, match_sim)
     return match, match_sim
+
+
+def _solve_few(index: _EdgeIndex, comps: np.ndarray, cont: np.ndarray, match: np.ndarray,
+               match_sim: np.ndarray) -> bool:
+    """Re-solve a few components of one frame one by one; False (nothing changed) on a score tie."""
+    solutions = []
+    for c in comps.tolist():
+        e = index.by_comp[index.comp_start[c]:index.comp_start[c + 1]]
+        g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
+        score = CONTINUATION_BONUS * (cont[g] == k) + s
+        if len(unique_ints(score.view(np.int64))) < len(score):
+            return False  # a possible tie: the caller solves the whole frame as TrackEval does
+        rows, ri = np.unique(g, return_inverse=True)
+        cols, ci = np.unique(k, return_inverse=True)
+        dense = np.zeros((len(rows), len(cols)))
+        dense[ri, ci] = score
+        r, cc = linear_sum_assignment(-dense)
+        keep = dense[r, cc] > 0 + EPS
+        solutions.append((rows, rows[r[keep]], cols[cc[keep]], dense[r[keep], cc[keep]] - 0.0))
+    for rows, mr, mk, _ in solutions:
+        match[rows] = -1
+        match_sim[rows] = 0.0
+        match[mr] = mk
+    for _, mr, mk, _ in solutions:
+        pair = index.is_pair(mr, mk)
+        match_sim[mr[pair]] = index.base.sim[_pair_index(index, mr[pair], mk[pair])]
+    return True
+
+
+def _pair_index(index: _EdgeIndex, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    return np.searchsorted(index.key, rows * index.n_pred + cols)
 
 
 class _Continuation:

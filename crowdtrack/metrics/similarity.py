@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from crowdtrack._arrays import concat_ranges
 
 EPS = float(np.finfo(float).eps)
 
@@ -47,10 +48,13 @@ def same_frame_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """All pairs (i, j) with ``frame_a[i] == frame_b[j]`` and ``||xy_a[i] - xy_b[j]||_p <= radius``.
 
+    A grid join: points are binned into (frame, cell) keys with cells of side ``radius``, and
+    each point of ``b`` looks up the 3 x 3 cells around its own in the sorted keys of ``a``.
+
     Args:
         frame_a, frame_b: (N,), (M,) integer frame keys.
         xy_a, xy_b: (N, 2), (M, 2) positions in px.
-        radius: search radius in px (inclusive).
+        radius: search radius in px (inclusive), > 0.
         p: Minkowski norm (2: Euclidean, ``np.inf``: Chebyshev, i.e. a square window).
 
     Returns:
@@ -61,22 +65,32 @@ def same_frame_pairs(
     >>> i.tolist(), j.tolist()
     ([0], [0])
     """
+    empty = np.zeros(0, np.int64)
     if len(frame_a) == 0 or len(frame_b) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    lo = min(xy_a.min(), xy_b.min())
-    hi = max(xy_a.max(), xy_b.max())
-    stretch = (hi - lo) * 2.0 + 4.0 * radius + 1.0  # more than any in-frame distance
-    fa = (frame_a - frame_a.min()).astype(np.float64) * stretch
-    fb = (frame_b - frame_a.min()).astype(np.float64) * stretch
-    tree_a = cKDTree(np.column_stack([fa, xy_a - lo]))
-    tree_b = cKDTree(np.column_stack([fb, xy_b - lo]))
-    slack = radius * 1e-9 + 1e-9  # shifting by ``lo`` may round; the exact test below decides
-    found = tree_a.sparse_distance_matrix(tree_b, radius + slack, p=p, output_type="ndarray")
-    i = found["i"].astype(np.int64)
-    j = found["j"].astype(np.int64)
+        return empty, empty
+    lo = np.minimum(xy_a.min(axis=0), xy_b.min(axis=0))
+    cell_a = np.floor((xy_a - lo) / radius).astype(np.int64)
+    cell_b = np.floor((xy_b - lo) / radius).astype(np.int64)
+    nx = int(max(cell_a[:, 0].max(), cell_b[:, 0].max())) + 3  # room for the -1 / +1 neighbours
+    ny = int(max(cell_a[:, 1].max(), cell_b[:, 1].max())) + 3
+    f0 = min(int(frame_a.min()), int(frame_b.min()))
+    key_a = ((frame_a - f0) * ny + cell_a[:, 1] + 1) * nx + cell_a[:, 0] + 1
+    order_a = np.argsort(key_a, kind="stable")
+    sorted_a = key_a[order_a]
+    base_b = ((frame_b - f0) * ny + cell_b[:, 1] + 1) * nx + cell_b[:, 0] + 1
+    found_i, found_j = [], []
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            q = base_b + dy * nx + dx
+            start = np.searchsorted(sorted_a, q, side="left")
+            stop = np.searchsorted(sorted_a, q, side="right")
+            hit = np.flatnonzero(stop > start)
+            found_i.append(order_a[concat_ranges(start[hit], stop[hit])])
+            found_j.append(np.repeat(hit, (stop - start)[hit]))
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
     d = np.abs(xy_a[i] - xy_b[j])
     near = np.max(d, axis=1) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-    keep = (frame_a[i] == frame_b[j]) & (near <= radius)
+    keep = near <= radius
     i, j = i[keep], j[keep]
     order = np.lexsort((j, i))
     return i[order], j[order]

@@ -1,0 +1,132 @@
+"""The ``crowdtrack`` command line: thin commands that parse options and call the library.
+
+Errors the user can fix (a bad file, a bad option) are printed on one line to stderr with exit
+code 2; anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from crowdtrack.errors import CrowdtrackError, InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Track and count people in drone video.")
+
+SAMPLE = "sample"
+
+
+def _fail(err: CrowdtrackError) -> None:
+    typer.echo(f"crowdtrack: error: {err}", err=True)
+    raise typer.Exit(code=2)
+
+
+def _check_output(path: Path | None) -> None:
+    if path is not None and path.exists() and path.is_dir():
+        _fail(InputError(path, "is a folder; give a file name for the output"))
+    if path is not None and not path.parent.exists():
+        _fail(InputError(path, "the folder of this output file does not exist"))
+
+
+@app.command("eval")
+def eval_command(
+    gt: Annotated[Path, typer.Option(help="Ground-truth folder: <seq>/gt/gt.txt and <seq>/seqinfo.ini.")],
+    pred: Annotated[Path, typer.Option(help="Prediction folder: one <seq>.txt per sequence.")],
+    seqmap: Annotated[Path | None, typer.Option(help="Sequence map (header 'name', one sequence per line).")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write all results as JSON here.")] = None,
+    allow_missing: Annotated[bool, typer.Option(help="Score a sequence with no prediction file as empty.")] = False,
+    tap_grid: Annotated[bool, typer.Option(help="Also report T-AP over distances 1..25 px (JSON).")] = False,
+    per_sequence: Annotated[bool, typer.Option(help="Print one row per sequence too.")] = False,
+) -> None:
+    """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE)."""
+    from crowdtrack.cli.report import eval_json, render_eval
+    from crowdtrack.metrics.evaluate import EvalConfig
+    from crowdtrack.workflows import evaluate_folders
+
+    _check_output(json_out)
+    config = EvalConfig(tap_grid=tap_grid)
+    try:
+        result = evaluate_folders(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config)
+    except CrowdtrackError as err:
+        _fail(err)
+    render_eval(result, per_sequence=per_sequence)
+    if json_out is not None:
+        json_out.write_text(json.dumps(eval_json(result, config), indent=2) + "\n", encoding="utf-8")
+        typer.echo(f"wrote {json_out}")
+
+
+@app.command("eval-loc")
+def eval_loc_command(
+    gt: Annotated[Path, typer.Option(help="Ground-truth folder: <seq>/gt/gt.txt and <seq>/seqinfo.ini.")],
+    dets: Annotated[Path, typer.Option(help="Detection folder: one <seq>.txt of MOT rows per sequence.")],
+    seqmap: Annotated[Path | None, typer.Option(help="Sequence map file.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON here.")] = None,
+    allow_missing: Annotated[bool, typer.Option(help="Score a sequence with no detection file as empty.")] = False,
+) -> None:
+    """Score point detections with DroneCrowd's localisation protocol (L-mAP, L-AP@10/15/20)."""
+    from crowdtrack.workflows import evaluate_localisation
+
+    _check_output(json_out)
+    try:
+        res = evaluate_localisation(gt, dets, seqmap=seqmap, allow_missing=allow_missing)
+    except CrowdtrackError as err:
+        _fail(err)
+    summary = {"L-mAP": res.l_map, "L-AP@10": res.at(10.0), "L-AP@15": res.at(15.0), "L-AP@20": res.at(20.0),
+               "GT_points": res.num_gt, "detections": res.num_detections}
+    typer.echo("  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()))
+    if json_out is not None:
+        summary["AP"] = dict(zip([f"{d:g}" for d in res.distances], res.ap.tolist(), strict=True))
+        json_out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        typer.echo(f"wrote {json_out}")
+
+
+@app.command("perturb")
+def perturb_command(
+    gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive predictions from.")],
+    out: Annotated[Path, typer.Option(help="Folder for the <seq>.txt prediction files.")],
+    seed: Annotated[int, typer.Option(help="Random seed: the same seed gives the same files.")] = 0,
+    jitter_px: Annotated[float, typer.Option(help="Position noise (Gaussian sigma, px).")] = 1.5,
+    miss_rate: Annotated[float, typer.Option(help="Fraction of points dropped.")] = 0.05,
+    fragment_rate: Annotated[float, typer.Option(help="Per-point chance of a track break.")] = 0.002,
+    swap_rate: Annotated[float, typer.Option(help="Per-point chance of an id swap with a neighbour.")] = 0.001,
+    false_track_ratio: Annotated[float, typer.Option(help="False tracks per ground-truth track.")] = 0.1,
+) -> None:
+    """Derive tracker-like predictions from ground truth with a seeded error model."""
+    from crowdtrack.sim.perturb import PerturbConfig
+    from crowdtrack.workflows import perturb_folder
+
+    try:
+        config = PerturbConfig(jitter_px=jitter_px, miss_rate=miss_rate, fragment_rate=fragment_rate,
+                               swap_rate=swap_rate, false_track_ratio=false_track_ratio)
+        written = perturb_folder(gt, out, seed=seed, config=config)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"wrote {len(written)} prediction files to {out}")
+
+
+@app.command("sample")
+def sample_command(
+    out: Annotated[Path, typer.Argument(help="Folder to copy the built-in sample ground truth into.")],
+) -> None:
+    """Copy the built-in sample of real ground truth (one DroneCrowd, one UP-COUNT-TRACK sequence)."""
+    if out.exists() and any(out.iterdir()):
+        _fail(InputError(out, "exists and is not empty"))
+    src = resources.files("crowdtrack") / "data" / SAMPLE
+    with resources.as_file(src) as path:
+        shutil.copytree(path, out, dirs_exist_ok=True)
+    typer.echo(f"copied the sample ground truth to {out} (see {out / 'ATTRIBUTION.md'})")
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app(prog_name="crowdtrack")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""Library entry points that join file I/O and the pure metric functions (the CLI calls these)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.mot import read_mot, write_mot
+from crowdtrack.io.sequences import iter_sequence_pairs, list_gt_sequences, read_gt_sequence
+from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, combine, evaluate_sequence
+from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
+from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
+
+
+def evaluate_folders(
+    gt_dir: str | Path,
+    pred_dir: str | Path,
+    *,
+    seqmap: str | Path | None = None,
+    allow_missing: bool = False,
+    config: EvalConfig = EvalConfig(),
+    progress: Callable[[str], None] | None = None,
+) -> CombinedResult:
+    """Evaluate a folder of prediction files against a folder of ground-truth sequences."""
+    results = []
+    for gt, pred in iter_sequence_pairs(gt_dir, pred_dir, seqmap=seqmap, allow_missing=allow_missing):
+        results.append(evaluate_sequence(gt.info.name, gt.table, pred, gt.info.length, config))
+        if progress is not None:
+            progress(gt.info.name)
+    return combine(results, config)
+
+
+def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: str | Path | None = None,
+                          allow_missing: bool = False) -> LocalisationResult:
+    """L-AP over a folder of per-sequence detection files (MOT rows; ids are ignored)."""
+    frames, gt_xy, d_frames, d_xy, d_conf = [], [], [], [], []
+    offset = 0
+    for gt, det in iter_sequence_pairs(gt_dir, det_dir, seqmap=seqmap, allow_missing=allow_missing, detections=True):
+        kept = gt.table.take(gt.table.conf.astype(np.int64) != 0)
+        frames.append(kept.frame + offset)
+        gt_xy.append(kept.xy)
+        d_frames.append(det.frame + offset)
+        d_xy.append(det.xy)
+        d_conf.append(det.conf)
+        offset += gt.info.length + 1  # frame keys unique across sequences
+    cat = np.concatenate
+    return localisation_ap(cat(frames), cat(gt_xy), cat(d_frames), cat(d_xy), cat(d_conf))
+
+
+def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config: PerturbConfig = PerturbConfig(),
+                   seqmap: str | Path | None = None) -> list[Path]:
+    """Write one perturbed prediction file per ground-truth sequence (``crowdtrack perturb``)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(out_dir, "output exists and is not a folder")
+    rng = np.random.default_rng(seed)
+    written = []
+    for name in list_gt_sequences(gt_dir, seqmap):
+        seq = read_gt_sequence(gt_dir, name)
+        path = out_dir / f"{name}.txt"
+        write_mot(path, perturb_tracks(seq.table, seq.info.length, config, rng))
+        written.append(path)
+    return written
+
+
+__all__ = ["evaluate_folders", "evaluate_localisation", "perturb_folder", "read_mot"]

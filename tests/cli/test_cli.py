@@ -1,0 +1,55 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from crowdtrack.cli.app import app
+
+runner = CliRunner()
+
+
+def test_sample_perturb_eval_round_trip(tmp_path: Path) -> None:
+    gt, pred, out = tmp_path / "gt", tmp_path / "pred", tmp_path / "r.json"
+    assert runner.invoke(app, ["sample", str(gt)]).exit_code == 0
+    assert runner.invoke(app, ["perturb", "--gt", str(gt), "--out", str(pred), "--seed", "0"]).exit_code == 0
+    res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(pred), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    assert doc["protocol"] == "paper"
+    assert set(doc["sequences"]) == {"dronecrowd-070", "upcount-0035"}
+    for key in ("HOTA", "T-mAP", "T-AP@10", "T-AP@15", "T-AP@20", "IDSW", "Tr-MAE", "Tr-MAE-std", "Tr-nMAE",
+                "Tr-nMAE-std", "MOTA", "IDF1", "GT_IDs", "IDs", "PointHOTA"):
+        assert key in doc["combined"]
+    assert isinstance(doc["combined"]["IDSW"], int) and 0 < doc["combined"]["HOTA"] < 1
+    # Same seed, same predictions: the evaluation is reproducible.
+    runner.invoke(app, ["perturb", "--gt", str(gt), "--out", str(tmp_path / "p2"), "--seed", "0"])
+    assert (pred / "dronecrowd-070.txt").read_text() == (tmp_path / "p2" / "dronecrowd-070.txt").read_text()
+
+
+def test_eval_loc_on_ground_truth_is_perfect(tmp_path: Path) -> None:
+    gt = tmp_path / "gt"
+    runner.invoke(app, ["sample", str(gt)])
+    dets = tmp_path / "dets"
+    dets.mkdir()
+    for seq in gt.iterdir():
+        if seq.is_dir():
+            (dets / f"{seq.name}.txt").write_text((seq / "gt" / "gt.txt").read_text())
+    res = runner.invoke(app, ["eval-loc", "--gt", str(gt), "--dets", str(dets)])
+    assert res.exit_code == 0, res.output
+    assert "L-mAP 100.00" in res.output
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    gt = tmp_path / "gt"
+    runner.invoke(app, ["sample", str(gt)])
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    (pred / "dronecrowd-070.txt").write_text("1,1,0,0,20,20,1\n1,1,5,5,20,20,1\n")
+    (pred / "upcount-0035.txt").write_text("")
+    res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(pred)])
+    assert res.exit_code == 2
+    assert "dronecrowd-070.txt:2: id 1 appears twice in frame 1" in res.output
+    res = runner.invoke(app, ["eval", "--gt", str(tmp_path / "missing"), "--pred", str(pred)])
+    assert res.exit_code == 2 and "ground-truth folder not found" in res.output
