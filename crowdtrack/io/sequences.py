@@ -146,7 +146,8 @@ def prediction_files(pred_dir: str | Path, names: list[str], *, allow_missing: b
         elif allow_missing:
             files[n] = None
         else:
-            raise InputError(p, "no prediction file for this ground-truth sequence (--allow-missing scores it as empty)")
+            raise InputError(p, "no prediction file for this ground-truth sequence "
+                                "(--allow-missing scores it as empty)")
     return files
 
 

@@ -20,7 +20,9 @@ def voc_ap(recall: np.ndarray, precision: np.ndarray) -> float:
     return float(np.sum((mrec[step] - mrec[step - 1]) * mpre[step]))
 
 
-def pooled_ap(confidence: np.ndarray, tp: np.ndarray, num_positives: int, *, safe_precision: bool = False) -> np.ndarray:
+def pooled_ap(
+    confidence: np.ndarray, tp: np.ndarray, num_positives: int, *, safe_precision: bool = False
+) -> np.ndarray:
     """AP of each row of ``tp`` over items pooled in the given order.
 
     Args:

@@ -208,19 +208,14 @@ def _solve_few(index: _EdgeIndex, comps: np.ndarray, cont: np.ndarray, match: np
         dense[ri, ci] = score
         r, cc = linear_sum_assignment(-dense)
         keep = dense[r, cc] > 0 + EPS
-        solutions.append((rows, rows[r[keep]], cols[cc[keep]], dense[r[keep], cc[keep]] - 0.0))
-    for rows, mr, mk, _ in solutions:
+        solutions.append((rows, rows[r[keep]], cols[cc[keep]]))
+    for rows, matched_rows, matched_cols in solutions:  # all pairs of a component are base pairs
         match[rows] = -1
         match_sim[rows] = 0.0
-        match[mr] = mk
-    for _, mr, mk, _ in solutions:
-        pair = index.is_pair(mr, mk)
-        match_sim[mr[pair]] = index.base.sim[_pair_index(index, mr[pair], mk[pair])]
+        match[matched_rows] = matched_cols
+        pair = np.searchsorted(index.key, matched_rows * index.n_pred + matched_cols)
+        match_sim[matched_rows] = index.base.sim[pair]
     return True
-
-
-def _pair_index(index: _EdgeIndex, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    return np.searchsorted(index.key, rows * index.n_pred + cols)
 
 
 class _Continuation:

@@ -53,7 +53,7 @@ def sum_identity(results: list[IdentityResult]) -> IdentityResult:
     return IdentityResult(*(int(sum(getattr(r, f) for r in results)) for f in ("IDTP", "IDFN", "IDFP")))
 
 
-def potential_matches(data: SequenceData, pairs: PairSet, threshold: float) -> csr_matrix:
+def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: float) -> csr_matrix:
     """(G, K) sparse count of frames in which gt id g and predicted id k are potential matches.
 
     # ref: trackeval/metrics/identity.py:48-55 (similarity >= THRESHOLD, no eps)
@@ -61,8 +61,11 @@ def potential_matches(data: SequenceData, pairs: PairSet, threshold: float) -> c
     shape = (data.num_gt_ids, data.num_pred_ids)
     if threshold <= 0.0:  # every co-occurring pair: presence(gt) @ presence(pred).T
         pg = csr_matrix((np.ones(len(data.gt)), (data.gt_id, data.gt.frame)), shape=(shape[0], data.num_frames + 1))
-        pk = csr_matrix((np.ones(len(data.pred)), (data.pred_id, data.pred.frame)), shape=(shape[1], data.num_frames + 1))
+        pk = csr_matrix((np.ones(len(data.pred)), (data.pred_id, data.pred.frame)),
+                        shape=(shape[1], data.num_frames + 1))
         return (pg @ pk.T).tocsr()
+    if pairs is None:
+        raise ValueError("a threshold above 0 needs the similarity pairs")
     ok = pairs.sim >= threshold
     gid, kid = data.gt_id[pairs.gt_row[ok]], data.pred_id[pairs.pred_row[ok]]
     return coo_matrix((np.ones(len(gid)), (gid, kid)), shape=shape).tocsr()
@@ -95,7 +98,7 @@ def max_weight_matching_value(weights: csr_matrix) -> float:
     return total
 
 
-def compute_identity(data: SequenceData, pairs: PairSet, threshold: float = 0.0) -> IdentityResult:
+def compute_identity(data: SequenceData, pairs: PairSet | None, threshold: float = 0.0) -> IdentityResult:
     """Identity metrics of one sequence (``threshold``: TrackEval's ``THRESHOLD``, paper 0.0).
 
     >>> from crowdtrack.types import MotTable

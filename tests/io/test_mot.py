@@ -34,7 +34,8 @@ def test_rows_grouped_by_frame_in_file_order(tmp_path: Path) -> None:
     assert t.id.tolist() == [9, 2, 1]
 
 
-@pytest.mark.parametrize("text", ["1 7 0 0 20 20 1 -1 -1 -1\n", "1, 7, 0, 0, 20, 20, 1, -1, -1, -1,\n", "1,7,0,0,20,20,1\n"],
+@pytest.mark.parametrize("text",
+                         ["1 7 0 0 20 20 1 -1 -1 -1\n", "1, 7, 0, 0, 20, 20, 1, -1, -1, -1,\n", "1,7,0,0,20,20,1\n"],
                          ids=["whitespace", "spaces-and-trailing-comma", "seven-columns"])
 def test_accepted_dialects(tmp_path: Path, text: str) -> None:
     t = read_mot(_write(tmp_path, text))
