@@ -66,6 +66,13 @@ class MotTable:
         """A new table of the rows selected by an index or boolean mask."""
         return MotTable(self.frame[index], self.id[index], self.box[index], self.conf[index])
 
+    def annotated(self) -> MotTable:
+        """The ground-truth rows that count: ``int(conf) != 0`` (MOTChallenge's zero-marked rule).
+
+        # ref: trackeval/datasets/mot_challenge_2d_box.py:398 (zero_marked)
+        """
+        return self.take(self.conf.astype(np.int64) != 0)
+
     def duplicate_mask(self) -> np.ndarray:
         """(N,) bool, True on every row whose (frame, id) pair occurred on an earlier row."""
         if len(self) == 0:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.mot import read_mot, write_mot
+from crowdtrack.io.mot import write_mot
 from crowdtrack.io.sequences import iter_sequence_pairs, list_gt_sequences, read_gt_sequence
 from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, combine, evaluate_sequence
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
@@ -39,7 +39,7 @@ def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: st
     frames, gt_xy, d_frames, d_xy, d_conf = [], [], [], [], []
     offset = 0
     for gt, det in iter_sequence_pairs(gt_dir, det_dir, seqmap=seqmap, allow_missing=allow_missing, detections=True):
-        kept = gt.table.take(gt.table.conf.astype(np.int64) != 0)
+        kept = gt.table.annotated()
         frames.append(kept.frame + offset)
         gt_xy.append(kept.xy)
         d_frames.append(det.frame + offset)
@@ -66,4 +66,4 @@ def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config
     return written
 
 
-__all__ = ["evaluate_folders", "evaluate_localisation", "perturb_folder", "read_mot"]
+__all__ = ["evaluate_folders", "evaluate_localisation", "perturb_folder"]

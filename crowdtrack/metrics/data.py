@@ -45,7 +45,7 @@ class SequenceData:
         """
         if np.any(np.diff(gt.frame) < 0) or np.any(np.diff(pred.frame) < 0):
             raise ValueError("rows must be sorted by frame")
-        gt = gt.take(gt.conf.astype(np.int64) != 0)  # ref: mot_challenge_2d_box.py:398 (zero_marked)
+        gt = gt.annotated()
         gt_ids, gt_id = np.unique(gt.id, return_inverse=True)
         pred_ids, pred_id = np.unique(pred.id, return_inverse=True)
         return cls(num_frames, gt, pred, gt_id.astype(np.int64), pred_id.astype(np.int64), len(gt_ids), len(pred_ids))

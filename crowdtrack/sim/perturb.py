@@ -70,7 +70,7 @@ def perturb_tracks(gt: MotTable, num_frames: int, config: PerturbConfig, rng: np
     >>> len(perturb_tracks(gt, 10, PerturbConfig(miss_rate=0, false_track_ratio=0), np.random.default_rng(0)))
     10
     """
-    gt = gt.take(gt.conf.astype(np.int64) != 0)
+    gt = gt.annotated()
     order = np.lexsort((gt.frame, gt.id))
     frame, ids, xy = gt.frame[order], gt.id[order].copy(), gt.xy[order]
     ids = _fragment(frame, ids, config.fragment_rate, rng)
