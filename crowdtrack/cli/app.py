@@ -27,6 +27,11 @@ def _fail(err: CrowdtrackError) -> None:
     raise typer.Exit(code=2)
 
 
+def _write_json(path: Path, doc: object) -> None:
+    path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    typer.echo(f"wrote {path}")
+
+
 def _check_output(path: Path | None) -> None:
     if path is not None and path.exists() and path.is_dir():
         _fail(InputError(path, "is a folder; give a file name for the output"))
@@ -57,8 +62,7 @@ def eval_command(
         _fail(err)
     render_eval(result, per_sequence=per_sequence)
     if json_out is not None:
-        json_out.write_text(json.dumps(eval_json(result, config), indent=2) + "\n", encoding="utf-8")
-        typer.echo(f"wrote {json_out}")
+        _write_json(json_out, eval_json(result, config))
 
 
 @app.command("eval-loc")
@@ -82,8 +86,7 @@ def eval_loc_command(
     typer.echo("  ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()))
     if json_out is not None:
         summary["AP"] = dict(zip([f"{d:g}" for d in res.distances], res.ap.tolist(), strict=True))
-        json_out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        typer.echo(f"wrote {json_out}")
+        _write_json(json_out, summary)
 
 
 @app.command("perturb")

@@ -11,17 +11,14 @@ from crowdtrack.metrics.similarity import same_frame_pairs
 from crowdtrack.types import MotTable
 from tests.metrics.test_reference import scenes
 
-
-def _ok(gt: MotTable) -> bool:
-    return len(np.unique(gt.id)) > 0
+#: Scenes whose ground truth holds at least one person (the evaluation refuses the others).
+populated = scenes().filter(lambda scene: len(scene[0]) > 0)
 
 
 @settings(max_examples=60, deadline=None)
-@given(scenes())
+@given(populated)
 def test_ground_truth_against_itself_is_perfect(scene: tuple[MotTable, MotTable, int]) -> None:
     gt, _, n = scene
-    if not _ok(gt):
-        return
     r = evaluate_sequence("s", gt, gt, n)
     s = combine([r]).summary()
     assert r.hota.hota0 == 1.0 and s["IDSW"] == 0 and s["Tr-MAE"] == 0
@@ -33,11 +30,9 @@ def test_ground_truth_against_itself_is_perfect(scene: tuple[MotTable, MotTable,
 
 
 @settings(max_examples=60, deadline=None)
-@given(scenes(), st.randoms(use_true_random=False))
+@given(populated, st.randoms(use_true_random=False))
 def test_relabelling_predicted_ids_changes_nothing(scene: tuple[MotTable, MotTable, int], rnd) -> None:  # noqa: ANN001
     gt, pred, n = scene
-    if not _ok(gt):
-        return
     ids = np.unique(pred.id)
     new = np.array(rnd.sample(range(1, 10_000), len(ids)), dtype=np.int64)
     relabelled = MotTable(pred.frame, new[np.searchsorted(ids, pred.id)], pred.box, pred.conf)
@@ -48,11 +43,9 @@ def test_relabelling_predicted_ids_changes_nothing(scene: tuple[MotTable, MotTab
 
 
 @settings(max_examples=60, deadline=None)
-@given(scenes())
+@given(populated)
 def test_fractions_stay_in_unit_interval(scene: tuple[MotTable, MotTable, int]) -> None:
     gt, pred, n = scene
-    if not _ok(gt):
-        return
     r = evaluate_sequence("s", gt, pred, n)
     for curve in (r.hota.HOTA, r.hota.DetA, r.hota.AssA, r.hota.LocA, r.point_hota.HOTA):
         assert np.all((curve >= 0) & (curve <= 1 + 1e-12))
@@ -62,12 +55,10 @@ def test_fractions_stay_in_unit_interval(scene: tuple[MotTable, MotTable, int]) 
 
 
 @settings(max_examples=60, deadline=None)
-@given(scenes(), st.integers(1, 6), st.floats(0.0, 1.0))
+@given(populated, st.integers(1, 6), st.floats(0.0, 1.0))
 def test_adding_a_false_track_never_raises_tmap(scene: tuple[MotTable, MotTable, int], length: int,
                                                 conf: float) -> None:
     gt, pred, n = scene
-    if not _ok(gt):
-        return
     frames = np.arange(1, min(length, n) + 1)
     fake = MotTable.from_points(frames, np.full(len(frames), 99_999), np.full((len(frames), 2), 5000.0),
                                 np.full(len(frames), conf))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from crowdtrack.io.mot import write_mot
@@ -93,8 +93,7 @@ def scenes(draw: st.DrawFn) -> tuple[MotTable, MotTable, int]:
 @given(scenes())
 def test_matches_trackeval_on_random_scenes(scene: tuple[MotTable, MotTable, int]) -> None:
     gt, pred, n = scene
-    if len(np.unique(gt.id)) == 0:
-        return
+    assume(len(gt) > 0)  # the evaluation refuses ground truth without a person
     _assert_same(evaluate_sequence("s", gt, pred, n), _reference(gt, pred, n))
 
 
@@ -147,8 +146,7 @@ def test_track_ap_matches_literal_toolkit_port(shared_gt: Path) -> None:
 @given(scenes())
 def test_localisation_matches_literal_port(scene: tuple[MotTable, MotTable, int]) -> None:
     gt, det, n = scene
-    if len(gt) == 0:
-        return
+    assume(len(gt) > 0)
     res = localisation_ap(gt.frame, gt.xy, det.frame, det.xy, det.conf, distances=(5.0, 10.0, 25.0))
     frames = [(gt.xy[gt.frame == f], det.xy[det.frame == f], det.conf[det.frame == f]) for f in range(1, n + 1)]
     for d, ap in zip((5.0, 10.0, 25.0), res.ap, strict=True):
