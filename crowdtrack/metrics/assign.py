@@ -105,13 +105,35 @@ def max_score_matching(
     if tied.any():
         pair_frame = gt_frame[gt_row]
         in_dense = np.isin(pair_frame, np.unique(pair_frame[tied[comp]]))
-    n_g = _distinct_per_group(comp, gt_row, n_comp)
-    n_k = _distinct_per_group(comp, pred_row, n_comp)
-    star = ((n_g == 1) | (n_k == 1))[comp] & ~in_dense
-    matched[_argmax_per_group(comp, score, star)] = True
-    _solve_components(matched, ~star & ~in_dense, comp, gt_row, pred_row, score)
+    _solve_groups(matched, ~in_dense, comp, n_comp, gt_row, pred_row, score)
     _solve_dense_frames(matched, in_dense, gt_row, pred_row, score, gt_frame, pred_frame)
     return matched
+
+
+def solve_groups(group: np.ndarray, gt_row: np.ndarray, pred_row: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """Optimal assignment inside each group of pairs, given connected groups with distinct scores.
+
+    The caller vouches that no group holds two equal scores (so each optimum is unique) and that
+    the groups do not share rows.
+
+    >>> solve_groups(np.array([0, 0, 1]), np.array([0, 0, 1]), np.array([0, 1, 2]), np.array([.2, .7, .5])).tolist()
+    [False, True, True]
+    """
+    matched = np.zeros(len(score), dtype=bool)
+    if len(score):
+        _, group = np.unique(group, return_inverse=True)
+        _solve_groups(matched, np.ones(len(score), dtype=bool), group, int(group.max()) + 1, gt_row, pred_row, score)
+    return matched
+
+
+def _solve_groups(matched: np.ndarray, mask: np.ndarray, comp: np.ndarray, n_comp: int, gt_row: np.ndarray,
+                  pred_row: np.ndarray, score: np.ndarray) -> None:
+    """Stars by argmax, small groups by enumeration, the rest by scipy (pairs where ``mask``)."""
+    n_g = _distinct_per_group(comp, gt_row, n_comp)
+    n_k = _distinct_per_group(comp, pred_row, n_comp)
+    star = ((n_g == 1) | (n_k == 1))[comp] & mask
+    matched[_argmax_per_group(comp, score, star)] = True
+    _solve_components(matched, ~star & mask, comp, gt_row, pred_row, score)
 
 
 def _distinct_per_group(group: np.ndarray, node: np.ndarray, n_groups: int) -> np.ndarray:
@@ -130,7 +152,7 @@ def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) ->
     return idx[first]
 
 
-def _local_index(group: np.ndarray, node: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def local_index(group: np.ndarray, node: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rank of each pair's node among the distinct nodes of its group, and the group sizes."""
     order = np.lexsort((node, group))
     g, n = group[order], node[order]
@@ -157,8 +179,8 @@ def _solve_components(
         return
     idx = idx[np.argsort(comp[idx], kind="stable")]
     c = comp[idx]
-    r_local, n_rows = _local_index(c, gt_row[idx])
-    c_local, n_cols = _local_index(c, pred_row[idx])
+    r_local, n_rows = local_index(c, gt_row[idx])
+    c_local, n_cols = local_index(c, pred_row[idx])
     first = np.concatenate([[True], c[1:] != c[:-1]])
     slot = np.cumsum(first) - 1  # 0 .. number of components - 1, per pair
     size = np.maximum(n_rows, n_cols)

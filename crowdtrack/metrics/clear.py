@@ -20,7 +20,13 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from crowdtrack._arrays import concat_ranges, unique_ints
-from crowdtrack.metrics.assign import max_score_matching, pair_components, repeated_value_groups
+from crowdtrack.metrics.assign import (
+    local_index,
+    max_score_matching,
+    pair_components,
+    repeated_value_groups,
+    solve_groups,
+)
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
 
@@ -127,9 +133,16 @@ class _EdgeIndex:
         n_comp = int(self.comp.max()) + 1 if len(self.comp) else 0
         self.by_comp = np.argsort(self.comp, kind="stable")
         self.comp_start = np.searchsorted(self.comp[self.by_comp], np.arange(n_comp + 1))
+        self.n_comp = n_comp
+        self.n_gt = len(data.gt)
         self.comp_of_row = np.full(len(data.gt), -1)
         self.comp_of_row[g] = self.comp
+        self.comp_of_pred = np.full(len(data.pred), -1)
+        self.comp_of_pred[k] = self.comp
         self.frame_start = np.searchsorted(data.gt.frame[g], np.arange(data.num_frames + 2))
+        # Each component's pairs as a small matrix: local row / column of every pair (by_comp order).
+        self.local_row, self.n_rows = local_index(self.comp[self.by_comp], g[self.by_comp])
+        self.local_col, self.n_cols = local_index(self.comp[self.by_comp], k[self.by_comp])
         # Frames where an assignment tie is possible are always solved whole (see assign.py).
         tied = repeated_value_groups(self.comp, s, n_comp)
         self.tie_frame = np.zeros(data.num_frames + 2, dtype=bool)
@@ -143,6 +156,16 @@ class _EdgeIndex:
         pos = np.minimum(np.searchsorted(self.key, q), len(self.key) - 1)
         return self.key[pos] == q
 
+    def row_node(self, rows: np.ndarray) -> np.ndarray:
+        """Graph node of ground-truth rows: their component, or a node of their own."""
+        comp = self.comp_of_row[rows]
+        return np.where(comp >= 0, comp, self.n_comp + rows)
+
+    def pred_node(self, preds: np.ndarray) -> np.ndarray:
+        """Graph node of predicted rows: their component, or a node of their own."""
+        comp = self.comp_of_pred[preds]
+        return np.where(comp >= 0, comp, self.n_comp + self.n_gt + preds)
+
     def edges(self, comps: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """Pair indices of the given components and whole frames (each pair once)."""
         by_comp = self.by_comp[concat_ranges(self.comp_start[comps], self.comp_start[comps + 1])]
@@ -155,7 +178,7 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
 
     Two batched solves give a near-final answer: one without bonuses, one with the bonuses that
     answer implies. A pass over the frames in order then recomputes each frame's bonuses from the
-    final answer of its predecessor and re-solves only the components whose bonuses differ.
+    final answer of its predecessor and re-solves only the groups whose bonuses differ.
     """
     gt_start, pred_start = data.frame_bounds()
     present = np.zeros(data.num_frames + 1, dtype=bool)
@@ -167,55 +190,143 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
     cont = np.full(n_gt, -1)  # predicted row that continues each ground-truth row's previous match
     match = np.full(n_gt, -1)
     match_sim = np.zeros(n_gt)
-    all_comps = np.arange(len(index.comp_start) - 1)
+    all_comps = np.arange(index.n_comp)
     no_frames = np.zeros(0, np.int64)
     _solve(index, all_comps, no_frames, cont, zero_continuation, data, gt_start, match, match_sim)
     cont = continuation.all_rows(match)
     extra_frames = continuation.frames_with_extra(cont, np.arange(n_gt))
     _solve(index, all_comps, extra_frames, cont, zero_continuation, data, gt_start, match, match_sim)
-    whole_before = np.zeros(data.num_frames + 2, dtype=bool)
-    whole_before[extra_frames] = True
+    tie_seen = np.zeros(data.num_frames + 2, dtype=bool)  # frames whose optimum may not be unique
+    tie_seen[extra_frames] = True
     for prev, t in zip(processed[:-1].tolist(), processed[1:].tolist(), strict=True):
         rows_t = np.arange(gt_start[t], gt_start[t + 1])
         new = continuation.frame_rows(match, prev, t, rows_t)
-        diff = rows_t[new != cont[rows_t]]
-        if len(diff) == 0:
+        changed = new != cont[rows_t]
+        if not changed.any():
             continue
+        diff, old, gained = rows_t[changed], cont[rows_t[changed]], new[changed]
         cont[rows_t] = new
-        comp = index.comp_of_row[diff]
-        extra = len(continuation.frames_with_extra(cont, rows_t)) > 0
-        if whole_before[t] or extra or index.tie_frame[t] or (comp < 0).any():
-            _solve(index, no_frames, np.array([t]), cont, zero_continuation, data, gt_start, match, match_sim)
-            whole_before[t] = extra
-        elif not _solve_few(index, unique_ints(comp), cont, match, match_sim):
+        if not (tie_seen[t] or index.tie_frame[t]):
+            # A bonus gained by a matched pair or lost by an unmatched one keeps a unique optimum
+            # optimal: only the groups of the other rows need a new solve.
+            upset = ((gained >= 0) & (match[diff] != gained)) | ((old >= 0) & (match[diff] == old))
+            if not upset.any():
+                continue
+            diff, old = diff[upset], old[upset]
+        if index.tie_frame[t] or not _solve_frame_part(index, rows_t, diff, old, cont, zero_continuation, match,
+                                                       match_sim):
+            tie_seen[t] = True
             _solve(index, no_frames, np.array([t]), cont, zero_continuation, data, gt_start, match, match_sim)
     return match, match_sim
 
 
-def _solve_few(index: _EdgeIndex, comps: np.ndarray, cont: np.ndarray, match: np.ndarray,
-               match_sim: np.ndarray) -> bool:
-    """Re-solve a few components of one frame one by one; False (nothing changed) on a score tie."""
-    solutions = []
-    for c in comps.tolist():
-        e = index.by_comp[index.comp_start[c]:index.comp_start[c + 1]]
-        g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
-        score = CONTINUATION_BONUS * (cont[g] == k) + s
-        if len(unique_ints(score.view(np.int64))) < len(score):
-            return False  # a possible tie: the caller solves the whole frame as TrackEval does
-        rows, ri = np.unique(g, return_inverse=True)
-        cols, ci = np.unique(k, return_inverse=True)
-        dense = np.zeros((len(rows), len(cols)))
-        dense[ri, ci] = score
-        r, cc = linear_sum_assignment(-dense)
-        keep = dense[r, cc] > 0 + EPS
-        solutions.append((rows, rows[r[keep]], cols[cc[keep]]))
-    for rows, matched_rows, matched_cols in solutions:  # all pairs of a component are base pairs
+def _solve_frame_part(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, old: np.ndarray, cont: np.ndarray,
+                      zero_continuation: bool, match: np.ndarray, match_sim: np.ndarray) -> bool:
+    """Re-solve the part of one frame that ``diff`` touches; False (nothing changed) on a possible tie."""
+    if zero_continuation:
+        c = cont[rows_t]
+        if not index.is_pair(rows_t[c >= 0], c[c >= 0]).all():  # continuations join components
+            return _solve_groups(index, rows_t, diff, old, cont, zero_continuation, match, match_sim)
+    comps = np.concatenate([index.comp_of_row[diff], index.comp_of_pred[old[old >= 0]]])
+    comps = unique_ints(comps[comps >= 0])
+    solutions = [_solve_component(index, c, cont) for c in comps.tolist()]
+    if any(sol is None for sol in solutions):
+        return False
+    match[diff[index.comp_of_row[diff] < 0]] = -1  # a row without pairs cannot be matched
+    for rows, matched_rows, matched_cols, sims in solutions:  # type: ignore[misc]
         match[rows] = -1
         match_sim[rows] = 0.0
         match[matched_rows] = matched_cols
-        pair = np.searchsorted(index.key, matched_rows * index.n_pred + matched_cols)
-        match_sim[matched_rows] = index.base.sim[pair]
+        match_sim[matched_rows] = sims
     return True
+
+
+def _solve_component(index: _EdgeIndex, comp: int, cont: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """One component on its small matrix, with the current bonuses (None on repeated scores)."""
+    lo, hi = index.comp_start[comp], index.comp_start[comp + 1]
+    e = index.by_comp[lo:hi]
+    g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
+    score = CONTINUATION_BONUS * (cont[g] == k) + s
+    if len(np.unique(score)) < len(score):
+        return None
+    r, c = index.local_row[lo:hi], index.local_col[lo:hi]
+    shape = (int(index.n_rows[comp]), int(index.n_cols[comp]))
+    dense = np.zeros(shape)
+    dense[r, c] = score
+    at = np.full(shape, -1)
+    at[r, c] = np.arange(hi - lo)
+    rr, cc = linear_sum_assignment(-dense)
+    chosen = at[rr, cc]
+    chosen = chosen[chosen >= 0]
+    chosen = chosen[score[chosen] > 0 + EPS]
+    return g, g[chosen], k[chosen], s[chosen]
+
+
+def _solve_groups(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, old: np.ndarray, cont: np.ndarray,
+                  zero_continuation: bool, match: np.ndarray, match_sim: np.ndarray) -> bool:
+    """Re-solve, in one frame, the groups that hold a row whose continuation changed.
+
+    A group is a connected component of the frame's pairs, joined to others by the frame's
+    non-overlapping continuations. The groups of the rows in ``diff`` and of their old and new
+    continuing predictions are re-solved. Returns False, changing nothing, when such a group
+    holds two equal scores (a possible tie): the caller then solves the whole frame as TrackEval
+    does.
+    """
+    extra_rows = np.zeros(0, np.int64)
+    if zero_continuation:
+        extra_rows = rows_t[cont[rows_t] >= 0]
+        extra_rows = extra_rows[~index.is_pair(extra_rows, cont[extra_rows])]
+    root = _join(index.row_node(extra_rows), index.pred_node(cont[extra_rows]))
+    seeds = np.concatenate([index.row_node(diff), index.pred_node(old[old >= 0]),
+                            index.pred_node(cont[diff][cont[diff] >= 0])])
+    chosen = {root.get(n, n) for n in seeds.tolist()}
+    nodes = np.array(sorted(chosen | {n for n, r in root.items() if r in chosen}), dtype=np.int64)
+    extras = extra_rows[np.isin(_lookup(root, index.row_node(extra_rows)), list(chosen))]
+
+    comps = nodes[nodes < index.n_comp]
+    e = index.by_comp[concat_ranges(index.comp_start[comps], index.comp_start[comps + 1])]
+    g = np.concatenate([index.base.gt_row[e], extras])
+    k = np.concatenate([index.base.pred_row[e], cont[extras]])
+    s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
+    score = CONTINUATION_BONUS * (cont[g] == k) + s
+    group = _lookup(root, index.row_node(g))
+    if len(g) and repeated_value_groups(np.unique(group, return_inverse=True)[1], score, len(chosen)).any():
+        return False
+    lone = nodes[(nodes >= index.n_comp) & (nodes < index.n_comp + index.n_gt)] - index.n_comp
+    rows = unique_ints(np.concatenate([g, lone]))
+    ok = solve_groups(group, g, k, score) & (score > 0 + EPS)
+    match[rows] = -1
+    match_sim[rows] = 0.0
+    match[g[ok]] = k[ok]
+    match_sim[g[ok]] = s[ok]
+    return True
+
+
+def _lookup(root: dict[int, int], nodes: np.ndarray) -> np.ndarray:
+    """``root.get(n, n)`` for every node, vectorised."""
+    if not root:
+        return nodes
+    keys = np.fromiter(root.keys(), dtype=np.int64, count=len(root))
+    values = np.fromiter(root.values(), dtype=np.int64, count=len(root))
+    order = np.argsort(keys)
+    keys, values = keys[order], values[order]
+    pos = np.minimum(np.searchsorted(keys, nodes), len(keys) - 1)
+    return np.where(keys[pos] == nodes, values[pos], nodes)
+
+
+def _join(a: np.ndarray, b: np.ndarray) -> dict[int, int]:
+    """Union-find over the few edges (a[i], b[i]): the root of every node they touch."""
+    parent: dict[int, int] = {}
+
+    def find(node: int) -> int:
+        while parent.get(node, node) != node:
+            node = parent[node]
+        return node
+
+    for x, y in zip(a.tolist(), b.tolist(), strict=True):
+        parent[find(x)] = find(y)
+    return {n: find(n) for n in parent}
 
 
 class _Continuation:
