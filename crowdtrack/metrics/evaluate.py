@@ -18,7 +18,7 @@ from crowdtrack.metrics.clear import ClearResult, compute_clear
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.hota import HOTAResult, compute_hota
 from crowdtrack.metrics.identity import IdentityResult, compute_identity
-from crowdtrack.metrics.similarity import box_iou_pairs, point_similarity_pairs
+from crowdtrack.metrics.similarity import box_iou_pairs, max_box_side, point_similarity_pairs, same_frame_pairs
 from crowdtrack.metrics.tmap import (
     DISTANCE_GRID,
     RATIO_THRESHOLDS,
@@ -120,8 +120,14 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
     data = SequenceData.from_tables(gt, pred, num_frames)
     if data.num_gt_ids == 0:
         raise InputError(name, "ground truth has no annotated person (Tr-nMAE divides by the number of GT ids)")
-    iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box)
-    point = point_similarity_pairs(data.gt.frame, data.gt.xy, data.pred.frame, data.pred.xy, tau=config.point_tau)
+    # One search serves every metric: a square window that holds the overlapping boxes, the points
+    # within tau and the toolkit's box centres within T-AP's distance (they sit (w - 1) / 2 from x,
+    # half a pixel from the centres searched here, hence the margin of 1 px).
+    gt_xy, pred_xy = data.gt.xy, data.pred.xy
+    window = max(max_box_side(data.gt.box, data.pred.box), config.point_tau, max(config.tap_distances) + 1.0)
+    candidates = same_frame_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy, radius=window, p=np.inf)
+    iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box, candidates)
+    point = point_similarity_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy, config.point_tau, candidates)
     return SequenceResult(
         name=name,
         hota=compute_hota(data, iou),
@@ -131,7 +137,7 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
         gt_ids=data.num_gt_ids,
         ids=data.num_pred_ids,
         track_ap=track_ap_sequence(data.gt, data.pred, num_frames, config.tap_distances,
-                                   RATIO_THRESHOLDS, config.tap_gt_frame_limit),
+                                   RATIO_THRESHOLDS, config.tap_gt_frame_limit, candidates),
     )
 
 

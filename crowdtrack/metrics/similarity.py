@@ -119,44 +119,66 @@ def box_iou(box_a: np.ndarray, box_b: np.ndarray) -> np.ndarray:
     return inter / union
 
 
-def box_iou_pairs(frame_a: np.ndarray, box_a: np.ndarray, frame_b: np.ndarray, box_b: np.ndarray) -> PairSet:
+Candidates = tuple[np.ndarray, np.ndarray]
+"""Row pairs (i, j) of the same frame, a superset of the pairs a function needs (sorted by i, j)."""
+
+
+def box_iou_pairs(frame_a: np.ndarray, box_a: np.ndarray, frame_b: np.ndarray, box_b: np.ndarray,
+                  candidates: Candidates | None = None) -> PairSet:
     """All same-frame pairs of boxes with IoU > 0, and their IoU.
 
-    The candidate search uses a Chebyshev window as large as the largest box side, which holds
-    every overlapping pair; the exact IoU then drops the rest.
+    Without ``candidates`` they are searched in a Chebyshev window as large as the largest box
+    side, which holds every overlapping pair; the exact IoU then drops the rest. Candidates given
+    by the caller must hold every pair within that window.
     """
     if len(frame_a) == 0 or len(frame_b) == 0:
         return PairSet(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
-    side = float(max(box_a[:, 2:].max(), box_b[:, 2:].max(), 0.0))
-    centre_a = box_a[:, :2] + box_a[:, 2:] / 2.0
-    centre_b = box_b[:, :2] + box_b[:, 2:] / 2.0
-    i, j = same_frame_pairs(frame_a, centre_a, frame_b, centre_b, radius=side, p=np.inf)
+    if candidates is None:
+        candidates = same_frame_pairs(frame_a, box_centres(box_a), frame_b, box_centres(box_b),
+                                      radius=max_box_side(box_a, box_b), p=np.inf)
+    i, j = candidates
     iou = box_iou(box_a[i], box_b[j])
     keep = iou > 0
     return PairSet(i[keep], j[keep], iou[keep])
 
 
+def box_centres(box: np.ndarray) -> np.ndarray:
+    """(N, 2) centres ``(x + w / 2, y + h / 2)`` of boxes ``(x, y, w, h)``."""
+    return box[:, :2] + box[:, 2:] / 2.0
+
+
+def max_box_side(*boxes: np.ndarray) -> float:
+    """The largest width or height among the boxes (0 for none)."""
+    return float(max([b[:, 2:].max() for b in boxes if len(b)] + [0.0]))
+
+
 def point_distance_pairs(
-    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, radius: float
+    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, radius: float,
+    candidates: Candidates | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Same-frame point pairs within ``radius`` px, with their Euclidean distance.
 
     The distance is ``sqrt(dx*dx + dy*dy)`` as ``np.linalg.norm`` computes it for TrackEval's
-    euclidean similarity.
+    euclidean similarity. Candidates given by the caller must hold every pair within ``radius``.
     """
-    i, j = same_frame_pairs(frame_a, xy_a, frame_b, xy_b, radius=radius, p=2.0)
+    if candidates is None:
+        candidates = same_frame_pairs(frame_a, xy_a, frame_b, xy_b, radius=radius, p=2.0)
+    i, j = candidates
     d = xy_a[i] - xy_b[j]
-    return i, j, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    keep = dist <= radius
+    return i[keep], j[keep], dist[keep]
 
 
 def point_similarity_pairs(
-    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, tau: float = 20.0
+    frame_a: np.ndarray, xy_a: np.ndarray, frame_b: np.ndarray, xy_b: np.ndarray, tau: float = 20.0,
+    candidates: Candidates | None = None,
 ) -> PairSet:
     """Pairs with TrackEval's euclidean similarity ``max(0, 1 - d / tau)`` > 0.
 
     # ref: trackeval/datasets/_base_dataset.py:291-300 (_calculate_euclidean_similarity)
     """
-    i, j, dist = point_distance_pairs(frame_a, xy_a, frame_b, xy_b, radius=tau)
+    i, j, dist = point_distance_pairs(frame_a, xy_a, frame_b, xy_b, radius=tau, candidates=candidates)
     sim = np.maximum(0, 1 - dist / tau)
     keep = sim > 0
     return PairSet(i[keep], j[keep], sim[keep])

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdtrack.metrics.average_precision import pooled_ap
-from crowdtrack.metrics.similarity import same_frame_pairs
+from crowdtrack.metrics.similarity import Candidates, same_frame_pairs
 from crowdtrack.types import MotTable
 
 #: The toolkit's ``defaultIOUthr``: one distance threshold, in px.
@@ -86,6 +86,7 @@ def track_ap_sequence(
     distances: tuple[float, ...] = (TRACK_DISTANCE,),
     ratios: tuple[float, ...] = RATIO_THRESHOLDS,
     gt_frame_limit: int | None = None,
+    candidates: Candidates | None = None,
 ) -> TrackAPSequence:
     """True/false positives of one sequence's predicted tracks (``evaluateTrackA``, one video).
 
@@ -96,9 +97,16 @@ def track_ap_sequence(
         distances: distance thresholds in px (the paper: 25 only).
         ratios: matched-ratio thresholds.
         gt_frame_limit: ignore ground truth after this frame; the toolkit hard-codes 300.
+        candidates: same-frame (gt row, pred row) pairs holding every pair whose toolkit box
+            centres lie within ``max(distances)``; searched here when not given.
     """
     if gt_frame_limit is not None:
-        gt = gt.take(gt.frame <= gt_frame_limit)
+        keep = gt.frame <= gt_frame_limit
+        gt = gt.take(keep)
+        if candidates is not None:
+            new_row = np.cumsum(keep) - 1
+            ok = keep[candidates[0]]
+            candidates = (new_row[candidates[0][ok]], candidates[1][ok])
     # Ground-truth tracks in order of first appearance (frames ascending, file order inside).
     gt_ids, first, gt_inv = np.unique(gt.id, return_index=True, return_inverse=True)
     rank = np.empty(len(gt_ids), dtype=np.int64)
@@ -118,11 +126,15 @@ def track_ap_sequence(
     gt_len = np.bincount(gt_track, minlength=n_gt)
 
     tp = np.zeros((len(distances), len(ratios), n_pred), dtype=bool)
-    gi, pj = same_frame_pairs(gt.frame, _toolkit_centres(gt.box), pred.frame, _toolkit_centres(pred.box),
-                              radius=max(distances))
+    gt_centre, pred_centre = _toolkit_centres(gt.box), _toolkit_centres(pred.box)
+    if candidates is None:
+        candidates = same_frame_pairs(gt.frame, gt_centre, pred.frame, pred_centre, radius=max(distances))
+    gi, pj = candidates
+    d = pred_centre[pj] - gt_centre[gi]
+    dist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    near = dist <= max(distances)
+    gi, pj, dist = gi[near], pj[near], dist[near]
     if len(gi):
-        d = _toolkit_centres(pred.box)[pj] - _toolkit_centres(gt.box)[gi]
-        dist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         key = pred_track[pj] * n_gt + gt_track[gi]
         keys, inv = np.unique(key, return_inverse=True)
         m, n = keys // n_gt, keys % n_gt

@@ -184,3 +184,16 @@ def test_motmetrics_agrees_at_threshold_half(shared_gt: Path) -> None:
     # validity, TrackEval by its 1000 bonus); the identity matching is the same problem in both.
     assert abs(ours.FP - int(summary["num_false_positives"].iloc[0])) <= 1
     assert ours_id.IDF1 == pytest.approx(float(summary["idf1"].iloc[0]), abs=1e-12)
+
+
+def test_track_ap_frame_limit_matches_literal_port(shared_gt: Path) -> None:
+    """The toolkit's hard-coded frame limit drops later ground truth but keeps every prediction."""
+    from crowdtrack.metrics.evaluate import EvalConfig
+
+    g = read_gt_sequence(shared_gt / "dronecrowd", "103")
+    gt = g.table.take(g.table.frame <= 80)
+    pred = perturb_tracks(gt, 80, PerturbConfig(false_track_ratio=0.3), np.random.default_rng(2))
+    config = EvalConfig(tap_gt_frame_limit=40)
+    res = combine([evaluate_sequence("103", gt, pred, 80, config)], config)
+    want = literal.track_ap([(gt.take(gt.frame <= 40), pred)], 25.0, 0.10)
+    assert res.track_ap.at(25.0, 0.10) == pytest.approx(want, abs=1e-9)
