@@ -21,7 +21,7 @@ import itertools
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from crowdtrack._arrays import unique_ints
@@ -38,7 +38,11 @@ def pair_components(gt_row: np.ndarray, pred_row: np.ndarray) -> np.ndarray:
     g, n_g = _compact(gt_row)
     k, n_k = _compact(pred_row)
     n = n_g + n_k
-    graph = coo_matrix((np.ones(len(g)), (g, k + n_g)), shape=(n, n))
+    order = np.argsort(g, kind="stable")  # usually sorted already: pairs come sorted by gt row
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indptr[1:n_g + 1] = np.cumsum(np.bincount(g, minlength=n_g))
+    indptr[n_g + 1:] = len(g)
+    graph = csr_matrix((np.ones(len(g)), (k[order] + n_g).astype(np.int64), indptr), shape=(n, n))
     _, label = connected_components(graph, directed=False)
     used = np.zeros(n, dtype=bool)
     used[label[g]] = True
@@ -79,6 +83,7 @@ def max_score_matching(
     score: np.ndarray,
     gt_frame: np.ndarray,
     pred_frame: np.ndarray,
+    tie_key: np.ndarray | None = None,
 ) -> np.ndarray:
     """Which pairs a per-frame ``linear_sum_assignment(-score)`` keeps.
 
@@ -87,6 +92,8 @@ def max_score_matching(
             component must be given whole (all its pairs).
         score: (P,) positive scores.
         gt_frame, pred_frame: frame of every ground-truth / predicted row (rows sorted by frame).
+        tie_key: values whose repetition inside a component can make two assignments equal
+            (default: the scores themselves; CLEAR passes the similarity, see clear.py).
 
     Returns:
         (P,) bool, True for the pairs of the optimal assignment.
@@ -100,7 +107,7 @@ def max_score_matching(
         return matched
     comp = pair_components(gt_row, pred_row)
     n_comp = int(comp.max()) + 1
-    tied = repeated_value_groups(comp, score, n_comp)
+    tied = repeated_value_groups(comp, score if tie_key is None else tie_key, n_comp)
     in_dense = np.zeros(len(score), dtype=bool)
     if tied.any():
         pair_frame = gt_frame[gt_row]
@@ -146,15 +153,16 @@ def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) ->
     idx = np.flatnonzero(mask)
     if len(idx) == 0:
         return idx
-    idx = idx[np.lexsort((-value[idx], group[idx]))]
-    first = np.ones(len(idx), dtype=bool)
-    first[1:] = group[idx][1:] != group[idx][:-1]
-    return idx[first]
+    best = np.full(int(group[idx].max()) + 1, -np.inf)
+    np.maximum.at(best, group[idx], value[idx])
+    return idx[value[idx] == best[group[idx]]]  # one per group: scores in a group are distinct here
 
 
 def local_index(group: np.ndarray, node: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rank of each pair's node among the distinct nodes of its group, and the group sizes."""
-    order = np.lexsort((node, group))
+    if len(group) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    order = np.argsort(group * (int(node.max()) + 1) + node)
     g, n = group[order], node[order]
     new_group = np.concatenate([[True], g[1:] != g[:-1]])
     new_node = new_group | np.concatenate([[True], n[1:] != n[:-1]])
@@ -190,11 +198,30 @@ def _solve_components(
             sel = of_size[slot]
             _solve_small(matched, k, idx[sel], (np.cumsum(of_size) - 1)[slot[sel]], r_local[sel], c_local[sel],
                          int(of_size.sum()), score)
-    bounds = np.flatnonzero(first)
-    stops = np.append(bounds[1:], len(idx))
-    for i in np.flatnonzero(size > SMALL_COMPONENT).tolist():
-        s, e = int(bounds[i]), int(stops[i])
-        _solve_block(matched, idx[s:e], r_local[s:e], c_local[s:e], (int(n_rows[i]), int(n_cols[i])), score)
+    large = size > SMALL_COMPONENT
+    if large.any():
+        sel = large[slot]
+        _solve_large(matched, idx[sel], (np.cumsum(large) - 1)[slot[sel]], r_local[sel], c_local[sel],
+                     n_rows[large], n_cols[large], score)
+
+
+def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np.ndarray, c: np.ndarray,
+                 n_rows: np.ndarray, n_cols: np.ndarray, score: np.ndarray) -> None:
+    """scipy on each large component; all matrices are filled at once in one flat buffer."""
+    cells = n_rows * n_cols
+    offset = np.concatenate([[0], np.cumsum(cells)])
+    flat = offset[comp] + r * n_cols[comp] + c
+    dense = np.zeros(int(offset[-1]))
+    dense[flat] = -score[pairs]
+    pair_at = np.full(int(offset[-1]), -1, dtype=np.int64)
+    pair_at[flat] = pairs
+    chosen = []
+    for lo, hi, nr, nc in zip(offset[:-1].tolist(), offset[1:].tolist(), n_rows.tolist(), n_cols.tolist(),
+                              strict=True):
+        rows, cols = linear_sum_assignment(dense[lo:hi].reshape(nr, nc))
+        chosen.append(pair_at[lo:hi].reshape(nr, nc)[rows, cols])
+    found = np.concatenate(chosen)
+    matched[found[found >= 0]] = True
 
 
 def _solve_small(matched: np.ndarray, k: int, pairs: np.ndarray, comp: np.ndarray, r: np.ndarray, c: np.ndarray,

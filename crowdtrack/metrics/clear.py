@@ -34,6 +34,21 @@ from crowdtrack.metrics.similarity import EPS, PairSet
 CONTINUATION_BONUS = 1000.0
 
 
+def _tie_key(sim: np.ndarray, score: np.ndarray, index: _EdgeIndex) -> np.ndarray:
+    """What must repeat for two CLEAR assignments to score the same.
+
+    A score is ``1000 * bonus + IoU``. Two assignments of a component tie only with the same
+    number of bonuses and the same IoU sum (IoU sums stay below 1000 for components of fewer
+    than 1000 rows), so a repeated non-zero IoU is the sign of a possible tie. The pairs of zero
+    IoU (continuations that no longer overlap) all score exactly 1000 but cannot be exchanged for
+    one another: each row has one continuation and each prediction continues one row. They get
+    keys that never repeat. In frames of 1000 people or more the scores themselves are the keys.
+    """
+    if not index.small_frames:
+        return score
+    return np.where(sim > 0, sim, -1.0 - np.arange(len(sim)))
+
+
 @dataclass(frozen=True, slots=True)
 class ClearResult:
     """CLEAR counts of one sequence (or summed over sequences) and the scores derived from them."""
@@ -140,6 +155,7 @@ class _EdgeIndex:
         self.comp_of_pred = np.full(len(data.pred), -1)
         self.comp_of_pred[k] = self.comp
         self.frame_start = np.searchsorted(data.gt.frame[g], np.arange(data.num_frames + 2))
+        self.small_frames = len(data.gt) == 0 or int(np.bincount(data.gt.frame).max()) < CONTINUATION_BONUS
         # Each component's pairs as a small matrix: local row / column of every pair (by_comp order).
         self.local_row, self.n_rows = local_index(self.comp[self.by_comp], g[self.by_comp])
         self.local_col, self.n_cols = local_index(self.comp[self.by_comp], k[self.by_comp])
@@ -248,7 +264,7 @@ def _solve_component(index: _EdgeIndex, comp: int, cont: np.ndarray
     e = index.by_comp[lo:hi]
     g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
     score = CONTINUATION_BONUS * (cont[g] == k) + s
-    if len(np.unique(score)) < len(score):
+    if len(np.unique(s if index.small_frames else score)) < len(s):  # base pairs: every IoU > 0
         return None
     r, c = index.local_row[lo:hi], index.local_col[lo:hi]
     shape = (int(index.n_rows[comp]), int(index.n_cols[comp]))
@@ -291,8 +307,10 @@ def _solve_groups(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, old: 
     s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
     score = CONTINUATION_BONUS * (cont[g] == k) + s
     group = _lookup(root, index.row_node(g))
-    if len(g) and repeated_value_groups(np.unique(group, return_inverse=True)[1], score, len(chosen)).any():
-        return False
+    if len(g):
+        local_group = np.unique(group, return_inverse=True)[1]
+        if repeated_value_groups(local_group, _tie_key(s, score, index), len(chosen)).any():
+            return False
     lone = nodes[(nodes >= index.n_comp) & (nodes < index.n_comp + index.n_gt)] - index.n_comp
     rows = unique_ints(np.concatenate([g, lone]))
     ok = solve_groups(group, g, k, score) & (score > 0 + EPS)
@@ -390,7 +408,7 @@ def _solve(index: _EdgeIndex, comps: np.ndarray, frames: np.ndarray, cont: np.nd
         s = np.concatenate([s, np.zeros(len(extra))])
         bonus = np.concatenate([bonus, np.ones(len(extra), dtype=bool)])
     score = CONTINUATION_BONUS * bonus + s  # ref: trackeval/metrics/clear.py:70-72
-    chosen = max_score_matching(g, k, score, data.gt.frame, data.pred.frame)
+    chosen = max_score_matching(g, k, score, data.gt.frame, data.pred.frame, tie_key=_tie_key(s, score, index))
     chosen &= score > 0 + EPS  # ref: trackeval/metrics/clear.py:76
     rows = unique_ints(np.concatenate([g, frame_rows]))
     before = match[rows].copy()
