@@ -15,7 +15,6 @@ the sequence length, a non-integer frame or id, and the same id twice in one fra
 from __future__ import annotations
 
 import re
-import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -102,28 +101,20 @@ def _split(line: str, comma: bool) -> list[str]:
 
 
 def _parse_fast(numbered: list[tuple[int, str]], comma: bool) -> _Parsed | None:
-    """Parse files whose lines all have the same column count in one numpy call."""
-    first = _split(numbered[0][1], comma)
-    ncol = len(first)
-    if ncol < MIN_COLUMNS:
+    """Parse clean files (the same columns on every line, all numbers) with numpy's C reader.
+
+    Anything it cannot take (a bad token, a changing column count, too few columns) returns
+    None, and the line-by-line parser then names the first bad line.
+    """
+    try:
+        values = np.loadtxt((ln for _, ln in numbered), delimiter="," if comma else None,
+                            usecols=range(MIN_COLUMNS), ndmin=2, dtype=np.float64, comments=None)
+    except (ValueError, IndexError):
         return None
-    if comma and any(ln.count(",") != ncol - 1 for _, ln in numbered):
+    if len(values) != len(numbered):
         return None
-    if not comma and any(len(ln.split()) != ncol for _, ln in numbered):
-        return None
-    joined = ",".join(ln.replace(" ", "").replace("\t", "") for _, ln in numbered) if comma else " ".join(
-        ln for _, ln in numbered)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        try:
-            flat = np.fromstring(joined, dtype=np.float64, sep="," if comma else " ")
-        except ValueError:  # a token that is not a number: the line-by-line parser names it
-            return None
-    if flat.size != ncol * len(numbered):
-        return None
-    values = flat.reshape(len(numbered), ncol)[:, :MIN_COLUMNS]
     lines = np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered))
-    return _Parsed(np.ascontiguousarray(values), lines)
+    return _Parsed(values, lines)
 
 
 def _parse_slow(numbered: list[tuple[int, str]], comma: bool, path: Path) -> _Parsed:
