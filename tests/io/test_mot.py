@@ -52,6 +52,7 @@ def test_accepted_dialects(tmp_path: Path, text: str) -> None:
         pytest.param("1,1,0,0,20,20,1\n\n1,1,3,0,20,20,1\n", "twice", 3, id="duplicate"),
         pytest.param("1.5,1,0,0,20,20,1\n", "not an integer", 1, id="fractional-frame"),
         pytest.param("1,-3,0,0,20,20,1\n", "id must be", 1, id="negative-id"),
+        pytest.param("1,1,0,0,20,20,1\n1,2,0,0,20,20,1 # note\n", "not a number", 2, id="no-comments"),
     ],
 )
 def test_bad_lines_are_named(tmp_path: Path, text: str, message: str, line: int) -> None:
