@@ -77,22 +77,24 @@ def same_frame_pairs(
     key_a = ((frame_a - f0) * ny + cell_a[:, 1] + 1) * nx + cell_a[:, 0] + 1
     order_a = np.argsort(key_a, kind="stable")
     sorted_a = key_a[order_a]
-    base_b = ((frame_b - f0) * ny + cell_b[:, 1] + 1) * nx + cell_b[:, 0] + 1
+    key_b = ((frame_b - f0) * ny + cell_b[:, 1] + 1) * nx + cell_b[:, 0] + 1
+    order_b = np.argsort(key_b, kind="stable")
+    sorted_b = key_b[order_b]  # sorted queries make the searches cache-friendly
     found_i, found_j = [], []
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
-            q = base_b + dy * nx + dx
+            q = sorted_b + (dy * nx + dx)
             start = np.searchsorted(sorted_a, q, side="left")
             stop = np.searchsorted(sorted_a, q, side="right")
             hit = np.flatnonzero(stop > start)
             found_i.append(order_a[concat_ranges(start[hit], stop[hit])])
-            found_j.append(np.repeat(hit, (stop - start)[hit]))
+            found_j.append(np.repeat(order_b[hit], (stop - start)[hit]))
     i, j = np.concatenate(found_i), np.concatenate(found_j)
     d = np.abs(xy_a[i] - xy_b[j])
-    near = np.max(d, axis=1) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    near = np.maximum(d[:, 0], d[:, 1]) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
     keep = near <= radius
     i, j = i[keep], j[keep]
-    order = np.lexsort((j, i))
+    order = np.argsort(i * len(frame_b) + j)
     return i[order], j[order]
 
 
