@@ -25,7 +25,6 @@ from crowdtrack.metrics.assign import (
     max_score_matching,
     pair_components,
     repeated_value_groups,
-    solve_groups,
 )
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
@@ -238,18 +237,38 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
 
 def _solve_frame_part(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, old: np.ndarray, cont: np.ndarray,
                       zero_continuation: bool, match: np.ndarray, match_sim: np.ndarray) -> bool:
-    """Re-solve the part of one frame that ``diff`` touches; False (nothing changed) on a possible tie."""
+    """Re-solve, in one frame, the groups that hold a row whose continuation changed.
+
+    A group is a connected component of the frame's pairs, joined to others by the frame's
+    continuations that no longer overlap. The groups of the rows in ``diff`` and of their old and
+    new continuing predictions are re-solved, each on its own small matrix. Returns False,
+    changing nothing, when a group may hold a tie: the caller then solves the whole frame as
+    TrackEval does.
+    """
+    extra = np.zeros(0, np.int64)
     if zero_continuation:
-        c = cont[rows_t]
-        if not index.is_pair(rows_t[c >= 0], c[c >= 0]).all():  # continuations join components
-            return _solve_groups(index, rows_t, diff, old, cont, zero_continuation, match, match_sim)
-    comps = np.concatenate([index.comp_of_row[diff], index.comp_of_pred[old[old >= 0]]])
-    comps = unique_ints(comps[comps >= 0])
-    solutions = [_solve_component(index, c, cont) for c in comps.tolist()]
-    if any(sol is None for sol in solutions):
-        return False
-    match[diff[index.comp_of_row[diff] < 0]] = -1  # a row without pairs cannot be matched
-    for rows, matched_rows, matched_cols, sims in solutions:  # type: ignore[misc]
+        extra = rows_t[cont[rows_t] >= 0]
+        extra = extra[~index.is_pair(extra, cont[extra])]
+    extra_node = index.row_node(extra)
+    root = _join(extra_node, index.pred_node(cont[extra]))
+    new = cont[diff]
+    seeds = np.concatenate([index.row_node(diff), index.pred_node(old[old >= 0]), index.pred_node(new[new >= 0])])
+    groups: dict[int, set[int]] = {}
+    for n in seeds.tolist():
+        r = root.get(n, n)
+        groups[r] = {r}
+    for node, r in root.items():
+        if r in groups:
+            groups[r].add(node)
+    extra_root = _lookup(root, extra_node)
+    solutions = []
+    for r, members in groups.items():
+        nodes = np.fromiter(members, dtype=np.int64, count=len(members))
+        solution = _solve_group(index, nodes, extra[extra_root == r], cont)
+        if solution is None:
+            return False
+        solutions.append(solution)
+    for rows, matched_rows, matched_cols, sims in solutions:
         match[rows] = -1
         match_sim[rows] = 0.0
         match[matched_rows] = matched_cols
@@ -257,68 +276,44 @@ def _solve_frame_part(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, o
     return True
 
 
-def _solve_component(index: _EdgeIndex, comp: int, cont: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """One component on its small matrix, with the current bonuses (None on repeated scores)."""
-    lo, hi = index.comp_start[comp], index.comp_start[comp + 1]
-    e = index.by_comp[lo:hi]
-    g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
+def _solve_group(index: _EdgeIndex, nodes: np.ndarray, extras: np.ndarray, cont: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """One group on its small matrix, with the current bonuses (None on a possible tie).
+
+    Returns the group's ground-truth rows, and the matched rows, predictions and IoUs.
+    """
+    comps = nodes[nodes < index.n_comp]
+    lone = nodes[(nodes >= index.n_comp) & (nodes < index.n_comp + index.n_gt)] - index.n_comp
+    if len(comps) == 1 and len(extras) == 0:  # the common case: the component's own small matrix
+        lo, hi = index.comp_start[comps[0]], index.comp_start[comps[0] + 1]
+        e = index.by_comp[lo:hi]
+        g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
+        r, c = index.local_row[lo:hi], index.local_col[lo:hi]
+        shape = (int(index.n_rows[comps[0]]), int(index.n_cols[comps[0]]))
+        rows = g
+    else:
+        e = index.by_comp[concat_ranges(index.comp_start[comps], index.comp_start[comps + 1])]
+        g = np.concatenate([index.base.gt_row[e], extras])
+        k = np.concatenate([index.base.pred_row[e], cont[extras]])
+        s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
+        rows = np.concatenate([g, lone])
+        if len(g) == 0:
+            return rows, g, k, s
+        _, r = np.unique(g, return_inverse=True)
+        _, c = np.unique(k, return_inverse=True)
+        shape = (int(r.max()) + 1, int(c.max()) + 1)
     score = CONTINUATION_BONUS * (cont[g] == k) + s
-    if len(np.unique(s if index.small_frames else score)) < len(s):  # base pairs: every IoU > 0
+    if len(np.unique(_tie_key(s, score, index))) < len(s):
         return None
-    r, c = index.local_row[lo:hi], index.local_col[lo:hi]
-    shape = (int(index.n_rows[comp]), int(index.n_cols[comp]))
     dense = np.zeros(shape)
     dense[r, c] = score
     at = np.full(shape, -1)
-    at[r, c] = np.arange(hi - lo)
+    at[r, c] = np.arange(len(g))
     rr, cc = linear_sum_assignment(-dense)
     chosen = at[rr, cc]
     chosen = chosen[chosen >= 0]
     chosen = chosen[score[chosen] > 0 + EPS]
-    return g, g[chosen], k[chosen], s[chosen]
-
-
-def _solve_groups(index: _EdgeIndex, rows_t: np.ndarray, diff: np.ndarray, old: np.ndarray, cont: np.ndarray,
-                  zero_continuation: bool, match: np.ndarray, match_sim: np.ndarray) -> bool:
-    """Re-solve, in one frame, the groups that hold a row whose continuation changed.
-
-    A group is a connected component of the frame's pairs, joined to others by the frame's
-    non-overlapping continuations. The groups of the rows in ``diff`` and of their old and new
-    continuing predictions are re-solved. Returns False, changing nothing, when such a group
-    holds two equal scores (a possible tie): the caller then solves the whole frame as TrackEval
-    does.
-    """
-    extra_rows = np.zeros(0, np.int64)
-    if zero_continuation:
-        extra_rows = rows_t[cont[rows_t] >= 0]
-        extra_rows = extra_rows[~index.is_pair(extra_rows, cont[extra_rows])]
-    root = _join(index.row_node(extra_rows), index.pred_node(cont[extra_rows]))
-    seeds = np.concatenate([index.row_node(diff), index.pred_node(old[old >= 0]),
-                            index.pred_node(cont[diff][cont[diff] >= 0])])
-    chosen = {root.get(n, n) for n in seeds.tolist()}
-    nodes = np.array(sorted(chosen | {n for n, r in root.items() if r in chosen}), dtype=np.int64)
-    extras = extra_rows[np.isin(_lookup(root, index.row_node(extra_rows)), list(chosen))]
-
-    comps = nodes[nodes < index.n_comp]
-    e = index.by_comp[concat_ranges(index.comp_start[comps], index.comp_start[comps + 1])]
-    g = np.concatenate([index.base.gt_row[e], extras])
-    k = np.concatenate([index.base.pred_row[e], cont[extras]])
-    s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
-    score = CONTINUATION_BONUS * (cont[g] == k) + s
-    group = _lookup(root, index.row_node(g))
-    if len(g):
-        local_group = np.unique(group, return_inverse=True)[1]
-        if repeated_value_groups(local_group, _tie_key(s, score, index), len(chosen)).any():
-            return False
-    lone = nodes[(nodes >= index.n_comp) & (nodes < index.n_comp + index.n_gt)] - index.n_comp
-    rows = unique_ints(np.concatenate([g, lone]))
-    ok = solve_groups(group, g, k, score) & (score > 0 + EPS)
-    match[rows] = -1
-    match_sim[rows] = 0.0
-    match[g[ok]] = k[ok]
-    match_sim[g[ok]] = s[ok]
-    return True
+    return rows, g[chosen], k[chosen], s[chosen]
 
 
 def _lookup(root: dict[int, int], nodes: np.ndarray) -> np.ndarray:
