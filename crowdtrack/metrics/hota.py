@@ -120,20 +120,20 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
 
     matched = max_score_matching(g, k, score, data.gt.frame, data.pred.frame)
     m_sim, m_key = sim[matched], key[matched]
-    tp = np.zeros(n_alpha)
-    loca = np.zeros(n_alpha)
-    ass_a, ass_re, ass_pr = np.zeros(n_alpha), np.zeros(n_alpha), np.zeros(n_alpha)
-    for a, alpha in enumerate(ALPHAS):  # ref: trackeval/metrics/hota.py:96-120
-        ok = m_sim >= alpha - EPS
-        tp[a] = np.count_nonzero(ok)
-        loca[a] = m_sim[ok].sum()
-        mk, mc = np.unique(m_key[ok], return_counts=True)
-        mc = mc.astype(float)
-        gc, tc = gt_count[mk // data.num_pred_ids], trk_count[mk % data.num_pred_ids]
-        denom_tp = np.maximum(1, tp[a])
-        ass_a[a] = np.sum(mc * (mc / np.maximum(1, gc + tc - mc))) / denom_tp
-        ass_re[a] = np.sum(mc * (mc / np.maximum(1, gc))) / denom_tp
-        ass_pr[a] = np.sum(mc * (mc / np.maximum(1, tc))) / denom_tp
+    # ref: trackeval/metrics/hota.py:96-120. A matched pair is a TP at every alpha <= sim + eps;
+    # the thresholds are nested, so per-alpha match counts are reverse cumulative sums.
+    passes = np.searchsorted(ALPHAS - EPS, m_sim, side="right")  # number of alphas the pair passes
+    keys, inv = np.unique(m_key, return_inverse=True)
+    hist = np.bincount(inv * (n_alpha + 1) + passes, minlength=len(keys) * (n_alpha + 1))
+    mc = np.cumsum(hist.reshape(len(keys), n_alpha + 1)[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(float)
+    tp = mc.sum(axis=0)
+    loca = np.array([m_sim[passes > a].sum() for a in range(n_alpha)])
+    gc = gt_count[keys // data.num_pred_ids][:, None]
+    tc = trk_count[keys % data.num_pred_ids][:, None]
+    denom_tp = np.maximum(1, tp)
+    ass_a = np.sum(mc * (mc / np.maximum(1, gc + tc - mc)), axis=0) / denom_tp
+    ass_re = np.sum(mc * (mc / np.maximum(1, gc)), axis=0) / denom_tp
+    ass_pr = np.sum(mc * (mc / np.maximum(1, tc)), axis=0) / denom_tp
     loca = np.maximum(1e-10, loca) / np.maximum(1e-10, tp)
     ass = {"AssA": ass_a, "AssRe": ass_re, "AssPr": ass_pr}
     return _final(tp, n_gt - tp, n_pred - tp, ass, loca)
@@ -155,21 +155,21 @@ def _frame_sums(data: SequenceData, pairs: PairSet) -> tuple[np.ndarray, np.ndar
     height = (gt_start[frame + 1] - gt_start[frame])
 
     per_row = np.bincount(g, minlength=n_gt)
-    redo_row = per_row[g] >= 3
-    for n in np.unique(width[redo_row]):
-        sel = redo_row & (width == n)
-        rows, r_inv = np.unique(g[sel], return_inverse=True)
-        dense = np.zeros((len(rows), int(n)))
-        dense[r_inv, k[sel] - pred_start[frame[sel]]] = sim[sel]
+    redo = np.flatnonzero(per_row[g] >= 3)
+    redo = redo[np.argsort(width[redo], kind="stable")]  # grouped by width, pair order kept
+    for part in np.split(redo, np.flatnonzero(np.diff(width[redo])) + 1) if len(redo) else []:
+        rows, r_inv = np.unique(g[part], return_inverse=True)
+        dense = np.zeros((len(rows), int(width[part[0]])))
+        dense[r_inv, k[part] - pred_start[frame[part]]] = sim[part]
         row_sum[rows] = dense.sum(1)
 
     per_col = np.bincount(k, minlength=n_pred)
-    redo_col = (per_col[k] >= 3) & (width == 1)  # a (R, 1) matrix is summed pairwise
-    for col in np.unique(k[redo_col]):
-        sel = redo_col & (k == col)
-        dense = np.zeros(int(height[sel][0]))
-        dense[g[sel] - gt_start[frame[sel]]] = sim[sel]
-        col_sum[col] = dense.sum()
+    redo = np.flatnonzero((per_col[k] >= 3) & (width == 1))  # a (R, 1) matrix is summed pairwise
+    redo = redo[np.argsort(k[redo], kind="stable")]
+    for part in np.split(redo, np.flatnonzero(np.diff(k[redo])) + 1) if len(redo) else []:
+        dense = np.zeros(int(height[part[0]]))
+        dense[g[part] - gt_start[frame[part]]] = sim[part]
+        col_sum[k[part[0]]] = dense.sum()
     return row_sum, col_sum
 
 
