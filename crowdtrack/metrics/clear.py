@@ -210,7 +210,14 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
     _solve(index, all_comps, no_frames, cont, zero_continuation, data, gt_start, match, match_sim)
     cont = continuation.all_rows(match)
     extra_frames = continuation.frames_with_extra(cont, np.arange(n_gt))
-    _solve(index, all_comps, extra_frames, cont, zero_continuation, data, gt_start, match, match_sim)
+    # Bonuses that fall on pairs the first solve matched keep its (unique) optimum optimal: only
+    # components with a bonus elsewhere, frames with non-overlapping continuations and frames
+    # where ties are possible need the second solve.
+    upset = np.flatnonzero((cont >= 0) & (match != cont))
+    comps = unique_ints(index.comp_of_row[upset][index.comp_of_row[upset] >= 0])
+    tie_frames = np.flatnonzero(index.tie_frame)
+    _solve(index, comps, unique_ints(np.concatenate([extra_frames, tie_frames])), cont, zero_continuation, data,
+           gt_start, match, match_sim)
     tie_seen = np.zeros(data.num_frames + 2, dtype=bool)  # frames whose optimum may not be unique
     tie_seen[extra_frames] = True
     for prev, t in zip(processed[:-1].tolist(), processed[1:].tolist(), strict=True):
