@@ -81,16 +81,32 @@ def read_mot(
 
 
 def _parse_text(text: str, path: Path) -> _Parsed:
-    """Parse all lines: a fast vectorised path for clean files, a line-by-line one otherwise."""
+    """Parse all lines: numpy's C reader for clean files, a line-by-line parser otherwise."""
     lines = text.splitlines()
+    if lines and all(ln.strip() for ln in lines):  # no blank line: row i is line i + 1
+        values = _load(lines, "," in lines[0])
+        if values is not None:
+            return _Parsed(values, np.arange(1, len(values) + 1))
     numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
     if not numbered:
         return _Parsed(np.zeros((0, MIN_COLUMNS)), np.zeros(0, dtype=np.int64))
     comma = "," in numbered[0][1]
-    fast = _parse_fast(numbered, comma)
-    if fast is not None:
-        return fast
+    values = _load([ln for _, ln in numbered], comma)
+    if values is not None and len(values) == len(numbered):
+        return _Parsed(values, np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered)))
     return _parse_slow(numbered, comma, path)
+
+
+def _load(lines: list[str], comma: bool) -> np.ndarray | None:
+    """numpy's C reader on clean input (the same columns on every line, all numbers), else None.
+
+    None sends the file to the line-by-line parser, which names the first bad line.
+    """
+    try:
+        return np.loadtxt(lines, delimiter="," if comma else None, usecols=range(MIN_COLUMNS), ndmin=2,
+                          dtype=np.float64, comments=None)
+    except (ValueError, IndexError):
+        return None
 
 
 def _split(line: str, comma: bool) -> list[str]:
@@ -98,23 +114,6 @@ def _split(line: str, comma: bool) -> list[str]:
     if fields and fields[-1] == "":
         fields = fields[:-1]  # one trailing delimiter is allowed, as in TrackEval
     return fields
-
-
-def _parse_fast(numbered: list[tuple[int, str]], comma: bool) -> _Parsed | None:
-    """Parse clean files (the same columns on every line, all numbers) with numpy's C reader.
-
-    Anything it cannot take (a bad token, a changing column count, too few columns) returns
-    None, and the line-by-line parser then names the first bad line.
-    """
-    try:
-        values = np.loadtxt((ln for _, ln in numbered), delimiter="," if comma else None,
-                            usecols=range(MIN_COLUMNS), ndmin=2, dtype=np.float64, comments=None)
-    except (ValueError, IndexError):
-        return None
-    if len(values) != len(numbered):
-        return None
-    lines = np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered))
-    return _Parsed(values, lines)
 
 
 def _parse_slow(numbered: list[tuple[int, str]], comma: bool, path: Path) -> _Parsed:
