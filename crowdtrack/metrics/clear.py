@@ -158,6 +158,15 @@ class _EdgeIndex:
         # Each component's pairs as a small matrix: local row / column of every pair (by_comp order).
         self.local_row, self.n_rows = local_index(self.comp[self.by_comp], g[self.by_comp])
         self.local_col, self.n_cols = local_index(self.comp[self.by_comp], k[self.by_comp])
+        # ... and those matrices themselves, flat: minus the IoU per cell, and the pair in each cell.
+        self.cell_start = np.concatenate([[0], np.cumsum(self.n_rows * self.n_cols)])
+        comp_sorted = self.comp[self.by_comp]
+        self.cell_of_pair = self.local_row * self.n_cols[comp_sorted] + self.local_col  # within its component
+        flat = self.cell_start[comp_sorted] + self.cell_of_pair
+        self.neg_sim_cells = np.zeros(int(self.cell_start[-1]))
+        self.neg_sim_cells[flat] = -s[self.by_comp]
+        self.pair_of_cell = np.full(int(self.cell_start[-1]), -1, dtype=np.int64)
+        self.pair_of_cell[flat] = np.arange(len(flat)) - np.repeat(self.comp_start[:-1], np.diff(self.comp_start))
         # Frames where an assignment tie is possible are always solved whole (see assign.py).
         tied = repeated_value_groups(self.comp, s, n_comp)
         self.tie_frame = np.zeros(data.num_frames + 2, dtype=bool)
@@ -291,24 +300,18 @@ def _solve_group(index: _EdgeIndex, nodes: np.ndarray, extras: np.ndarray, cont:
     """
     comps = nodes[nodes < index.n_comp]
     lone = nodes[(nodes >= index.n_comp) & (nodes < index.n_comp + index.n_gt)] - index.n_comp
-    if len(comps) == 1 and len(extras) == 0:  # the common case: the component's own small matrix
-        lo, hi = index.comp_start[comps[0]], index.comp_start[comps[0] + 1]
-        e = index.by_comp[lo:hi]
-        g, k, s = index.base.gt_row[e], index.base.pred_row[e], index.base.sim[e]
-        r, c = index.local_row[lo:hi], index.local_col[lo:hi]
-        shape = (int(index.n_rows[comps[0]]), int(index.n_cols[comps[0]]))
-        rows = g
-    else:
-        e = index.by_comp[concat_ranges(index.comp_start[comps], index.comp_start[comps + 1])]
-        g = np.concatenate([index.base.gt_row[e], extras])
-        k = np.concatenate([index.base.pred_row[e], cont[extras]])
-        s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
-        rows = np.concatenate([g, lone])
-        if len(g) == 0:
-            return rows, g, k, s
-        _, r = np.unique(g, return_inverse=True)
-        _, c = np.unique(k, return_inverse=True)
-        shape = (int(r.max()) + 1, int(c.max()) + 1)
+    if len(comps) == 1 and len(extras) == 0 and index.small_frames:
+        return _solve_component(index, int(comps[0]), cont)
+    e = index.by_comp[concat_ranges(index.comp_start[comps], index.comp_start[comps + 1])]
+    g = np.concatenate([index.base.gt_row[e], extras])
+    k = np.concatenate([index.base.pred_row[e], cont[extras]])
+    s = np.concatenate([index.base.sim[e], np.zeros(len(extras))])
+    rows = np.concatenate([g, lone])
+    if len(g) == 0:
+        return rows, g, k, s
+    _, r = np.unique(g, return_inverse=True)
+    _, c = np.unique(k, return_inverse=True)
+    shape = (int(r.max()) + 1, int(c.max()) + 1)
     score = CONTINUATION_BONUS * (cont[g] == k) + s
     if len(np.unique(_tie_key(s, score, index))) < len(s):
         return None
@@ -321,6 +324,27 @@ def _solve_group(index: _EdgeIndex, nodes: np.ndarray, extras: np.ndarray, cont:
     chosen = chosen[chosen >= 0]
     chosen = chosen[score[chosen] > 0 + EPS]
     return rows, g[chosen], k[chosen], s[chosen]
+
+
+def _solve_component(index: _EdgeIndex, comp: int, cont: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One component on its precomputed matrix, with the current bonuses.
+
+    Its IoUs are distinct (frames where they are not are solved whole), so its optimum is unique.
+    """
+    lo, hi = index.comp_start[comp], index.comp_start[comp + 1]
+    e = index.by_comp[lo:hi]
+    g, k = index.base.gt_row[e], index.base.pred_row[e]
+    shape = (int(index.n_rows[comp]), int(index.n_cols[comp]))
+    cells = slice(index.cell_start[comp], index.cell_start[comp] + shape[0] * shape[1])
+    cost = index.neg_sim_cells[cells].copy()
+    bonus = cont[g] == k
+    cost[index.cell_of_pair[lo:hi][bonus]] -= CONTINUATION_BONUS
+    rr, cc = linear_sum_assignment(cost.reshape(shape))
+    chosen = index.pair_of_cell[cells].reshape(shape)[rr, cc]
+    chosen = chosen[chosen >= 0]
+    chosen = chosen[-cost[index.cell_of_pair[lo:hi][chosen]] > 0 + EPS]
+    return g, g[chosen], k[chosen], index.base.sim[e[chosen]]
 
 
 def _lookup(root: dict[int, int], nodes: np.ndarray) -> np.ndarray:
