@@ -37,6 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt/dronecrowd")
     parser.add_argument("--skip-trackeval", action="store_true")
+    parser.add_argument("--jobs", type=int, default=2, help="also time both tools with this many processes")
     args = parser.parse_args()
     names = list_gt_sequences(args.data)
     work = Path(tempfile.mkdtemp(prefix="ct-bench-"))
@@ -49,23 +50,29 @@ def main() -> None:
         n_gt, n_pred = n_gt + len(seq.table), n_pred + len(pred)
     print(f"{len(names)} sequences, {n_gt} ground-truth points, {n_pred} predicted points")
 
-    t0 = time.perf_counter()
-    result = evaluate_folders(args.data, work / "pred", config=EvalConfig())
-    ours = time.perf_counter() - t0
-    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    summary = result.summary()
-    print(f"crowdtrack (read + every metric): {ours:.2f} s, peak RSS {peak_mib:.0f} MiB")
+    summary = {}
+    ours = {}
+    for jobs in sorted({1, args.jobs}):
+        t0 = time.perf_counter()
+        result = evaluate_folders(args.data, work / "pred", config=EvalConfig(), jobs=jobs)
+        ours[jobs] = time.perf_counter() - t0
+        summary = result.summary()
+        peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"crowdtrack, {jobs} process(es) (read + every metric): {ours[jobs]:.2f} s, peak RSS {peak_mib:.0f} MiB")
     print(f"  HOTA {summary['HOTA']:.4f}  T-mAP {summary['T-mAP']:.2f}  IDSW {summary['IDSW']}")
     if args.skip_trackeval:
         return
     sys.path.insert(0, str(Path(__file__).parents[1]))
     from tests.helpers.reference import run_trackeval
 
-    t0 = time.perf_counter()
-    ref = run_trackeval(args.data, work / "pred", names, work)
-    theirs = time.perf_counter() - t0
+    for cores in sorted({1, args.jobs}):
+        t0 = time.perf_counter()
+        ref = run_trackeval(args.data, work / "pred", names, work, cores=cores)
+        theirs = time.perf_counter() - t0
+        print(f"TrackEval, {cores} process(es) (HOTA + CLEAR + Identity): {theirs:.2f} s "
+              f"-> crowdtrack is {theirs / ours[cores]:.1f}x faster at the same count, "
+              f"{theirs / min(ours.values()):.1f}x at its best")
     hota_ref = float(np.mean([ref[n]["HOTA(0)"] for n in names]))
-    print(f"TrackEval (HOTA + CLEAR + Identity): {theirs:.2f} s  -> crowdtrack is {theirs / ours:.1f}x faster")
     print(f"  TrackEval HOTA {hota_ref:.4f}, difference {abs(hota_ref - summary['HOTA']):.2e}")
 
 

@@ -30,6 +30,9 @@ class InputError(CrowdtrackError):
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {problem}")
 
+    def __reduce__(self) -> tuple[type, tuple[str, str, int | None]]:
+        return (InputError, (self.path, self.problem, self.line))  # so that it crosses process pools
+
 
 class ConfigError(CrowdtrackError):
     """A configuration value out of its valid range.
@@ -43,3 +46,6 @@ class ConfigError(CrowdtrackError):
         self.field = field
         self.problem = problem
         super().__init__(f"{field}: {problem}")
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return (ConfigError, (self.field, self.problem))

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.io.mot import write_mot
-from crowdtrack.io.sequences import iter_sequence_pairs, list_gt_sequences, read_gt_sequence
-from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, combine, evaluate_sequence
+from crowdtrack.io.sequences import (
+    iter_sequence_pairs,
+    list_gt_sequences,
+    read_gt_sequence,
+    read_sequence_pair,
+    sequence_plan,
+)
+from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, SequenceResult, combine, evaluate_sequence
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
 from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
 
@@ -22,15 +29,34 @@ def evaluate_folders(
     seqmap: str | Path | None = None,
     allow_missing: bool = False,
     config: EvalConfig = EvalConfig(),
+    jobs: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> CombinedResult:
-    """Evaluate a folder of prediction files against a folder of ground-truth sequences."""
-    results = []
-    for gt, pred in iter_sequence_pairs(gt_dir, pred_dir, seqmap=seqmap, allow_missing=allow_missing):
-        results.append(evaluate_sequence(gt.info.name, gt.table, pred, gt.info.length, config))
-        if progress is not None:
-            progress(gt.info.name)
+    """Evaluate a folder of prediction files against a folder of ground-truth sequences.
+
+    Args:
+        jobs: worker processes; sequences are independent, so each is read and scored whole in
+            one worker. Results come back in sequence-list order whatever the number of jobs.
+    """
+    if jobs < 1:
+        raise ConfigError("jobs", f"must be >= 1, got {jobs}")
+    plan = sequence_plan(gt_dir, pred_dir, seqmap=seqmap, allow_missing=allow_missing)
+    tasks = [(Path(gt_dir), name, path, config) for name, path in plan]
+    if jobs == 1 or len(tasks) == 1:
+        results = [_evaluate_task(t) for t in tasks]
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+            results = list(pool.map(_evaluate_task, tasks))
+    if progress is not None:
+        for r in results:
+            progress(r.name)
     return combine(results, config)
+
+
+def _evaluate_task(task: tuple[Path, str, Path | None, EvalConfig]) -> SequenceResult:
+    gt_dir, name, path, config = task
+    gt, pred = read_sequence_pair(gt_dir, name, path)
+    return evaluate_sequence(name, gt.table, pred, gt.info.length, config)
 
 
 def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: str | Path | None = None,

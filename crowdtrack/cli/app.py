@@ -48,6 +48,7 @@ def eval_command(
     allow_missing: Annotated[bool, typer.Option(help="Score a sequence with no prediction file as empty.")] = False,
     tap_grid: Annotated[bool, typer.Option(help="Also report T-AP over distances 1..25 px (JSON).")] = False,
     per_sequence: Annotated[bool, typer.Option(help="Print one row per sequence too.")] = False,
+    jobs: Annotated[int, typer.Option(help="Worker processes (sequences are scored in parallel).")] = 1,
 ) -> None:
     """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE)."""
     from crowdtrack.cli.report import eval_json, render_eval
@@ -57,7 +58,7 @@ def eval_command(
     _check_output(json_out)
     config = EvalConfig(tap_grid=tap_grid)
     try:
-        result = evaluate_folders(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config)
+        result = evaluate_folders(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs)
     except CrowdtrackError as err:
         _fail(err)
     render_eval(result, per_sequence=per_sequence)

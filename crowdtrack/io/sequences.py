@@ -151,6 +151,30 @@ def prediction_files(pred_dir: str | Path, names: list[str], *, allow_missing: b
     return files
 
 
+def sequence_plan(
+    gt_dir: str | Path, pred_dir: str | Path, *, seqmap: str | Path | None = None, allow_missing: bool = False
+) -> list[tuple[str, Path | None]]:
+    """The sequences to evaluate and their prediction files, checked before any work starts."""
+    names = list_gt_sequences(gt_dir, seqmap)
+    files = prediction_files(pred_dir, names, allow_missing=allow_missing)
+    return [(n, files[n]) for n in names]
+
+
+def read_sequence_pair(
+    gt_dir: str | Path, name: str, pred_path: Path | None, *, detections: bool = False
+) -> tuple[GroundTruthSequence, MotTable]:
+    """Ground truth of one sequence and its predictions (empty when there is no file).
+
+    With ``detections`` the file holds per-frame detections: ids are ignored (so a repeated id
+    in a frame is no error).
+    """
+    gt = read_gt_sequence(gt_dir, name)
+    if pred_path is None:
+        return gt, MotTable.empty()
+    what = "detection" if detections else "prediction"
+    return gt, read_mot(pred_path, num_frames=gt.info.length, what=what, unique_ids=not detections)
+
+
 def iter_sequence_pairs(
     gt_dir: str | Path,
     pred_dir: str | Path,
@@ -159,19 +183,6 @@ def iter_sequence_pairs(
     allow_missing: bool = False,
     detections: bool = False,
 ) -> Iterator[tuple[GroundTruthSequence, MotTable]]:
-    """Yield (ground truth, predictions) per sequence, after checking the whole set up front.
-
-    With ``detections`` the files are per-frame detections: ids are ignored (so a repeated id in
-    a frame is no error).
-    """
-    names = list_gt_sequences(gt_dir, seqmap)
-    files = prediction_files(pred_dir, names, allow_missing=allow_missing)
-    for n in names:
-        gt = read_gt_sequence(gt_dir, n)
-        path = files[n]
-        if path is None:
-            pred = MotTable.empty()
-        else:
-            pred = read_mot(path, num_frames=gt.info.length, what="detection" if detections else "prediction",
-                            unique_ids=not detections)
-        yield gt, pred
+    """Yield (ground truth, predictions) per sequence, after checking the whole set up front."""
+    for name, path in sequence_plan(gt_dir, pred_dir, seqmap=seqmap, allow_missing=allow_missing):
+        yield read_sequence_pair(gt_dir, name, path, detections=detections)

@@ -53,3 +53,19 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
     assert "dronecrowd-070.txt:2: id 1 appears twice in frame 1" in res.output
     res = runner.invoke(app, ["eval", "--gt", str(tmp_path / "missing"), "--pred", str(pred)])
     assert res.exit_code == 2 and "ground-truth folder not found" in res.output
+
+
+def test_parallel_jobs_give_the_same_results_and_errors(tmp_path: Path) -> None:
+    gt, pred = tmp_path / "gt", tmp_path / "pred"
+    runner.invoke(app, ["sample", str(gt)])
+    runner.invoke(app, ["perturb", "--gt", str(gt), "--out", str(pred), "--seed", "1"])
+    docs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"r{jobs}.json"
+        res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(pred), "--json", str(out), "--jobs", jobs])
+        assert res.exit_code == 0, res.output
+        docs.append(json.loads(out.read_text()))
+    assert docs[0] == docs[1]
+    (pred / "upcount-0035.txt").write_text("1,1,0,0,20,20,1\n0,1,5,5,20,20,1\n")  # fails inside a worker
+    res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(pred), "--jobs", "2"])
+    assert res.exit_code == 2 and "upcount-0035.txt:2: frame < 1" in res.output

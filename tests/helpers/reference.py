@@ -10,11 +10,16 @@ from pathlib import Path
 import numpy as np
 
 
-def run_trackeval(gt_dir: Path, pred_dir: Path, names: list[str], work: Path) -> dict[str, dict[str, float]]:
-    """Per-sequence HOTA(0), MOTA, MOTP, IDSW, IDF1, GT_IDs, IDs and the HOTA curve, from TrackEval."""
+def run_trackeval(
+    gt_dir: Path, pred_dir: Path, names: list[str], work: Path, cores: int = 1
+) -> dict[str, dict[str, float]]:
+    """Per-sequence HOTA(0), MOTA, MOTP, IDSW, IDF1, GT_IDs, IDs and the HOTA curve, from TrackEval.
+
+    ``cores`` > 1 turns on TrackEval's own parallel mode (the paper ran it serially).
+    """
     import trackeval
 
-    root = work / "te"
+    root = work / f"te{cores}"
     gt_root = root / "gt" / "MOT17-test"
     tr_root = root / "trackers" / "MOT17-test" / "t" / "data"
     tr_root.mkdir(parents=True, exist_ok=True)
@@ -28,7 +33,8 @@ def run_trackeval(gt_dir: Path, pred_dir: Path, names: list[str], work: Path) ->
     eval_cfg = trackeval.Evaluator.get_default_eval_config()
     eval_cfg.update({"DISPLAY_LESS_PROGRESS": True, "PRINT_RESULTS": False, "OUTPUT_SUMMARY": False,
                      "OUTPUT_EMPTY_CLASSES": False, "OUTPUT_DETAILED": False, "PLOT_CURVES": False,
-                     "PRINT_CONFIG": False, "USE_PARALLEL": False, "TIME_PROGRESS": False, "PRINT_ONLY_COMBINED": True})
+                     "PRINT_CONFIG": False, "USE_PARALLEL": cores > 1, "NUM_PARALLEL_CORES": cores,
+                     "TIME_PROGRESS": False, "PRINT_ONLY_COMBINED": True})
     ds_cfg = trackeval.datasets.MotChallenge2DBox.get_default_dataset_config()
     ds_cfg.update({"GT_FOLDER": str(root / "gt"), "TRACKERS_FOLDER": str(root / "trackers"), "BENCHMARK": "MOT17",
                    "SPLIT_TO_EVAL": "test", "DO_PREPROC": False, "SEQMAP_FILE": str(seqmap), "PRINT_CONFIG": False,
