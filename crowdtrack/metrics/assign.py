@@ -18,13 +18,12 @@ component solve; they need structured, not measured, input.
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
-
-from crowdtrack._arrays import unique_ints
 
 
 def pair_components(gt_row: np.ndarray, pred_row: np.ndarray) -> np.ndarray:
@@ -77,6 +76,49 @@ def repeated_value_groups(group: np.ndarray, value: np.ndarray, n_groups: int) -
     return tied
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class PairGraph:
+    """Connected components of a set of pairs, and each component's layout as a small matrix.
+
+    Built once per pair set and shared by every assignment over those pairs (HOTA and CLEAR on the
+    same IoU pairs), since only the scores differ between them.
+
+    Attributes:
+        comp: (P,) component of each pair, 0 .. C-1.
+        order: (P,) pair indices grouped by component; ``start`` (C+1,) are the offsets.
+        local_row, local_col: (P,) row / column of each pair inside its component's matrix.
+        n_rows, n_cols: (C,) matrix shape of each component.
+    """
+
+    comp: np.ndarray
+    order: np.ndarray
+    start: np.ndarray
+    local_row: np.ndarray
+    local_col: np.ndarray
+    n_rows: np.ndarray
+    n_cols: np.ndarray
+
+    @classmethod
+    def build(cls, gt_row: np.ndarray, pred_row: np.ndarray) -> PairGraph:
+        """The graph of the pairs (gt_row[i], pred_row[i]).
+
+        >>> PairGraph.build(np.array([0, 0, 5]), np.array([1, 2, 3])).n_rows.tolist()
+        [1, 1]
+        """
+        comp = pair_components(gt_row, pred_row)
+        n_comp = int(comp.max()) + 1 if len(comp) else 0
+        order = np.argsort(comp, kind="stable")
+        start = np.searchsorted(comp[order], np.arange(n_comp + 1))
+        local_row, n_rows = local_index(comp, gt_row)
+        local_col, n_cols = local_index(comp, pred_row)
+        return cls(comp, order, start, local_row, local_col, n_rows, n_cols)
+
+    @property
+    def n_comp(self) -> int:
+        """Number of components."""
+        return len(self.n_rows)
+
+
 def max_score_matching(
     gt_row: np.ndarray,
     pred_row: np.ndarray,
@@ -84,6 +126,7 @@ def max_score_matching(
     gt_frame: np.ndarray,
     pred_frame: np.ndarray,
     tie_key: np.ndarray | None = None,
+    graph: PairGraph | None = None,
 ) -> np.ndarray:
     """Which pairs a per-frame ``linear_sum_assignment(-score)`` keeps.
 
@@ -94,6 +137,7 @@ def max_score_matching(
         gt_frame, pred_frame: frame of every ground-truth / predicted row (rows sorted by frame).
         tie_key: values whose repetition inside a component can make two assignments equal
             (default: the scores themselves; CLEAR passes the similarity, see clear.py).
+        graph: ``PairGraph.build(gt_row, pred_row)``, when the caller has it already.
 
     Returns:
         (P,) bool, True for the pairs of the optimal assignment.
@@ -105,48 +149,18 @@ def max_score_matching(
     matched = np.zeros(len(score), dtype=bool)
     if len(score) == 0:
         return matched
-    comp = pair_components(gt_row, pred_row)
-    n_comp = int(comp.max()) + 1
-    tied = repeated_value_groups(comp, score if tie_key is None else tie_key, n_comp)
+    graph = PairGraph.build(gt_row, pred_row) if graph is None else graph
+    comp = graph.comp
+    tied = repeated_value_groups(comp, score if tie_key is None else tie_key, graph.n_comp)
     in_dense = np.zeros(len(score), dtype=bool)
     if tied.any():
         pair_frame = gt_frame[gt_row]
         in_dense = np.isin(pair_frame, np.unique(pair_frame[tied[comp]]))
-    _solve_groups(matched, ~in_dense, comp, n_comp, gt_row, pred_row, score)
+    star = ((graph.n_rows == 1) | (graph.n_cols == 1))[comp] & ~in_dense
+    matched[_argmax_per_group(comp, score, star)] = True
+    _solve_components(matched, ~star & ~in_dense, graph, score)
     _solve_dense_frames(matched, in_dense, gt_row, pred_row, score, gt_frame, pred_frame)
     return matched
-
-
-def solve_groups(group: np.ndarray, gt_row: np.ndarray, pred_row: np.ndarray, score: np.ndarray) -> np.ndarray:
-    """Optimal assignment inside each group of pairs, given connected groups with distinct scores.
-
-    The caller vouches that no group holds two equal scores (so each optimum is unique) and that
-    the groups do not share rows.
-
-    >>> solve_groups(np.array([0, 0, 1]), np.array([0, 0, 1]), np.array([0, 1, 2]), np.array([.2, .7, .5])).tolist()
-    [False, True, True]
-    """
-    matched = np.zeros(len(score), dtype=bool)
-    if len(score):
-        _, group = np.unique(group, return_inverse=True)
-        _solve_groups(matched, np.ones(len(score), dtype=bool), group, int(group.max()) + 1, gt_row, pred_row, score)
-    return matched
-
-
-def _solve_groups(matched: np.ndarray, mask: np.ndarray, comp: np.ndarray, n_comp: int, gt_row: np.ndarray,
-                  pred_row: np.ndarray, score: np.ndarray) -> None:
-    """Stars by argmax, small groups by enumeration, the rest by scipy (pairs where ``mask``)."""
-    n_g = _distinct_per_group(comp, gt_row, n_comp)
-    n_k = _distinct_per_group(comp, pred_row, n_comp)
-    star = ((n_g == 1) | (n_k == 1))[comp] & mask
-    matched[_argmax_per_group(comp, score, star)] = True
-    _solve_components(matched, ~star & mask, comp, gt_row, pred_row, score)
-
-
-def _distinct_per_group(group: np.ndarray, node: np.ndarray, n_groups: int) -> np.ndarray:
-    span = int(node.max()) + 1
-    key = unique_ints(group * span + node)
-    return np.bincount(key // span, minlength=n_groups)
 
 
 def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -159,7 +173,11 @@ def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) ->
 
 
 def local_index(group: np.ndarray, node: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rank of each pair's node among the distinct nodes of its group, and the group sizes."""
+    """Rank of each pair's node among the distinct nodes of its group, and the group sizes.
+
+    >>> local_index(np.array([0, 0, 1, 0]), np.array([7, 3, 5, 7]))[0].tolist()
+    [1, 0, 0, 1]
+    """
     if len(group) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     order = np.argsort(group * (int(node.max()) + 1) + node)
@@ -179,30 +197,23 @@ SMALL_COMPONENT = 6
 _PERMUTATIONS = {k: np.array(list(itertools.permutations(range(k)))) for k in range(2, SMALL_COMPONENT + 1)}
 
 
-def _solve_components(
-    matched: np.ndarray, mask: np.ndarray, comp: np.ndarray, gt_row: np.ndarray, pred_row: np.ndarray, score: np.ndarray
-) -> None:
-    idx = np.flatnonzero(mask)
-    if len(idx) == 0:
-        return
-    idx = idx[np.argsort(comp[idx], kind="stable")]
-    c = comp[idx]
-    r_local, n_rows = local_index(c, gt_row[idx])
-    c_local, n_cols = local_index(c, pred_row[idx])
-    first = np.concatenate([[True], c[1:] != c[:-1]])
-    slot = np.cumsum(first) - 1  # 0 .. number of components - 1, per pair
-    size = np.maximum(n_rows, n_cols)
-    for k in range(2, SMALL_COMPONENT + 1):
-        of_size = size == k
-        if of_size.any():
-            sel = of_size[slot]
-            _solve_small(matched, k, idx[sel], (np.cumsum(of_size) - 1)[slot[sel]], r_local[sel], c_local[sel],
-                         int(of_size.sum()), score)
-    large = size > SMALL_COMPONENT
-    if large.any():
-        sel = large[slot]
-        _solve_large(matched, idx[sel], (np.cumsum(large) - 1)[slot[sel]], r_local[sel], c_local[sel],
-                     n_rows[large], n_cols[large], score)
+def _solve_components(matched: np.ndarray, mask: np.ndarray, graph: PairGraph, score: np.ndarray) -> None:
+    """Small components by enumeration, large ones by scipy (the pairs where ``mask``, whole components)."""
+    comp = graph.comp
+    size = np.maximum(graph.n_rows, graph.n_cols)
+    selected = np.zeros(graph.n_comp, dtype=bool)
+    selected[comp[mask]] = True
+    for k in list(range(2, SMALL_COMPONENT + 1)) + [0]:
+        of_size = selected & ((size == k) if k else (size > SMALL_COMPONENT))
+        if not of_size.any():
+            continue
+        pairs = np.flatnonzero(of_size[comp] & mask)
+        slot = (np.cumsum(of_size) - 1)[comp[pairs]]
+        r, c = graph.local_row[pairs], graph.local_col[pairs]
+        if k:
+            _solve_small(matched, k, pairs, slot, r, c, int(of_size.sum()), score)
+        else:
+            _solve_large(matched, pairs, slot, r, c, graph.n_rows[of_size], graph.n_cols[of_size], score)
 
 
 def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np.ndarray, c: np.ndarray,

@@ -21,9 +21,8 @@ from scipy.optimize import linear_sum_assignment
 
 from crowdtrack._arrays import concat_ranges, unique_ints
 from crowdtrack.metrics.assign import (
-    local_index,
+    PairGraph,
     max_score_matching,
-    pair_components,
     repeated_value_groups,
 )
 from crowdtrack.metrics.data import SequenceData
@@ -95,13 +94,15 @@ def sum_clear(results: list[ClearResult]) -> ClearResult:
     return ClearResult(**sums, MOTP_sum=float(sum(r.MOTP_sum for r in results)))
 
 
-def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0) -> ClearResult:
+def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0,
+                  graph: PairGraph | None = None) -> ClearResult:
     """CLEAR metrics of one sequence.
 
     Args:
         data: the prepared sequence.
         pairs: same-frame pairs with similarity > 0 (IoU for the paper's protocol).
         threshold: TrackEval's ``THRESHOLD`` (the paper: 0.0).
+        graph: ``PairGraph.build`` of ``pairs``, when the caller has it (shared with HOTA).
 
     >>> from crowdtrack.types import MotTable
     >>> from crowdtrack.metrics.similarity import box_iou_pairs
@@ -116,7 +117,10 @@ def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0) ->
         return ClearResult(0, n_gt, 0, 0, 0, 0, data.num_gt_ids, 0, 0.0)
     if n_gt == 0:
         return ClearResult(0, 0, n_pred, 0, 0, 0, 0, 0, 0.0)
-    match, match_sim = _sequential_matching(data, pairs.take(pairs.sim >= threshold - EPS), threshold <= EPS)
+    keep = pairs.sim >= threshold - EPS
+    if not keep.all():
+        pairs, graph = pairs.take(keep), None
+    match, match_sim = _sequential_matching(data, pairs, threshold <= EPS, graph)
     return _count(data, match, match_sim)
 
 
@@ -138,15 +142,16 @@ class _RowLookup:
 class _EdgeIndex:
     """Base pairs of a sequence grouped by connected component and by frame, for partial re-solves."""
 
-    def __init__(self, data: SequenceData, base: PairSet) -> None:
+    def __init__(self, data: SequenceData, base: PairSet, graph: PairGraph | None = None) -> None:
         self.base = base
         g, k, s = base.gt_row, base.pred_row, base.sim
         self.n_pred = max(1, len(data.pred))
         self.key = g * self.n_pred + k  # sorted: pairs are sorted by (gt row, pred row)
-        self.comp = pair_components(g, k)
-        n_comp = int(self.comp.max()) + 1 if len(self.comp) else 0
-        self.by_comp = np.argsort(self.comp, kind="stable")
-        self.comp_start = np.searchsorted(self.comp[self.by_comp], np.arange(n_comp + 1))
+        self.graph = PairGraph.build(g, k) if graph is None else graph
+        self.comp = self.graph.comp
+        n_comp = self.graph.n_comp
+        self.by_comp = self.graph.order
+        self.comp_start = self.graph.start
         self.n_comp = n_comp
         self.n_gt = len(data.gt)
         self.comp_of_row = np.full(len(data.gt), -1)
@@ -156,8 +161,8 @@ class _EdgeIndex:
         self.frame_start = np.searchsorted(data.gt.frame[g], np.arange(data.num_frames + 2))
         self.small_frames = len(data.gt) == 0 or int(np.bincount(data.gt.frame).max()) < CONTINUATION_BONUS
         # Each component's pairs as a small matrix: local row / column of every pair (by_comp order).
-        self.local_row, self.n_rows = local_index(self.comp[self.by_comp], g[self.by_comp])
-        self.local_col, self.n_cols = local_index(self.comp[self.by_comp], k[self.by_comp])
+        self.local_row, self.local_col = self.graph.local_row[self.by_comp], self.graph.local_col[self.by_comp]
+        self.n_rows, self.n_cols = self.graph.n_rows, self.graph.n_cols
         # ... and those matrices themselves, flat: minus the IoU per cell, and the pair in each cell.
         self.cell_start = np.concatenate([[0], np.cumsum(self.n_rows * self.n_cols)])
         comp_sorted = self.comp[self.by_comp]
@@ -197,7 +202,8 @@ class _EdgeIndex:
         return unique_ints(np.concatenate([by_comp, by_frame]))
 
 
-def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: bool) -> tuple[np.ndarray, np.ndarray]:
+def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: bool,
+                         graph: PairGraph | None) -> tuple[np.ndarray, np.ndarray]:
     """Matched predicted row (or -1) and similarity of every ground-truth row.
 
     Two batched solves give a near-final answer: one without bonuses, one with the bonuses that
@@ -208,7 +214,7 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
     present = np.zeros(data.num_frames + 1, dtype=bool)
     present[1:] = (np.diff(gt_start)[1:] > 0) & (np.diff(pred_start)[1:] > 0)
     processed = np.flatnonzero(present)
-    index = _EdgeIndex(data, base)
+    index = _EdgeIndex(data, base, graph)
     continuation = _Continuation(data, processed, zero_continuation, index)
     n_gt = len(data.gt)
     cont = np.full(n_gt, -1)  # predicted row that continues each ground-truth row's previous match
@@ -420,8 +426,8 @@ class _Continuation:
 
 
 def _solve(index: _EdgeIndex, comps: np.ndarray, frames: np.ndarray, cont: np.ndarray, zero_continuation: bool,
-           data: SequenceData, gt_start: np.ndarray, match: np.ndarray, match_sim: np.ndarray) -> np.ndarray:
-    """Re-solve some components and whole frames in place; return the ground-truth rows whose match changed."""
+           data: SequenceData, gt_start: np.ndarray, match: np.ndarray, match_sim: np.ndarray) -> None:
+    """Re-solve some components and whole frames in place."""
     edges = index.edges(comps, frames)
     g, k, s = index.base.gt_row[edges], index.base.pred_row[edges], index.base.sim[edges]
     bonus = cont[g] == k
@@ -434,15 +440,15 @@ def _solve(index: _EdgeIndex, comps: np.ndarray, frames: np.ndarray, cont: np.nd
         s = np.concatenate([s, np.zeros(len(extra))])
         bonus = np.concatenate([bonus, np.ones(len(extra), dtype=bool)])
     score = CONTINUATION_BONUS * bonus + s  # ref: trackeval/metrics/clear.py:70-72
-    chosen = max_score_matching(g, k, score, data.gt.frame, data.pred.frame, tie_key=_tie_key(s, score, index))
+    graph = index.graph if len(g) == len(edges) == len(index.base) else None  # all pairs, no extra
+    chosen = max_score_matching(g, k, score, data.gt.frame, data.pred.frame, tie_key=_tie_key(s, score, index),
+                                graph=graph)
     chosen &= score > 0 + EPS  # ref: trackeval/metrics/clear.py:76
     rows = unique_ints(np.concatenate([g, frame_rows]))
-    before = match[rows].copy()
     match[rows] = -1
     match[g[chosen]] = k[chosen]
     match_sim[rows] = 0.0
     match_sim[g[chosen]] = s[chosen]
-    return rows[match[rows] != before]
 
 
 def _count(data: SequenceData, match: np.ndarray, match_sim: np.ndarray) -> ClearResult:

@@ -96,3 +96,13 @@ def test_localisation_ap_by_hand() -> None:
                         np.array([[3.0, 0.0], [112.0, 0.0], [500.0, 500.0]]), np.array([0.9, 0.8, 0.7]),
                         distances=(10.0, 15.0))
     assert r.ap.tolist() == [50.0, 100.0]
+
+
+def test_zero_iou_continuation_beats_a_perfect_overlap() -> None:
+    # Frame 1: the prediction sits on person 1. Frame 2: it sits on person 2 (IoU 1) while person 1
+    # moved 20 px away (IoU 0). With THRESHOLD 0.0 the continuation scores 1000 and wins: person 2
+    # stays a miss, and there is no switch. (A regression case found by the TrackEval stress test.)
+    gt = table([(1, 2, 0, 20), (1, 1, 0, 0), (2, 1, 0, 20), (2, 2, 0, 0)])
+    pred = table([(1, 1, 0, 0), (2, 1, 0, 0)])
+    r = evaluate_sequence("s", gt, pred, 2)
+    assert (r.clear.TP, r.clear.FN, r.clear.FP, r.clear.IDSW) == (2, 2, 0, 0)
