@@ -199,21 +199,22 @@ _PERMUTATIONS = {k: np.array(list(itertools.permutations(range(k)))) for k in ra
 
 def _solve_components(matched: np.ndarray, mask: np.ndarray, graph: PairGraph, score: np.ndarray) -> None:
     """Small components by enumeration, large ones by scipy (the pairs where ``mask``, whole components)."""
-    comp = graph.comp
     size = np.maximum(graph.n_rows, graph.n_cols)
     selected = np.zeros(graph.n_comp, dtype=bool)
-    selected[comp[mask]] = True
-    for k in list(range(2, SMALL_COMPONENT + 1)) + [0]:
-        of_size = selected & ((size == k) if k else (size > SMALL_COMPONENT))
-        if not of_size.any():
-            continue
-        pairs = np.flatnonzero(of_size[comp] & mask)
-        slot = (np.cumsum(of_size) - 1)[comp[pairs]]
-        r, c = graph.local_row[pairs], graph.local_col[pairs]
-        if k:
-            _solve_small(matched, k, pairs, slot, r, c, int(of_size.sum()), score)
-        else:
-            _solve_large(matched, pairs, slot, r, c, graph.n_rows[of_size], graph.n_cols[of_size], score)
+    selected[graph.comp[mask]] = True
+
+    def pairs_of(chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pairs of the chosen components, their component's rank among those, row and column."""
+        pairs = np.flatnonzero(chosen[graph.comp] & mask)
+        return pairs, (np.cumsum(chosen) - 1)[graph.comp[pairs]], graph.local_row[pairs], graph.local_col[pairs]
+
+    for k in range(2, SMALL_COMPONENT + 1):
+        of_size = selected & (size == k)
+        if of_size.any():
+            _solve_small(matched, k, *pairs_of(of_size), int(of_size.sum()), score)
+    large = selected & (size > SMALL_COMPONENT)
+    if large.any():
+        _solve_large(matched, *pairs_of(large), graph.n_rows[large], graph.n_cols[large], score)
 
 
 def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np.ndarray, c: np.ndarray,
