@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +90,11 @@ def scenes(draw: st.DrawFn) -> tuple[MotTable, MotTable, int]:
     return rows(6, conf=False), rows(8, conf=True), n_frames
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: Random scenes per run; raise it for a stress run (``CROWDTRACK_PARITY_EXAMPLES=4000 pytest -k random``).
+PARITY_EXAMPLES = int(os.environ.get("CROWDTRACK_PARITY_EXAMPLES", "300"))
+
+
+@settings(max_examples=PARITY_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes())
 def test_matches_trackeval_on_random_scenes(scene: tuple[MotTable, MotTable, int]) -> None:
     gt, pred, n = scene
