@@ -6,6 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The box side the datasets and the paper's code use for a point annotation (px).
+POINT_BOX_SIZE = 20.0
+
 
 def _check(name: str, arr: np.ndarray, shape: tuple[int | None, ...], dtype: type) -> None:
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
@@ -50,7 +53,7 @@ class MotTable:
 
     @classmethod
     def from_points(cls, frame: np.ndarray, ids: np.ndarray, xy: np.ndarray, conf: np.ndarray,
-                    box_size: float = 20.0) -> MotTable:
+                    box_size: float = POINT_BOX_SIZE) -> MotTable:
         """Rows for points ``xy (N, 2)``, each stored as a ``box_size`` square centred on it."""
         half = box_size / 2.0
         n = len(xy)

@@ -24,9 +24,6 @@ import numpy as np
 from crowdtrack.errors import InputError
 from crowdtrack.types import MotTable
 
-#: The box side the datasets and the paper's code use for a point annotation (px).
-POINT_BOX_SIZE = 20.0
-
 #: Columns every line must have: frame, id, x, y, w, h, confidence.
 MIN_COLUMNS = 7
 

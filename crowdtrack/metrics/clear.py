@@ -67,11 +67,6 @@ class ClearResult:
         return (self.TP - self.FP - self.IDSW) / max(1.0, self.TP + self.FN)
 
     @property
-    def MODA(self) -> float:
-        """``(TP - FP) / max(1, TP + FN)``."""
-        return (self.TP - self.FP) / max(1.0, self.TP + self.FN)
-
-    @property
     def MOTP(self) -> float:
         """Mean similarity of the matched pairs."""
         return self.MOTP_sum / max(1.0, self.TP)
@@ -85,13 +80,6 @@ class ClearResult:
     def precision(self) -> float:
         """``TP / max(1, TP + FP)`` (TrackEval's ``CLR_Pr``)."""
         return self.TP / max(1.0, self.TP + self.FP)
-
-
-def sum_clear(results: list[ClearResult]) -> ClearResult:
-    """Counts summed over sequences (TrackEval's ``combine_sequences``)."""
-    fields = ("TP", "FN", "FP", "IDSW", "MT", "PT", "ML", "Frag")
-    sums = {f: int(sum(getattr(r, f) for r in results)) for f in fields}
-    return ClearResult(**sums, MOTP_sum=float(sum(r.MOTP_sum for r in results)))
 
 
 def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0,

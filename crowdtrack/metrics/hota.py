@@ -49,11 +49,6 @@ class HOTAResult:
         """HOTA at alpha = 0.05."""
         return float(self.HOTA[0])
 
-    @property
-    def loca0(self) -> float:
-        """LocA at alpha = 0.05."""
-        return float(self.LocA[0])
-
 
 def _final(tp: np.ndarray, fn: np.ndarray, fp: np.ndarray, ass: dict[str, np.ndarray], loca: np.ndarray) -> HOTAResult:
     # ref: trackeval/metrics/hota.py:170-183 (_compute_final_fields)
@@ -172,17 +167,3 @@ def _frame_sums(data: SequenceData, pairs: PairSet) -> tuple[np.ndarray, np.ndar
         dense[g[part] - gt_start[frame[part]]] = sim[part]
         col_sum[k[part[0]]] = dense.sum()
     return row_sum, col_sum
-
-
-def combine_hota(results: list[HOTAResult]) -> HOTAResult:
-    """TrackEval's combined result over sequences (detection-weighted, not the paper's mean).
-
-    # ref: trackeval/metrics/hota.py:122-132 (combine_sequences)
-    """
-    tp = np.sum([r.TP for r in results], axis=0)
-    fn = np.sum([r.FN for r in results], axis=0)
-    fp = np.sum([r.FP for r in results], axis=0)
-    weight = np.maximum(1.0, tp)
-    ass = {f: np.sum([getattr(r, f) * r.TP for r in results], axis=0) / weight for f in ("AssA", "AssRe", "AssPr")}
-    loca = np.maximum(1e-10, np.sum([r.LocA * r.TP for r in results], axis=0)) / np.maximum(1e-10, tp)
-    return _final(tp, fn, fp, ass, loca)

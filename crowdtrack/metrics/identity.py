@@ -48,11 +48,6 @@ class IdentityResult:
         return self.IDTP / max(1.0, self.IDTP + self.IDFP)
 
 
-def sum_identity(results: list[IdentityResult]) -> IdentityResult:
-    """Counts summed over sequences."""
-    return IdentityResult(*(int(sum(getattr(r, f) for r in results)) for f in ("IDTP", "IDFN", "IDFP")))
-
-
 def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: float) -> csr_matrix:
     """(G, K) sparse count of frames in which gt id g and predicted id k are potential matches.
 
