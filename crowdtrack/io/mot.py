@@ -14,6 +14,7 @@ the sequence length, a non-integer frame or id, and the same id twice in one fra
 
 from __future__ import annotations
 
+import io
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -79,14 +80,14 @@ def read_mot(
 
 def _parse_text(text: str, path: Path) -> _Parsed:
     """Parse all lines: numpy's C reader for clean files, a line-by-line parser otherwise."""
-    lines = text.splitlines()
-    if lines and all(ln.strip() for ln in lines):  # no blank line: row i is line i + 1
-        values = _load(lines, "," in lines[0])
-        if values is not None:
-            return _Parsed(values, np.arange(1, len(values) + 1))
-    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
-    if not numbered:
+    if not text or text.isspace():
         return _Parsed(np.zeros((0, MIN_COLUMNS)), np.zeros(0, dtype=np.int64))
+    first_line = text[:text.find("\n")] if "\n" in text else text
+    n_lines = text.count("\n") + (not text.endswith("\n"))
+    values = _load(io.StringIO(text), "," in first_line)
+    if values is not None and len(values) == n_lines:  # no blank line: row i is line i + 1
+        return _Parsed(values, np.arange(1, n_lines + 1))
+    numbered = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     comma = "," in numbered[0][1]
     values = _load([ln for _, ln in numbered], comma)
     if values is not None and len(values) == len(numbered):
@@ -94,10 +95,11 @@ def _parse_text(text: str, path: Path) -> _Parsed:
     return _parse_slow(numbered, comma, path)
 
 
-def _load(lines: list[str], comma: bool) -> np.ndarray | None:
+def _load(lines: io.StringIO | list[str], comma: bool) -> np.ndarray | None:
     """numpy's C reader on clean input (the same columns on every line, all numbers), else None.
 
-    None sends the file to the line-by-line parser, which names the first bad line.
+    None sends the file to the line-by-line parser, which names the first bad line. The reader
+    skips empty lines, so a row count below the line count sends it there too.
     """
     try:
         return np.loadtxt(lines, delimiter="," if comma else None, usecols=range(MIN_COLUMNS), ndmin=2,

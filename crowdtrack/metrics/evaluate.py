@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.metrics.assign import PairGraph
 from crowdtrack.metrics.clear import ClearResult, compute_clear
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.hota import HOTAResult, compute_hota
@@ -129,12 +128,11 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
     candidates = same_frame_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy, radius=window, p=np.inf)
     iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box, candidates)
     point = point_similarity_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy, config.point_tau, candidates)
-    iou_graph = PairGraph.build(iou.gt_row, iou.pred_row)  # HOTA and CLEAR assign over the same pairs
     return SequenceResult(
         name=name,
-        hota=compute_hota(data, iou, iou_graph),
+        hota=compute_hota(data, iou),
         point_hota=compute_hota(data, point),
-        clear=compute_clear(data, iou, config.clear_threshold, iou_graph),
+        clear=compute_clear(data, iou, config.clear_threshold),
         identity=compute_identity(data, iou, config.clear_threshold),
         gt_ids=data.num_gt_ids,
         ids=data.num_pred_ids,

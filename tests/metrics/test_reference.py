@@ -102,6 +102,19 @@ def test_matches_trackeval_on_random_scenes(scene: tuple[MotTable, MotTable, int
     _assert_same(evaluate_sequence("s", gt, pred, n), _reference(gt, pred, n))
 
 
+def test_matches_trackeval_in_frames_of_more_than_1000_people() -> None:
+    # From 1000 rows on, the continuation bonus no longer outweighs every IoU sum: such frames
+    # take the whole-frame solve instead of the forced continuations.
+    rng = np.random.default_rng(11)
+    n_people, n_frames = 1100, 4
+    start = np.stack(np.meshgrid(np.arange(44) * 14.0, np.arange(25) * 14.0), -1).reshape(-1, 2)
+    frame = np.repeat(np.arange(1, n_frames + 1), n_people)
+    xy = np.concatenate([start + rng.normal(0, 1.5, start.shape) * t for t in range(n_frames)])
+    gt = MotTable.from_points(frame, np.tile(np.arange(1, n_people + 1), n_frames), np.round(xy), np.ones(len(xy)))
+    pred = perturb_tracks(gt, n_frames, PerturbConfig(swap_rate=0.05, miss_rate=0.05), rng)
+    _assert_same(evaluate_sequence("crowd", gt, pred, n_frames), _reference(gt, pred, n_frames))
+
+
 @pytest.mark.parametrize(("dataset", "seq"), [("dronecrowd", "070"), ("dronecrowd", "103"),
                                               ("upcount-track", "0035"), ("upcount-track", "0048")])
 def test_matches_trackeval_on_perturbed_real_ground_truth(shared_gt: Path, dataset: str, seq: str) -> None:
