@@ -45,12 +45,22 @@ def evaluate_folders(
     if jobs == 1 or len(tasks) == 1:
         results = [_evaluate_task(t) for t in tasks]
     else:
+        # Largest files first, so that no long sequence starts last and keeps one worker busy alone.
+        order = sorted(range(len(tasks)), key=lambda i: -_task_size(tasks[i]))
         with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-            results = list(pool.map(_evaluate_task, tasks))
+            done = dict(zip(order, pool.map(_evaluate_task, [tasks[i] for i in order]), strict=True))
+        results = [done[i] for i in range(len(tasks))]
     if progress is not None:
         for r in results:
             progress(r.name)
     return combine(results, config)
+
+
+def _task_size(task: tuple[Path, str, Path | None, EvalConfig]) -> int:
+    """Bytes to read for a sequence, a proxy for the time it takes."""
+    gt_dir, name, path, _ = task
+    gt_file = gt_dir / name / "gt" / "gt.txt"
+    return (gt_file.stat().st_size if gt_file.is_file() else 0) + (path.stat().st_size if path else 0)
 
 
 def _evaluate_task(task: tuple[Path, str, Path | None, EvalConfig]) -> SequenceResult:

@@ -163,8 +163,8 @@ def _repeats(values: np.ndarray) -> bool:
 
 def _solve_residual(g: np.ndarray, k: np.ndarray, s: np.ndarray, match: np.ndarray, taken: np.ndarray) -> None:
     """Maximum-similarity assignment of the free pairs of a frame (distinct similarities: a unique optimum)."""
-    if len(s) == 1:
-        chosen = np.zeros(1, np.int64)
+    if len(s) == 1 or not (_repeats(g) or _repeats(k)):  # the free pairs share no row or column
+        chosen = np.arange(len(s))
     else:
         rows, r = np.unique(g, return_inverse=True)
         cols, c = np.unique(k, return_inverse=True)

@@ -48,16 +48,29 @@ class IdentityResult:
         return self.IDTP / max(1.0, self.IDTP + self.IDFP)
 
 
-def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: float) -> csr_matrix:
-    """(G, K) sparse count of frames in which gt id g and predicted id k are potential matches.
+#: Largest presence matrix (ids x frames) built dense; beyond it the co-occurrence count is sparse.
+DENSE_PRESENCE_CELLS = 50_000_000
+
+
+def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: float) -> np.ndarray | csr_matrix:
+    """(G, K) count of frames in which gt id g and predicted id k are potential matches.
+
+    Dense (float32, exact for counts below 2**24) for ``THRESHOLD 0`` in sequences of ordinary
+    size, sparse otherwise.
 
     # ref: trackeval/metrics/identity.py:48-55 (similarity >= THRESHOLD, no eps)
     """
     shape = (data.num_gt_ids, data.num_pred_ids)
     if threshold <= 0.0:  # every co-occurring pair: presence(gt) @ presence(pred).T
-        pg = csr_matrix((np.ones(len(data.gt)), (data.gt_id, data.gt.frame)), shape=(shape[0], data.num_frames + 1))
-        pk = csr_matrix((np.ones(len(data.pred)), (data.pred_id, data.pred.frame)),
-                        shape=(shape[1], data.num_frames + 1))
+        n_cols = data.num_frames + 1
+        if max(shape) * n_cols <= DENSE_PRESENCE_CELLS and shape[0] * shape[1] <= DENSE_PRESENCE_CELLS:
+            pg = np.zeros((shape[0], n_cols), np.float32)
+            pg[data.gt_id, data.gt.frame] = 1.0
+            pk = np.zeros((shape[1], n_cols), np.float32)
+            pk[data.pred_id, data.pred.frame] = 1.0
+            return pg @ pk.T
+        pg = csr_matrix((np.ones(len(data.gt)), (data.gt_id, data.gt.frame)), shape=(shape[0], n_cols))
+        pk = csr_matrix((np.ones(len(data.pred)), (data.pred_id, data.pred.frame)), shape=(shape[1], n_cols))
         return (pg @ pk.T).tocsr()
     if pairs is None:
         raise ValueError("a threshold above 0 needs the similarity pairs")
@@ -66,8 +79,14 @@ def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: floa
     return coo_matrix((np.ones(len(gid)), (gid, kid)), shape=shape).tocsr()
 
 
-def max_weight_matching_value(weights: csr_matrix) -> float:
-    """Total weight of a maximum-weight bipartite matching (weights >= 0), per component."""
+def max_weight_matching_value(weights: np.ndarray | csr_matrix) -> float:
+    """Total weight of a maximum-weight bipartite matching (weights >= 0).
+
+    A dense matrix is solved whole; a sparse one per connected component.
+    """
+    if isinstance(weights, np.ndarray):
+        rows, cols = linear_sum_assignment(weights, maximize=True)
+        return float(weights[rows, cols].astype(np.float64).sum())
     weights = weights.tocoo()
     keep = weights.data > 0
     r, c, w = weights.row[keep], weights.col[keep], weights.data[keep]

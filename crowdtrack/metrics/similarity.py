@@ -2,8 +2,7 @@
 
 TrackEval builds a dense |gt| x |pred| similarity matrix per frame; almost all of it is zero
 (two 20 x 20 boxes overlap only within 20 px). Here only the pairs that can be non-zero are found,
-for all frames at once, with a KD-tree in (frame, x, y) space whose frame axis is stretched so that
-rows of different frames are never neighbours. The similarity of each pair is computed with
+for all frames at once, by a grid join on (frame, cell) keys. The similarity of each pair is computed with
 exactly TrackEval's arithmetic, so that the assignments built on it reproduce TrackEval's.
 """
 
@@ -49,7 +48,8 @@ def same_frame_pairs(
     """All pairs (i, j) with ``frame_a[i] == frame_b[j]`` and ``||xy_a[i] - xy_b[j]||_p <= radius``.
 
     A grid join: points are binned into (frame, cell) keys with cells of side ``radius``, and
-    each point of ``b`` looks up the 3 x 3 cells around its own in the sorted keys of ``a``.
+    each point of ``b`` looks up the 3 x 3 cells around its own in the sorted keys of ``a``
+    (three key ranges, one per grid row).
 
     Args:
         frame_a, frame_b: (N,), (M,) integer frame keys.
@@ -81,14 +81,13 @@ def same_frame_pairs(
     order_b = np.argsort(key_b, kind="stable")
     sorted_b = key_b[order_b]  # sorted queries make the searches cache-friendly
     found_i, found_j = [], []
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            q = sorted_b + (dy * nx + dx)
-            start = np.searchsorted(sorted_a, q, side="left")
-            stop = np.searchsorted(sorted_a, q, side="right")
-            hit = np.flatnonzero(stop > start)
-            found_i.append(order_a[concat_ranges(start[hit], stop[hit])])
-            found_j.append(np.repeat(order_b[hit], (stop - start)[hit]))
+    for dy in (-1, 0, 1):  # the cells x - 1, x, x + 1 of a grid row have consecutive keys: one range
+        q = sorted_b + dy * nx
+        start = np.searchsorted(sorted_a, q - 1, side="left")
+        stop = np.searchsorted(sorted_a, q + 1, side="right")
+        hit = np.flatnonzero(stop > start)
+        found_i.append(order_a[concat_ranges(start[hit], stop[hit])])
+        found_j.append(np.repeat(order_b[hit], (stop - start)[hit]))
     i, j = np.concatenate(found_i), np.concatenate(found_j)
     d = np.abs(xy_a[i] - xy_b[j])
     near = np.maximum(d[:, 0], d[:, 1]) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
