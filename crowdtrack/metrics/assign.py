@@ -80,19 +80,14 @@ def repeated_value_groups(group: np.ndarray, value: np.ndarray, n_groups: int) -
 class PairGraph:
     """Connected components of a set of pairs, and each component's layout as a small matrix.
 
-    Built once per pair set and shared by every assignment over those pairs (HOTA and CLEAR on the
-    same IoU pairs), since only the scores differ between them.
-
     Attributes:
         comp: (P,) component of each pair, 0 .. C-1.
-        order: (P,) pair indices grouped by component; ``start`` (C+1,) are the offsets.
-        local_row, local_col: (P,) row / column of each pair inside its component's matrix.
+        local_row, local_col: (P,) row / column of each pair inside its component's matrix
+            (rows and columns in increasing index order, as in the frame's matrix).
         n_rows, n_cols: (C,) matrix shape of each component.
     """
 
     comp: np.ndarray
-    order: np.ndarray
-    start: np.ndarray
     local_row: np.ndarray
     local_col: np.ndarray
     n_rows: np.ndarray
@@ -107,11 +102,9 @@ class PairGraph:
         """
         comp = pair_components(gt_row, pred_row)
         n_comp = int(comp.max()) + 1 if len(comp) else 0
-        order = np.argsort(comp, kind="stable")
-        start = np.searchsorted(comp[order], np.arange(n_comp + 1))
-        local_row, n_rows = local_index(comp, gt_row)
-        local_col, n_cols = local_index(comp, pred_row)
-        return cls(comp, order, start, local_row, local_col, n_rows, n_cols)
+        local_row, n_rows = local_index(comp, gt_row, n_comp)
+        local_col, n_cols = local_index(comp, pred_row, n_comp)
+        return cls(comp, local_row, local_col, n_rows, n_cols)
 
     @property
     def n_comp(self) -> int:
@@ -126,7 +119,6 @@ def max_score_matching(
     gt_frame: np.ndarray,
     pred_frame: np.ndarray,
     tie_key: np.ndarray | None = None,
-    graph: PairGraph | None = None,
 ) -> np.ndarray:
     """Which pairs a per-frame ``linear_sum_assignment(-score)`` keeps.
 
@@ -137,7 +129,6 @@ def max_score_matching(
         gt_frame, pred_frame: frame of every ground-truth / predicted row (rows sorted by frame).
         tie_key: values whose repetition inside a component can make two assignments equal
             (default: the scores themselves; CLEAR passes the similarity, see clear.py).
-        graph: ``PairGraph.build(gt_row, pred_row)``, when the caller has it already.
 
     Returns:
         (P,) bool, True for the pairs of the optimal assignment.
@@ -149,7 +140,7 @@ def max_score_matching(
     matched = np.zeros(len(score), dtype=bool)
     if len(score) == 0:
         return matched
-    graph = PairGraph.build(gt_row, pred_row) if graph is None else graph
+    graph = PairGraph.build(gt_row, pred_row)
     comp = graph.comp
     tied = repeated_value_groups(comp, score if tie_key is None else tie_key, graph.n_comp)
     in_dense = np.zeros(len(score), dtype=bool)
@@ -172,24 +163,28 @@ def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) ->
     return idx[value[idx] == best[group[idx]]]  # one per group: scores in a group are distinct here
 
 
-def local_index(group: np.ndarray, node: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rank of each pair's node among the distinct nodes of its group, and the group sizes.
+def local_index(comp: np.ndarray, node: np.ndarray, n_comp: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rank of each pair's node among the nodes of its component, and the node count of each component.
 
-    >>> local_index(np.array([0, 0, 1, 0]), np.array([7, 3, 5, 7]))[0].tolist()
+    A node (a row or a column) lies in one component only, so the ranks are found by sorting the
+    distinct nodes, not the pairs.
+
+    >>> local_index(np.array([0, 0, 1, 0]), np.array([7, 3, 5, 7]), 2)[0].tolist()
     [1, 0, 0, 1]
     """
-    if len(group) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    order = np.argsort(group * (int(node.max()) + 1) + node)
-    g, n = group[order], node[order]
-    new_group = np.concatenate([[True], g[1:] != g[:-1]])
-    new_node = new_group | np.concatenate([[True], n[1:] != n[:-1]])
-    count = np.cumsum(new_node)
-    base = count[np.flatnonzero(new_group)]
-    group_start = np.repeat(base, np.diff(np.append(np.flatnonzero(new_group), len(g))))
-    local = np.empty(len(g), dtype=np.int64)
-    local[order] = count - group_start
-    return local, np.diff(np.append(base, count[-1] + 1))
+    if len(node) == 0:
+        return np.zeros(0, np.int64), np.zeros(n_comp, np.int64)
+    index, n_nodes = _compact(node)
+    comp_of_node = np.full(n_nodes, -1)
+    comp_of_node[index] = comp
+    nodes = np.flatnonzero(comp_of_node >= 0)
+    c = comp_of_node[nodes]
+    order = np.argsort(c, kind="stable")  # grouped by component, in node order inside each
+    count = np.bincount(c, minlength=n_comp)
+    start = np.cumsum(count) - count
+    rank = np.zeros(n_nodes, np.int64)
+    rank[nodes[order]] = np.arange(len(nodes)) - start[c[order]]
+    return rank[index], count
 
 
 #: Components up to this many rows and columns are solved by enumerating all assignments at once.

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack.metrics.assign import PairGraph, max_score_matching
+from crowdtrack.metrics.assign import max_score_matching
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
 
@@ -71,13 +71,12 @@ def _final(tp: np.ndarray, fn: np.ndarray, fp: np.ndarray, ass: dict[str, np.nda
     )
 
 
-def compute_hota(data: SequenceData, pairs: PairSet, graph: PairGraph | None = None) -> HOTAResult:
+def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     """HOTA of one sequence.
 
     Args:
         data: the prepared sequence.
         pairs: same-frame (gt row, pred row) pairs with similarity > 0 (IoU or point similarity).
-        graph: ``PairGraph.build`` of ``pairs``, when the caller has it (shared with CLEAR).
 
     Returns:
         The per-alpha curves and counts.
@@ -114,7 +113,7 @@ def compute_hota(data: SequenceData, pairs: PairSet, graph: PairGraph | None = N
     gas = pmc / (gt_count[uniq // data.num_pred_ids] + trk_count[uniq % data.num_pred_ids] - pmc)
     score = gas[inv] * sim
 
-    matched = max_score_matching(g, k, score, data.gt.frame, data.pred.frame, graph=graph)
+    matched = max_score_matching(g, k, score, data.gt.frame, data.pred.frame)
     m_sim, m_key = sim[matched], key[matched]
     # ref: trackeval/metrics/hota.py:96-120. A matched pair is a TP at every alpha <= sim + eps;
     # the thresholds are nested, so per-alpha match counts are reverse cumulative sums.
