@@ -19,6 +19,24 @@ def concat_ranges(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     return offsets + np.arange(total)
 
 
+#: Key ranges up to this size are indexed by a table instead of sorted.
+DENSE_KEYS = 1 << 24
+
+
+def unique_inverse(key: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, return_inverse=True)`` for keys in ``0 .. n_keys - 1``, by a table when it is small.
+
+    >>> [a.tolist() for a in unique_inverse(np.array([5, 2, 5]), 8)]
+    [[2, 5], [1, 0, 1]]
+    """
+    if n_keys > DENSE_KEYS:
+        return np.unique(key, return_inverse=True)
+    present = np.zeros(n_keys, dtype=bool)
+    present[key] = True
+    rank = np.cumsum(present) - 1
+    return np.flatnonzero(present), rank[key]
+
+
 def unique_ints(values: np.ndarray) -> np.ndarray:
     """Sorted distinct values of an integer array (sort-based: faster than hashing here).
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdtrack._arrays import unique_inverse
 from crowdtrack.metrics.assign import max_score_matching
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
@@ -107,7 +108,7 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     ok = denom > 0 + EPS
     jac[ok] = sim[ok] / denom[ok]
     key = gid * data.num_pred_ids + kid
-    uniq, inv = _compact_keys(key, data.num_gt_ids * data.num_pred_ids)
+    uniq, inv = unique_inverse(key, data.num_gt_ids * data.num_pred_ids)
     pmc = np.bincount(inv, weights=jac, minlength=len(uniq))  # summed in frame order, as TrackEval
     # ref: trackeval/metrics/hota.py:72 (global alignment score)
     gas = pmc / (gt_count[uniq // data.num_pred_ids] + trk_count[uniq % data.num_pred_ids] - pmc)
@@ -118,7 +119,7 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     # ref: trackeval/metrics/hota.py:96-120. A matched pair is a TP at every alpha <= sim + eps;
     # the thresholds are nested, so per-alpha match counts are reverse cumulative sums.
     passes = np.searchsorted(ALPHAS - EPS, m_sim, side="right")  # number of alphas the pair passes
-    keys, inv = _compact_keys(m_key, data.num_gt_ids * data.num_pred_ids)
+    keys, inv = unique_inverse(m_key, data.num_gt_ids * data.num_pred_ids)
     hist = np.bincount(inv * (n_alpha + 1) + passes, minlength=len(keys) * (n_alpha + 1))
     mc = np.cumsum(hist.reshape(len(keys), n_alpha + 1)[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(float)
     tp = mc.sum(axis=0)
@@ -132,21 +133,6 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     loca = np.maximum(1e-10, loca) / np.maximum(1e-10, tp)
     ass = {"AssA": ass_a, "AssRe": ass_re, "AssPr": ass_pr}
     return _final(tp, n_gt - tp, n_pred - tp, ass, loca)
-
-
-#: Id-pair tables up to this size are indexed directly instead of sorted.
-DENSE_KEYS = 1 << 24
-
-
-def _compact_keys(key: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray]:
-    """``np.unique(key, return_inverse=True)``, by a table of all keys when there are not too many."""
-    if n_keys > DENSE_KEYS:
-        return np.unique(key, return_inverse=True)
-    present = np.zeros(n_keys, dtype=bool)
-    present[key] = True
-    uniq = np.flatnonzero(present)
-    rank = np.cumsum(present) - 1
-    return uniq, rank[key]
 
 
 def _frame_sums(data: SequenceData, pairs: PairSet) -> tuple[np.ndarray, np.ndarray]:

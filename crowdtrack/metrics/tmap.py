@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdtrack._arrays import unique_inverse
 from crowdtrack.metrics.average_precision import pooled_ap
 from crowdtrack.metrics.similarity import Candidates, same_frame_pairs
 from crowdtrack.types import MotTable
@@ -68,14 +69,9 @@ def _toolkit_centres(box: np.ndarray) -> np.ndarray:
 def _presence_bits(track: np.ndarray, frame: np.ndarray, n_tracks: int, num_frames: int) -> np.ndarray:
     """(n_tracks, words) uint64 bitsets of the frames in which each track has a row."""
     words = num_frames // 64 + 1
-    key = track * words + frame // 64
-    bit = np.left_shift(np.uint64(1), (frame % 64).astype(np.uint64))
-    order = np.argsort(key, kind="stable")
-    key, bit = key[order], bit[order]
     bits = np.zeros(n_tracks * words, dtype=np.uint64)
-    if len(key):
-        starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
-        bits[key[starts]] = np.bitwise_or.reduceat(bit, starts)
+    bit = np.left_shift(np.uint64(1), (frame % 64).astype(np.uint64))
+    np.bitwise_or.at(bits, track * words + frame // 64, bit)
     return bits.reshape(n_tracks, words)
 
 
@@ -136,7 +132,7 @@ def track_ap_sequence(
     gi, pj, dist = gi[near], pj[near], dist[near]
     if len(gi):
         key = pred_track[pj] * n_gt + gt_track[gi]
-        keys, inv = np.unique(key, return_inverse=True)
+        keys, inv = unique_inverse(key, n_pred * n_gt)
         m, n = keys // n_gt, keys % n_gt
         bits_m = _presence_bits(pred_track, pred.frame, n_pred, num_frames)
         bits_n = _presence_bits(gt_track, gt.frame, n_gt, num_frames)
