@@ -155,23 +155,31 @@ def _sequential_matching(data: SequenceData, base: PairSet, zero_continuation: b
 
 def _repeats(values: np.ndarray) -> bool:
     """Whether two of the values are equal."""
-    if len(values) < 2:
-        return False
+    if len(values) < 32:  # the usual case: a handful of values, cheaper in Python than in numpy
+        as_list = values.tolist()
+        return len(set(as_list)) < len(as_list)
     s = np.sort(values)
     return bool(np.any(s[1:] == s[:-1]))
 
 
 def _solve_residual(g: np.ndarray, k: np.ndarray, s: np.ndarray, match: np.ndarray, taken: np.ndarray) -> None:
-    """Maximum-similarity assignment of the free pairs of a frame (distinct similarities: a unique optimum)."""
-    if len(s) == 1 or not (_repeats(g) or _repeats(k)):  # the free pairs share no row or column
-        chosen = np.arange(len(s))
+    """Maximum-similarity assignment of the free pairs of a frame (distinct similarities: a unique optimum).
+
+    There are usually a handful of pairs, so the matrix is laid out with Python sets, which
+    costs less than numpy's calls at that size.
+    """
+    rows, cols = g.tolist(), k.tolist()
+    row_of = {v: i for i, v in enumerate(sorted(set(rows)))}
+    col_of = {v: i for i, v in enumerate(sorted(set(cols)))}
+    if len(row_of) == len(rows) and len(col_of) == len(cols):  # no shared row or column: all are matched
+        chosen = np.arange(len(rows))
     else:
-        rows, r = np.unique(g, return_inverse=True)
-        cols, c = np.unique(k, return_inverse=True)
-        cost = np.zeros((len(rows), len(cols)))
+        r = [row_of[v] for v in rows]
+        c = [col_of[v] for v in cols]
+        cost = np.zeros((len(row_of), len(col_of)))
         cost[r, c] = -s
         at = np.full(cost.shape, -1)
-        at[r, c] = np.arange(len(s))
+        at[r, c] = np.arange(len(rows))
         chosen = at[linear_sum_assignment(cost)]
         chosen = chosen[chosen >= 0]
     match[g[chosen]] = k[chosen]
