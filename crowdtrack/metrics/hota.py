@@ -123,7 +123,7 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     hist = np.bincount(inv * (n_alpha + 1) + passes, minlength=len(keys) * (n_alpha + 1))
     mc = np.cumsum(hist.reshape(len(keys), n_alpha + 1)[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(float)
     tp = mc.sum(axis=0)
-    loca = np.array([m_sim[passes > a].sum() for a in range(n_alpha)])
+    loca = np.cumsum(np.bincount(passes, weights=m_sim, minlength=n_alpha + 1)[::-1])[::-1][1:]  # passes > a
     gc = gt_count[keys // data.num_pred_ids][:, None]
     tc = trk_count[keys % data.num_pred_ids][:, None]
     denom_tp = np.maximum(1, tp)
