@@ -188,7 +188,7 @@ def local_index(comp: np.ndarray, node: np.ndarray, n_comp: int) -> tuple[np.nda
 
 
 #: Components up to this many rows and columns are solved by enumerating all assignments at once.
-SMALL_COMPONENT = 6
+SMALL_COMPONENT = 5
 _PERMUTATIONS = {k: np.array(list(itertools.permutations(range(k)))) for k in range(2, SMALL_COMPONENT + 1)}
 
 
@@ -222,12 +222,12 @@ def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np
     dense[flat] = -score[pairs]
     pair_at = np.full(int(offset[-1]), -1, dtype=np.int64)
     pair_at[flat] = pairs
-    chosen = []
+    cells_chosen = []
     for lo, hi, nr, nc in zip(offset[:-1].tolist(), offset[1:].tolist(), n_rows.tolist(), n_cols.tolist(),
                               strict=True):
         rows, cols = linear_sum_assignment(dense[lo:hi].reshape(nr, nc))
-        chosen.append(pair_at[lo:hi].reshape(nr, nc)[rows, cols])
-    found = np.concatenate(chosen)
+        cells_chosen.append(rows * nc + cols + lo)
+    found = pair_at[np.concatenate(cells_chosen)]
     matched[found[found >= 0]] = True
 
 
