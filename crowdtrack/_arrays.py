@@ -19,17 +19,22 @@ def concat_ranges(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     return offsets + np.arange(total)
 
 
-#: Key ranges up to this size are indexed by a table instead of sorted.
+#: Key ranges up to this size (and up to 16 keys per value) are indexed by a table instead of sorted.
 DENSE_KEYS = 1 << 24
 
 
+def dense_keys(n_keys: int, n_values: int) -> bool:
+    """Whether a table over ``n_keys`` keys is cheaper than sorting ``n_values`` values."""
+    return n_keys <= DENSE_KEYS and n_keys <= 16 * n_values + (1 << 16)
+
+
 def unique_inverse(key: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray]:
-    """``np.unique(key, return_inverse=True)`` for keys in ``0 .. n_keys - 1``, by a table when it is small.
+    """``np.unique(key, return_inverse=True)`` for keys below ``n_keys``, by a table when it is small.
 
     >>> [a.tolist() for a in unique_inverse(np.array([5, 2, 5]), 8)]
     [[2, 5], [1, 0, 1]]
     """
-    if n_keys > DENSE_KEYS:
+    if not dense_keys(n_keys, len(key)) or (len(key) and int(key.min()) < 0):
         return np.unique(key, return_inverse=True)
     present = np.zeros(n_keys, dtype=bool)
     present[key] = True

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdtrack._arrays import dense_keys
+
 #: The box side the datasets and the paper's code use for a point annotation (px).
 POINT_BOX_SIZE = 20.0
 
@@ -81,6 +83,9 @@ class MotTable:
         if len(self) == 0:
             return np.zeros(0, dtype=bool)
         key = self.frame.astype(np.int64) * (int(self.id.max()) + 1) + self.id
+        n_keys = int(key.max()) + 1
+        if dense_keys(n_keys, len(key)) and np.bincount(key, minlength=n_keys).max() <= 1:
+            return np.zeros(len(self), dtype=bool)  # the usual case, found without a sort
         _, first = np.unique(key, return_index=True)
         mask = np.ones(len(self), dtype=bool)
         mask[first] = False

@@ -162,7 +162,7 @@ def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None, unique_ids
         raise InputError(path, f"id must be an integer in [0, {MAX_ID})", line=_first_bad(bad, parsed))
     frame = frame_f.astype(np.int64)
     ids = id_f.astype(np.int64)
-    order = np.argsort(frame, kind="stable")
+    order = np.arange(len(frame)) if np.all(frame[1:] >= frame[:-1]) else np.argsort(frame, kind="stable")
     table = MotTable(frame=frame[order], id=ids[order], box=v[order, 2:6], conf=v[order, 6])
     dup = table.duplicate_mask() if unique_ids else np.zeros(len(table), dtype=bool)
     if dup.any():

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crowdtrack._arrays import unique_inverse
 from crowdtrack.types import MotTable
 
 
@@ -46,8 +47,8 @@ class SequenceData:
         if np.any(np.diff(gt.frame) < 0) or np.any(np.diff(pred.frame) < 0):
             raise ValueError("rows must be sorted by frame")
         gt = gt.annotated()
-        gt_ids, gt_id = np.unique(gt.id, return_inverse=True)
-        pred_ids, pred_id = np.unique(pred.id, return_inverse=True)
+        gt_ids, gt_id = unique_inverse(gt.id, int(gt.id.max()) + 1 if len(gt) else 0)
+        pred_ids, pred_id = unique_inverse(pred.id, int(pred.id.max()) + 1 if len(pred) else 0)
         return cls(num_frames, gt, pred, gt_id.astype(np.int64), pred_id.astype(np.int64), len(gt_ids), len(pred_ids))
 
     def frame_bounds(self) -> tuple[np.ndarray, np.ndarray]:

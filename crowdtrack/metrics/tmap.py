@@ -104,13 +104,15 @@ def track_ap_sequence(
             ok = keep[candidates[0]]
             candidates = (new_row[candidates[0][ok]], candidates[1][ok])
     # Ground-truth tracks in order of first appearance (frames ascending, file order inside).
-    gt_ids, first, gt_inv = np.unique(gt.id, return_index=True, return_inverse=True)
+    gt_ids, gt_inv = unique_inverse(gt.id, int(gt.id.max()) + 1 if len(gt) else 0)
+    first = np.full(len(gt_ids), len(gt))
+    np.minimum.at(first, gt_inv, np.arange(len(gt)))
     rank = np.empty(len(gt_ids), dtype=np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(len(gt_ids))
     gt_track = rank[gt_inv]
     n_gt = len(gt_ids)
     # Predicted tracks by increasing id, then stably by mean confidence, descending.
-    pred_ids, pred_inv = np.unique(pred.id, return_inverse=True)
+    pred_ids, pred_inv = unique_inverse(pred.id, int(pred.id.max()) + 1 if len(pred) else 0)
     n_pred = len(pred_ids)
     pred_len = np.bincount(pred_inv, minlength=n_pred)
     mean_conf = np.bincount(pred_inv, weights=pred.conf, minlength=n_pred) / np.maximum(1, pred_len)
