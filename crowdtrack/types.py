@@ -84,7 +84,7 @@ class MotTable:
             return np.zeros(0, dtype=bool)
         key = self.frame.astype(np.int64) * (int(self.id.max()) + 1) + self.id
         n_keys = int(key.max()) + 1
-        if dense_keys(n_keys, len(key)) and np.bincount(key, minlength=n_keys).max() <= 1:
+        if int(key.min()) >= 0 and dense_keys(n_keys, len(key)) and np.bincount(key, minlength=n_keys).max() <= 1:
             return np.zeros(len(self), dtype=bool)  # the usual case, found without a sort
         _, first = np.unique(key, return_index=True)
         mask = np.ones(len(self), dtype=bool)
