@@ -52,3 +52,34 @@ def unique_ints(values: np.ndarray) -> np.ndarray:
     if len(values) == 0:
         return values
     return values[np.concatenate([[True], values[1:] != values[:-1]])]
+
+
+def presence_bits(track: np.ndarray, frame: np.ndarray, n_tracks: int, num_frames: int) -> np.ndarray:
+    """(n_tracks, words) uint64 bitsets of the frames (0 .. num_frames) in which each track has a row.
+
+    >>> presence_bits(np.array([0, 0, 1]), np.array([1, 3, 3]), 2, 3)[:, 0].tolist()
+    [10, 8]
+    """
+    words = num_frames // 64 + 1
+    bits = np.zeros(n_tracks * words, dtype=np.uint64)
+    bit = np.left_shift(np.uint64(1), (frame % 64).astype(np.uint64))
+    np.bitwise_or.at(bits, track * words + frame // 64, bit)
+    return bits.reshape(n_tracks, words)
+
+
+def common_counts(bits_a: np.ndarray, bits_b: np.ndarray, chunk_cells: int = 1 << 22) -> np.ndarray:
+    """(A, B) int64 number of set bits that each bitset of ``bits_a`` shares with each of ``bits_b``.
+
+    Rows of ``a`` are taken a block at a time, so that no more than about ``chunk_cells`` words
+    are held at once.
+
+    >>> common_counts(np.array([[0b1011]], np.uint64), np.array([[0b0011], [0b1000]], np.uint64)).tolist()
+    [[2, 1]]
+    """
+    n_a, n_b, words = bits_a.shape[0], bits_b.shape[0], bits_a.shape[1]
+    out = np.zeros((n_a, n_b), dtype=np.int64)
+    step = max(1, chunk_cells // max(1, n_b * words))
+    for lo in range(0, n_a, step):
+        both = bits_a[lo:lo + step, None, :] & bits_b[None, :, :]
+        out[lo:lo + step] = np.bitwise_count(both).sum(axis=2, dtype=np.int64)
+    return out

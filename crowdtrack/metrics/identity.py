@@ -20,6 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from crowdtrack._arrays import common_counts, presence_bits
 from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.similarity import PairSet
 
@@ -48,30 +49,20 @@ class IdentityResult:
         return self.IDTP / max(1.0, self.IDTP + self.IDFP)
 
 
-#: Largest presence matrix (ids x frames) built dense; beyond it the co-occurrence count is sparse.
-DENSE_PRESENCE_CELLS = 50_000_000
-
-
 def potential_matches(data: SequenceData, pairs: PairSet | None, threshold: float) -> np.ndarray | csr_matrix:
     """(G, K) count of frames in which gt id g and predicted id k are potential matches.
 
-    Dense (float32, exact for counts below 2**24) for ``THRESHOLD 0`` in sequences of ordinary
-    size, sparse otherwise.
+    With ``THRESHOLD 0`` that is every frame both are present in: a dense count from frame
+    bitsets (no BLAS product, whose worker threads would compete with parallel evaluations).
+    Above 0, a sparse count of the admissible pairs.
 
     # ref: trackeval/metrics/identity.py:48-55 (similarity >= THRESHOLD, no eps)
     """
     shape = (data.num_gt_ids, data.num_pred_ids)
-    if threshold <= 0.0:  # every co-occurring pair: presence(gt) @ presence(pred).T
-        n_cols = data.num_frames + 1
-        if max(shape) * n_cols <= DENSE_PRESENCE_CELLS and shape[0] * shape[1] <= DENSE_PRESENCE_CELLS:
-            pg = np.zeros((shape[0], n_cols), np.float32)
-            pg[data.gt_id, data.gt.frame] = 1.0
-            pk = np.zeros((shape[1], n_cols), np.float32)
-            pk[data.pred_id, data.pred.frame] = 1.0
-            return pg @ pk.T
-        pg = csr_matrix((np.ones(len(data.gt)), (data.gt_id, data.gt.frame)), shape=(shape[0], n_cols))
-        pk = csr_matrix((np.ones(len(data.pred)), (data.pred_id, data.pred.frame)), shape=(shape[1], n_cols))
-        return (pg @ pk.T).tocsr()
+    if threshold <= 0.0:
+        gt_bits = presence_bits(data.gt_id, data.gt.frame, shape[0], data.num_frames)
+        pred_bits = presence_bits(data.pred_id, data.pred.frame, shape[1], data.num_frames)
+        return common_counts(gt_bits, pred_bits).astype(np.float64)
     if pairs is None:
         raise ValueError("a threshold above 0 needs the similarity pairs")
     ok = pairs.sim >= threshold
@@ -86,7 +77,7 @@ def max_weight_matching_value(weights: np.ndarray | csr_matrix) -> float:
     """
     if isinstance(weights, np.ndarray):
         rows, cols = linear_sum_assignment(weights, maximize=True)
-        return float(weights[rows, cols].astype(np.float64).sum())
+        return float(weights[rows, cols].sum())
     weights = weights.tocoo()
     keep = weights.data > 0
     r, c, w = weights.row[keep], weights.col[keep], weights.data[keep]

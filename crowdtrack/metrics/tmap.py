@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack._arrays import unique_inverse
+from crowdtrack._arrays import presence_bits, unique_inverse
 from crowdtrack.metrics.average_precision import pooled_ap
 from crowdtrack.metrics.similarity import Candidates, same_frame_pairs
 from crowdtrack.types import MotTable
@@ -64,15 +64,6 @@ def _toolkit_centres(box: np.ndarray) -> np.ndarray:
     """Box centres as ``(bb1 + bb3) / 2`` with ``bb3 = x + w - 1`` (the toolkit's inclusive boxes)."""
     x0, y0 = box[:, 0], box[:, 1]
     return np.column_stack([(x0 + ((x0 + box[:, 2]) - 1)) / 2, (y0 + ((y0 + box[:, 3]) - 1)) / 2])
-
-
-def _presence_bits(track: np.ndarray, frame: np.ndarray, n_tracks: int, num_frames: int) -> np.ndarray:
-    """(n_tracks, words) uint64 bitsets of the frames in which each track has a row."""
-    words = num_frames // 64 + 1
-    bits = np.zeros(n_tracks * words, dtype=np.uint64)
-    bit = np.left_shift(np.uint64(1), (frame % 64).astype(np.uint64))
-    np.bitwise_or.at(bits, track * words + frame // 64, bit)
-    return bits.reshape(n_tracks, words)
 
 
 def track_ap_sequence(
@@ -136,8 +127,8 @@ def track_ap_sequence(
         key = pred_track[pj] * n_gt + gt_track[gi]
         keys, inv = unique_inverse(key, n_pred * n_gt)
         m, n = keys // n_gt, keys % n_gt
-        bits_m = _presence_bits(pred_track, pred.frame, n_pred, num_frames)
-        bits_n = _presence_bits(gt_track, gt.frame, n_gt, num_frames)
+        bits_m = presence_bits(pred_track, pred.frame, n_pred, num_frames)
+        bits_n = presence_bits(gt_track, gt.frame, n_gt, num_frames)
         common = np.bitwise_count(bits_m[m] & bits_n[n]).sum(axis=1).astype(np.int64)
         total = pred_len[m] + gt_len[n] - common
         for a, thr in enumerate(distances):
