@@ -11,8 +11,9 @@ Usage::
 
     python benchmarks/eval_speed.py [--data ../shared/data/gt/dronecrowd] [--skip-trackeval]
 
-Peak memory is the process's maximum resident set size after the crowdtrack run (TrackEval
-runs afterwards).
+Peak memory is the largest resident set size of this process or a worker after the crowdtrack
+runs (TrackEval runs afterwards). Both wall and CPU time are printed: on a shared virtual machine
+wall times vary with the neighbours' load, CPU times much less.
 """
 
 from __future__ import annotations
@@ -33,6 +34,30 @@ from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
 from crowdtrack.workflows import evaluate_folders
 
 
+class _Clock:
+    """Wall time and CPU time (this process and its finished children) of a block.
+
+    CPU time is the steadier figure on a shared virtual machine, whose wall times vary with the
+    load of its neighbours.
+    """
+
+    def __enter__(self) -> _Clock:
+        self._wall, self._cpu = time.perf_counter(), self._cpu_now()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self._wall
+        self.cpu = self._cpu_now() - self._cpu
+
+    @staticmethod
+    def _cpu_now() -> float:
+        usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        return sum(u.ru_utime + u.ru_stime for u in usage)
+
+    def __str__(self) -> str:
+        return f"{self.wall:.2f} s wall, {self.cpu:.2f} s CPU"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt/dronecrowd")
@@ -51,14 +76,14 @@ def main() -> None:
     print(f"{len(names)} sequences, {n_gt} ground-truth points, {n_pred} predicted points")
 
     summary = {}
-    ours = {}
+    ours: dict[int, tuple[float, float]] = {}
     for jobs in sorted({1, args.jobs}):
-        t0 = time.perf_counter()
-        result = evaluate_folders(args.data, work / "pred", config=EvalConfig(), jobs=jobs)
-        ours[jobs] = time.perf_counter() - t0
+        with _Clock() as clock:
+            result = evaluate_folders(args.data, work / "pred", config=EvalConfig(), jobs=jobs)
+        ours[jobs] = clock.wall, clock.cpu
         summary = result.summary()
-        peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"crowdtrack, {jobs} process(es) (read + every metric): {ours[jobs]:.2f} s, peak RSS {peak_mib:.0f} MiB")
+        peak_mib = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+        print(f"crowdtrack, {jobs} process(es) (read + every metric): {clock}, peak RSS {peak_mib / 1024:.0f} MiB")
     print(f"  HOTA {summary['HOTA']:.4f}  T-mAP {summary['T-mAP']:.2f}  IDSW {summary['IDSW']}")
     if args.skip_trackeval:
         return
@@ -66,12 +91,11 @@ def main() -> None:
     from tests.helpers.reference import run_trackeval
 
     for cores in sorted({1, args.jobs}):
-        t0 = time.perf_counter()
-        ref = run_trackeval(args.data, work / "pred", names, work, cores=cores)
-        theirs = time.perf_counter() - t0
-        print(f"TrackEval, {cores} process(es) (HOTA + CLEAR + Identity): {theirs:.2f} s "
-              f"-> crowdtrack is {theirs / ours[cores]:.1f}x faster at the same count, "
-              f"{theirs / min(ours.values()):.1f}x at its best")
+        with _Clock() as clock:
+            ref = run_trackeval(args.data, work / "pred", names, work, cores=cores)
+        wall, cpu = ours[cores]
+        print(f"TrackEval, {cores} process(es) (HOTA + CLEAR + Identity): {clock} "
+              f"-> crowdtrack is {clock.wall / wall:.1f}x faster in wall time, {clock.cpu / cpu:.1f}x in CPU time")
     hota_ref = float(np.mean([ref[n]["HOTA(0)"] for n in names]))
     print(f"  TrackEval HOTA {hota_ref:.4f}, difference {abs(hota_ref - summary['HOTA']):.2e}")
 

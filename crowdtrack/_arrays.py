@@ -5,6 +5,20 @@ from __future__ import annotations
 import numpy as np
 
 
+def select(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``values[index]`` (rows) for an index or a boolean mask, by ``take`` / ``compress``.
+
+    numpy's fancy indexing costs several times more than these on large arrays.
+
+    >>> select(np.array([[1, 2], [3, 4]]), np.array([False, True])).tolist()
+    [[3, 4]]
+    """
+    index = np.asarray(index)
+    if index.dtype == bool:
+        return values.compress(index, axis=0)
+    return values.take(index, axis=0)
+
+
 def concat_ranges(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     """Concatenation of ``arange(starts[i], stops[i])`` for all i, without a Python loop.
 

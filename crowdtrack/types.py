@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack._arrays import dense_keys
+from crowdtrack._arrays import dense_keys, select
 
 #: The box side the datasets and the paper's code use for a point annotation (px).
 POINT_BOX_SIZE = 20.0
@@ -69,7 +69,8 @@ class MotTable:
 
     def take(self, index: np.ndarray) -> MotTable:
         """A new table of the rows selected by an index or boolean mask."""
-        return MotTable(self.frame[index], self.id[index], self.box[index], self.conf[index])
+        return MotTable(select(self.frame, index), select(self.id, index), select(self.box, index),
+                        select(self.conf, index))
 
     def annotated(self) -> MotTable:
         """The ground-truth rows that count: ``int(conf) != 0`` (MOTChallenge's zero-marked rule).

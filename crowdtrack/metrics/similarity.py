@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack._arrays import concat_ranges
+from crowdtrack._arrays import concat_ranges, dense_keys, select
 
 EPS = float(np.finfo(float).eps)
 
@@ -39,7 +39,7 @@ class PairSet:
 
     def take(self, index: np.ndarray) -> PairSet:
         """The pairs selected by an index or mask."""
-        return PairSet(self.gt_row[index], self.pred_row[index], self.sim[index])
+        return PairSet(select(self.gt_row, index), select(self.pred_row, index), select(self.sim, index))
 
 
 def same_frame_pairs(
@@ -68,33 +68,42 @@ def same_frame_pairs(
     empty = np.zeros(0, np.int64)
     if len(frame_a) == 0 or len(frame_b) == 0:
         return empty, empty
-    lo = np.minimum(xy_a.min(axis=0), xy_b.min(axis=0))
-    cell_a = np.floor((xy_a - lo) / radius).astype(np.int64)
-    cell_b = np.floor((xy_b - lo) / radius).astype(np.int64)
-    nx = int(max(cell_a[:, 0].max(), cell_b[:, 0].max())) + 3  # room for the -1 / +1 neighbours
-    ny = int(max(cell_a[:, 1].max(), cell_b[:, 1].max())) + 3
+    xa, ya, xb, yb = xy_a[:, 0].copy(), xy_a[:, 1].copy(), xy_b[:, 0].copy(), xy_b[:, 1].copy()  # 1-D gathers
+    x0, y0 = min(xa.min(), xb.min()), min(ya.min(), yb.min())
+    cx_a, cy_a = np.floor((xa - x0) / radius).astype(np.int64), np.floor((ya - y0) / radius).astype(np.int64)
+    cx_b, cy_b = np.floor((xb - x0) / radius).astype(np.int64), np.floor((yb - y0) / radius).astype(np.int64)
+    nx = int(max(cx_a.max(), cx_b.max())) + 3  # room for the -1 / +1 neighbours
+    ny = int(max(cy_a.max(), cy_b.max())) + 3
     f0 = min(int(frame_a.min()), int(frame_b.min()))
-    key_a = ((frame_a - f0) * ny + cell_a[:, 1] + 1) * nx + cell_a[:, 0] + 1
+    key_a = ((frame_a - f0) * ny + cy_a + 1) * nx + cx_a + 1
+    key_b = ((frame_b - f0) * ny + cy_b + 1) * nx + cx_b + 1
     order_a = np.argsort(key_a, kind="stable")
-    sorted_a = key_a[order_a]
-    key_b = ((frame_b - f0) * ny + cell_b[:, 1] + 1) * nx + cell_b[:, 0] + 1
-    order_b = np.argsort(key_b, kind="stable")
-    sorted_b = key_b[order_b]  # sorted queries make the searches cache-friendly
+    n_keys = int(max(key_a.max(), key_b.max())) + nx + 2  # the largest key searched, plus one
+    if dense_keys(n_keys, len(key_a) + len(key_b)):  # offsets of every cell in a table
+        first = np.concatenate([[0], np.cumsum(np.bincount(key_a, minlength=n_keys))])
+
+        def cell_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return first[lo], first[hi + 1]
+    else:
+        sorted_a = key_a[order_a]
+
+        def cell_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return np.searchsorted(sorted_a, lo, side="left"), np.searchsorted(sorted_a, hi, side="right")
     found_i, found_j = [], []
+    rows_b = np.arange(len(key_b))
     for dy in (-1, 0, 1):  # the cells x - 1, x, x + 1 of a grid row have consecutive keys: one range
-        q = sorted_b + dy * nx
-        start = np.searchsorted(sorted_a, q - 1, side="left")
-        stop = np.searchsorted(sorted_a, q + 1, side="right")
+        q = key_b + dy * nx
+        start, stop = cell_range(q - 1, q + 1)
         hit = np.flatnonzero(stop > start)
         found_i.append(order_a[concat_ranges(start[hit], stop[hit])])
-        found_j.append(np.repeat(order_b[hit], (stop - start)[hit]))
+        found_j.append(np.repeat(rows_b[hit], (stop - start)[hit]))
     i, j = np.concatenate(found_i), np.concatenate(found_j)
-    d = np.abs(xy_a[i] - xy_b[j])
-    near = np.maximum(d[:, 0], d[:, 1]) if p == np.inf else np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    dx, dy_ = np.abs(xa.take(i) - xb.take(j)), np.abs(ya.take(i) - yb.take(j))
+    near = np.maximum(dx, dy_) if p == np.inf else np.sqrt(dx * dx + dy_ * dy_)
     keep = near <= radius
-    i, j = i[keep], j[keep]
+    i, j = i.compress(keep), j.compress(keep)
     order = np.argsort(i * len(frame_b) + j)
-    return i[order], j[order]
+    return i.take(order), j.take(order)
 
 
 def box_iou(box_a: np.ndarray, box_b: np.ndarray) -> np.ndarray:
@@ -138,9 +147,8 @@ def box_iou_pairs(frame_a: np.ndarray, box_a: np.ndarray, frame_b: np.ndarray, b
         candidates = same_frame_pairs(frame_a, box_centres(box_a), frame_b, box_centres(box_b),
                                       radius=max_box_side(box_a, box_b), p=np.inf)
     i, j = candidates
-    iou = box_iou(box_a[i], box_b[j])
-    keep = iou > 0
-    return PairSet(i[keep], j[keep], iou[keep])
+    iou = box_iou(box_a.take(i, axis=0), box_b.take(j, axis=0))  # take: much faster than fancy indexing
+    return PairSet(i, j, iou).take(iou > 0)
 
 
 def box_centres(box: np.ndarray) -> np.ndarray:
@@ -165,10 +173,10 @@ def point_distance_pairs(
     if candidates is None:
         candidates = same_frame_pairs(frame_a, xy_a, frame_b, xy_b, radius=radius, p=2.0)
     i, j = candidates
-    d = xy_a[i] - xy_b[j]
+    d = xy_a.take(i, axis=0) - xy_b.take(j, axis=0)
     dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
     keep = dist <= radius
-    return i[keep], j[keep], dist[keep]
+    return i.compress(keep), j.compress(keep), dist.compress(keep)
 
 
 def point_similarity_pairs(
@@ -181,5 +189,4 @@ def point_similarity_pairs(
     """
     i, j, dist = point_distance_pairs(frame_a, xy_a, frame_b, xy_b, radius=tau, candidates=candidates)
     sim = np.maximum(0, 1 - dist / tau)
-    keep = sim > 0
-    return PairSet(i[keep], j[keep], sim[keep])
+    return PairSet(i, j, sim).take(sim > 0)

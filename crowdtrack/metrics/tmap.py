@@ -119,10 +119,10 @@ def track_ap_sequence(
     if candidates is None:
         candidates = same_frame_pairs(gt.frame, gt_centre, pred.frame, pred_centre, radius=max(distances))
     gi, pj = candidates
-    d = pred_centre[pj] - gt_centre[gi]
+    d = pred_centre.take(pj, axis=0) - gt_centre.take(gi, axis=0)
     dist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
     near = dist <= max(distances)
-    gi, pj, dist = gi[near], pj[near], dist[near]
+    gi, pj, dist = gi.compress(near), pj.compress(near), dist.compress(near)
     if len(gi):
         key = pred_track[pj] * n_gt + gt_track[gi]
         keys, inv = unique_inverse(key, n_pred * n_gt)
