@@ -53,7 +53,7 @@ def unique_inverse(key: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray
     present = np.zeros(n_keys, dtype=bool)
     present[key] = True
     rank = np.cumsum(present) - 1
-    return np.flatnonzero(present), rank[key]
+    return np.flatnonzero(present), rank.take(key)
 
 
 def unique_ints(values: np.ndarray) -> np.ndarray:

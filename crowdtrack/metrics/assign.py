@@ -41,11 +41,12 @@ def pair_components(gt_row: np.ndarray, pred_row: np.ndarray) -> np.ndarray:
     indptr = np.zeros(n + 1, dtype=np.int64)
     indptr[1:n_g + 1] = np.cumsum(np.bincount(g, minlength=n_g))
     indptr[n_g + 1:] = len(g)
-    graph = csr_matrix((np.ones(len(g)), (k[order] + n_g).astype(np.int64), indptr), shape=(n, n))
+    graph = csr_matrix((np.ones(len(g)), (k.take(order) + n_g).astype(np.int64), indptr), shape=(n, n))
     _, label = connected_components(graph, directed=False)
+    label_of_pair = label.take(g)
     used = np.zeros(n, dtype=bool)
-    used[label[g]] = True
-    return (np.cumsum(used) - 1)[label[g]].astype(np.int64)
+    used[label_of_pair] = True
+    return (np.cumsum(used) - 1).take(label_of_pair).astype(np.int64)
 
 
 def _compact(nodes: np.ndarray) -> tuple[np.ndarray, int]:
@@ -158,9 +159,10 @@ def _argmax_per_group(group: np.ndarray, value: np.ndarray, mask: np.ndarray) ->
     idx = np.flatnonzero(mask)
     if len(idx) == 0:
         return idx
-    best = np.full(int(group[idx].max()) + 1, -np.inf)
-    np.maximum.at(best, group[idx], value[idx])
-    return idx[value[idx] == best[group[idx]]]  # one per group: scores in a group are distinct here
+    group, value = group.take(idx), value.take(idx)
+    best = np.full(int(group.max()) + 1, -np.inf)
+    np.maximum.at(best, group, value)
+    return idx.compress(value == best.take(group))  # one per group: scores in a group are distinct here
 
 
 def local_index(comp: np.ndarray, node: np.ndarray, n_comp: int) -> tuple[np.ndarray, np.ndarray]:
@@ -178,13 +180,13 @@ def local_index(comp: np.ndarray, node: np.ndarray, n_comp: int) -> tuple[np.nda
     comp_of_node = np.full(n_nodes, -1)
     comp_of_node[index] = comp
     nodes = np.flatnonzero(comp_of_node >= 0)
-    c = comp_of_node[nodes]
+    c = comp_of_node.take(nodes)
     order = np.argsort(c, kind="stable")  # grouped by component, in node order inside each
     count = np.bincount(c, minlength=n_comp)
     start = np.cumsum(count) - count
     rank = np.zeros(n_nodes, np.int64)
-    rank[nodes[order]] = np.arange(len(nodes)) - start[c[order]]
-    return rank[index], count
+    rank[nodes.take(order)] = np.arange(len(nodes)) - start.take(c.take(order))
+    return rank.take(index), count
 
 
 #: Components up to this many rows and columns are solved by enumerating all assignments at once.
@@ -200,8 +202,9 @@ def _solve_components(matched: np.ndarray, mask: np.ndarray, graph: PairGraph, s
 
     def pairs_of(chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Pairs of the chosen components, their component's rank among those, row and column."""
-        pairs = np.flatnonzero(chosen[graph.comp] & mask)
-        return pairs, (np.cumsum(chosen) - 1)[graph.comp[pairs]], graph.local_row[pairs], graph.local_col[pairs]
+        pairs = np.flatnonzero(chosen.take(graph.comp) & mask)
+        comp = (np.cumsum(chosen) - 1).take(graph.comp.take(pairs))
+        return pairs, comp, graph.local_row.take(pairs), graph.local_col.take(pairs)
 
     for k in range(2, SMALL_COMPONENT + 1):
         of_size = selected & (size == k)
@@ -217,9 +220,9 @@ def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np
     """scipy on each large component; all matrices are filled at once in one flat buffer."""
     cells = n_rows * n_cols
     offset = np.concatenate([[0], np.cumsum(cells)])
-    flat = offset[comp] + r * n_cols[comp] + c
+    flat = offset.take(comp) + r * n_cols.take(comp) + c
     dense = np.zeros(int(offset[-1]))
-    dense[flat] = -score[pairs]
+    dense[flat] = -score.take(pairs)
     pair_at = np.full(int(offset[-1]), -1, dtype=np.int64)
     pair_at[flat] = pairs
     cells_chosen = []
@@ -227,7 +230,7 @@ def _solve_large(matched: np.ndarray, pairs: np.ndarray, comp: np.ndarray, r: np
                               strict=True):
         rows, cols = linear_sum_assignment(dense[lo:hi].reshape(nr, nc))
         cells_chosen.append(rows * nc + cols + lo)
-    found = pair_at[np.concatenate(cells_chosen)]
+    found = pair_at.take(np.concatenate(cells_chosen))
     matched[found[found >= 0]] = True
 
 
@@ -235,14 +238,16 @@ def _solve_small(matched: np.ndarray, k: int, pairs: np.ndarray, comp: np.ndarra
                  n_comp: int, score: np.ndarray) -> None:
     """Best of all k! assignments of every k x k component at once (a unique optimum is scipy's too)."""
     perms = _PERMUTATIONS[k]
-    dense = np.zeros((n_comp, k, k))
-    dense[comp, r, c] = score[pairs]
-    pair_at = np.full((n_comp, k, k), -1, dtype=np.int64)
-    pair_at[comp, r, c] = pairs
-    totals = dense[:, np.arange(k)[None, :], perms].sum(axis=2)  # (n_comp, k!)
-    best = perms[np.argmax(totals, axis=1)]  # (n_comp, k)
-    chosen = pair_at[np.arange(n_comp)[:, None], np.arange(k)[None, :], best].ravel()
-    matched[chosen[chosen >= 0]] = True
+    cell = (comp * k + r) * k + c  # each component's k x k matrix, flattened
+    dense = np.zeros((n_comp, k * k))
+    dense.ravel()[cell] = score.take(pairs)
+    pair_at = np.full((n_comp, k * k), -1, dtype=np.int64)
+    pair_at.ravel()[cell] = pairs
+    perm_cells = np.arange(k) * k + perms  # (k!, k): the cells of each assignment
+    totals = dense.take(perm_cells.ravel(), axis=1).reshape(n_comp, len(perms), k).sum(axis=2)
+    best = perm_cells.take(np.argmax(totals, axis=1), axis=0)  # (n_comp, k)
+    chosen = np.take_along_axis(pair_at, best, axis=1).ravel()
+    matched[chosen.compress(chosen >= 0)] = True
 
 
 def _solve_dense_frames(

@@ -99,23 +99,21 @@ def compute_hota(data: SequenceData, pairs: PairSet) -> HOTAResult:
     gt_count = np.bincount(data.gt_id, minlength=data.num_gt_ids).astype(float)
     trk_count = np.bincount(data.pred_id, minlength=data.num_pred_ids).astype(float)
     g, k, sim = pairs.gt_row, pairs.pred_row, pairs.sim
-    gid, kid = data.gt_id[g], data.pred_id[k]
+    gid, kid = data.gt_id.take(g), data.pred_id.take(k)  # take: cheaper than fancy indexing
 
     # ref: trackeval/metrics/hota.py:56-69 (normalised potential matches per timestep)
     row_sum, col_sum = _frame_sums(data, pairs)
-    denom = col_sum[k] + row_sum[g] - sim
-    jac = np.zeros_like(sim)
-    ok = denom > 0 + EPS
-    jac[ok] = sim[ok] / denom[ok]
+    denom = col_sum.take(k) + row_sum.take(g) - sim
+    jac = np.divide(sim, denom, out=np.zeros_like(sim), where=denom > 0 + EPS)
     key = gid * data.num_pred_ids + kid
     uniq, inv = unique_inverse(key, data.num_gt_ids * data.num_pred_ids)
     pmc = np.bincount(inv, weights=jac, minlength=len(uniq))  # summed in frame order, as TrackEval
     # ref: trackeval/metrics/hota.py:72 (global alignment score)
     gas = pmc / (gt_count[uniq // data.num_pred_ids] + trk_count[uniq % data.num_pred_ids] - pmc)
-    score = gas[inv] * sim
+    score = gas.take(inv) * sim
 
     matched = max_score_matching(g, k, score, data.gt.frame, data.pred.frame)
-    m_sim, m_key = sim[matched], key[matched]
+    m_sim, m_key = sim.compress(matched), key.compress(matched)
     # ref: trackeval/metrics/hota.py:96-120. A matched pair is a TP at every alpha <= sim + eps;
     # the thresholds are nested, so per-alpha match counts are reverse cumulative sums.
     passes = np.searchsorted(ALPHAS - EPS, m_sim, side="right")  # number of alphas the pair passes
@@ -146,24 +144,25 @@ def _frame_sums(data: SequenceData, pairs: PairSet) -> tuple[np.ndarray, np.ndar
     row_sum = np.bincount(g, weights=sim, minlength=n_gt)
     col_sum = np.bincount(k, weights=sim, minlength=n_pred)  # sequential over rows: numpy's axis-0 order
     gt_start, pred_start = data.frame_bounds()
-    frame = data.gt.frame[g]
-    width = (pred_start[frame + 1] - pred_start[frame])
-    height = (gt_start[frame + 1] - gt_start[frame])
+    frame = data.gt.frame.take(g)
+    width = np.diff(pred_start).take(frame)
 
     per_row = np.bincount(g, minlength=n_gt)
-    redo = np.flatnonzero(per_row[g] >= 3)
-    redo = redo[np.argsort(width[redo], kind="stable")]  # grouped by width, pair order kept
-    for part in np.split(redo, np.flatnonzero(np.diff(width[redo])) + 1) if len(redo) else []:
-        rows, r_inv = np.unique(g[part], return_inverse=True)
-        dense = np.zeros((len(rows), int(width[part[0]])))
-        dense[r_inv, k[part] - pred_start[frame[part]]] = sim[part]
-        row_sum[rows] = dense.sum(1)
+    redo = np.flatnonzero(per_row.take(g) >= 3)
+    redo = redo.take(np.argsort(width.take(redo), kind="stable"))  # grouped by width, pair order kept
+    for part in np.split(redo, np.flatnonzero(np.diff(width.take(redo))) + 1) if len(redo) else []:
+        rows_of_part = g.take(part)  # sorted: pairs are in gt-row order
+        first = np.concatenate([[True], rows_of_part[1:] != rows_of_part[:-1]])
+        dense = np.zeros((int(first.sum()), int(width[part[0]])))
+        dense[np.cumsum(first) - 1, k.take(part) - pred_start.take(frame.take(part))] = sim.take(part)
+        row_sum[rows_of_part.compress(first)] = dense.sum(1)
 
     per_col = np.bincount(k, minlength=n_pred)
-    redo = np.flatnonzero((per_col[k] >= 3) & (width == 1))  # a (R, 1) matrix is summed pairwise
+    redo = np.flatnonzero((per_col.take(k) >= 3) & (width == 1))  # a (R, 1) matrix is summed pairwise
     redo = redo[np.argsort(k[redo], kind="stable")]
     for part in np.split(redo, np.flatnonzero(np.diff(k[redo])) + 1) if len(redo) else []:
-        dense = np.zeros(int(height[part[0]]))
-        dense[g[part] - gt_start[frame[part]]] = sim[part]
+        f = frame[part[0]]
+        dense = np.zeros(int(gt_start[f + 1] - gt_start[f]))
+        dense[g[part] - gt_start[f]] = sim[part]
         col_sum[k[part[0]]] = dense.sum()
     return row_sum, col_sum
