@@ -91,3 +91,69 @@ class MotTable:
         mask = np.ones(len(self), dtype=bool)
         mask[first] = False
         return mask
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FrameContext:
+    """What the tracker gets for one frame.
+
+    Attributes:
+        index: frame number (1-based, increasing).
+        points: (N, 2) float64 detected points, px.
+        scores: (N,) float64 detection confidences in [0, 1].
+        altitude_m: flight altitude above ground for the altitude-aware gate, if known.
+        warp: (2, 3) affine map from the previous frame's image to this one (camera motion).
+        image: the frame itself (H, W, 3) uint8, for the crop classifier and correlation filters.
+        features: the localiser's (C, h, w) feature map, for the correlation filters.
+    """
+
+    index: int
+    points: np.ndarray
+    scores: np.ndarray
+    altitude_m: float | None = None
+    warp: np.ndarray | None = None
+    image: np.ndarray | None = None
+    features: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        _check("points", self.points, (None, 2), np.floating)
+        _check("scores", self.scores, (len(self.points),), np.floating)
+        if not (np.isfinite(self.points).all() and np.isfinite(self.scores).all()):
+            raise ValueError(f"frame {self.index}: NaN or infinite detection")
+        if self.altitude_m is not None and not (np.isfinite(self.altitude_m) and self.altitude_m > 0):
+            raise ValueError(f"frame {self.index}: altitude must be a positive number of metres, got {self.altitude_m}")
+        if self.warp is not None:
+            _check("warp", self.warp, (2, 3), np.floating)
+
+    @classmethod
+    def of(cls, index: int, points: np.ndarray, scores: np.ndarray | None = None, **extra: object) -> FrameContext:
+        """A frame from array-likes (scores default to 1).
+
+        >>> FrameContext.of(1, [[1, 2]]).points.tolist()
+        [[1.0, 2.0]]
+        """
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        sc = np.ones(len(pts)) if scores is None else np.asarray(scores, dtype=np.float64)
+        return cls(index, pts, sc, **extra)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackedPoints:
+    """The tracker's output for one frame: confirmed tracks only.
+
+    Attributes:
+        frame: the frame number.
+        id: (K,) int64 track ids, 1, 2, ... in order of confirmation.
+        xy: (K, 2) float64 positions, px.
+        score: (K,) float64 confidence (the last matched detection's).
+        coasting: (K,) bool, True for a track shown without a detection in this frame.
+    """
+
+    frame: int
+    id: np.ndarray
+    xy: np.ndarray
+    score: np.ndarray
+    coasting: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.id)

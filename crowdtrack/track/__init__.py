@@ -1,0 +1,1 @@
+"""Online point tracking: Kalman filter, gated assignment, the tracker and its configuration."""

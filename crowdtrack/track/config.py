@@ -1,0 +1,113 @@
+"""Tracker configuration: the paper's defaults, the authors' code, and crowdtrack's improvements.
+
+Every behaviour that differs between the paper's text, the authors' code
+(``../shared/specs/reference-and-peers.md``) and what works best here is a field, so that the
+ablation can switch each one alone (``dataclasses.replace``). Presets:
+
+* ``paper``: the paper's text. Gate 10 px, a track is confirmed after 30 matched frames (not
+  necessarily consecutive) and deleted after more than 60 unmatched ones, confirmed or not; only
+  confirmed tracks matched in the frame are output, at the Kalman-corrected position.
+* ``paper-alt``: ``paper`` with the altitude-aware gate (ALT).
+* ``reference``: what the authors' code does where it changes results: a 20 px gate (it clips at
+  twice the radius), 30 *consecutive* hits, every detection of the first non-empty frame confirmed
+  at once, the Kalman prediction written instead of the corrected position. Its other quirks
+  (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
+* ``crowdtrack``: ours. The altitude-aware gate, gates that widen while a track coasts, short-lived
+  tentative tracks, confirmed tracks shown while they coast for a few frames, and a second pass
+  that gives low-confidence detections to confirmed tracks only (they never start a track).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+from crowdtrack.errors import ConfigError
+from crowdtrack.track.kalman import KalmanParams
+
+#: DroneCrowd's emulated altitude per sequence number (``../shared/data/README.md``): "small
+#: objects" sequences are taken as 100 m, "large objects" as 50 m.
+DRONECROWD_ALTITUDE_M = {
+    **{n: 100.0 for n in (11, 15, 16, 22, 23, 24, 34, 35, 42, 43, 44, 61, 62, 63, 65, 69, 70, 74)},
+    **{n: 50.0 for n in (17, 18, 75, 82, 88, 95, 101, 103, 105, 108, 111, 112)},
+}
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerConfig:
+    """How the point tracker behaves; the defaults are the paper's (preset ``paper``).
+
+    Attributes:
+        gate_px: gate radius, px (paper: 10, half the 20 px object size).
+        altitude_gating: scale the gate with altitude, ``max(gate, gate * altitude_ref_m / altitude)``
+            (the paper's ALT: ``max(10, 100 / altitude * 10)``).
+        altitude_ref_m: altitude at which the gate is ``gate_px``, m.
+        min_hits: matched frames before a track is confirmed (paper: 30).
+        consecutive_hits: count only an unbroken run of matches (the authors' code) instead of all.
+        max_age: unmatched frames after which a confirmed track is deleted (more than this; paper: 60).
+        tentative_max_age: the same for a track not yet confirmed (paper text: the same 60).
+        confirm_first_frame: confirm every detection of the first non-empty frame (the authors' code).
+        output_prediction: write the Kalman prediction, not the corrected position (the authors' code).
+        output_coasting: show a confirmed track for up to this many unmatched frames, at its prediction.
+        coast_gate_growth_px: widen a track's gate by this much per unmatched frame ...
+        max_gate_px: ... up to this radius (never below the base gate).
+        low_score: detections below this confidence only extend confirmed tracks, in a second pass.
+        kalman: the filter's noise levels.
+    """
+
+    gate_px: float = 10.0
+    altitude_gating: bool = False
+    altitude_ref_m: float = 100.0
+    min_hits: int = 30
+    consecutive_hits: bool = False
+    max_age: int = 60
+    tentative_max_age: int = 60
+    confirm_first_frame: bool = False
+    output_prediction: bool = False
+    output_coasting: int = 0
+    coast_gate_growth_px: float = 0.0
+    max_gate_px: float = 10.0
+    low_score: float = 0.0
+    kalman: KalmanParams = field(default_factory=KalmanParams)
+
+    def __post_init__(self) -> None:
+        for name in ("gate_px", "altitude_ref_m"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(name, f"must be > 0, got {getattr(self, name)}")
+        for name in ("min_hits",):
+            if getattr(self, name) < 1:
+                raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
+        for name in ("max_age", "tentative_max_age", "output_coasting"):
+            if getattr(self, name) < 0:
+                raise ConfigError(name, f"must be >= 0, got {getattr(self, name)}")
+        if self.coast_gate_growth_px < 0:
+            raise ConfigError("coast_gate_growth_px", f"must be >= 0, got {self.coast_gate_growth_px}")
+        if not 0.0 <= self.low_score <= 1.0:
+            raise ConfigError("low_score", f"must be in [0, 1], got {self.low_score}")
+        if self.output_coasting > self.max_age:
+            raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
+
+
+PRESETS: dict[str, TrackerConfig] = {
+    "paper": TrackerConfig(),
+    "paper-alt": TrackerConfig(altitude_gating=True),
+    "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
+                               output_prediction=True),
+    "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=5,
+                                coast_gate_growth_px=1.5, max_gate_px=20.0, low_score=0.3),
+}
+
+
+def preset(name: str) -> TrackerConfig:
+    """A named configuration (``paper``, ``paper-alt``, ``reference``, ``crowdtrack``)."""
+    if name not in PRESETS:
+        raise ConfigError("preset", f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    return PRESETS[name]
+
+
+def with_overrides(config: TrackerConfig, **values: object) -> TrackerConfig:
+    """``dataclasses.replace`` that names an unknown field instead of a TypeError."""
+    known = {f.name for f in fields(TrackerConfig)}
+    for key in values:
+        if key not in known:
+            raise ConfigError(key, f"not a tracker setting; known: {', '.join(sorted(known))}")
+    return replace(config, **values)  # type: ignore[arg-type]

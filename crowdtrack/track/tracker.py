@@ -1,0 +1,168 @@
+"""The paper's point-oriented SORT tracker, vectorised over tracks.
+
+``Tracker(config).step(frame)`` per frame, online. All tracks live in parallel arrays (state,
+covariance, counters); a frame is one batched Kalman predict, a KD-tree gate, the component-wise
+assignment of ``assign.py``, one batched update, and array bookkeeping. See ``config.py`` for the
+decisions where the paper's text and the authors' code differ.
+
+Ids: a track gets its id when it is confirmed, so ids are 1, 2, ... without gaps and the largest id
+is the number of people counted so far (unconfirmed tracks never consume one).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdtrack.track import kalman
+from crowdtrack.track.assign import gated_matching
+from crowdtrack.track.config import TrackerConfig
+from crowdtrack.types import FrameContext, TrackedPoints
+
+
+class Tracker:
+    """Online multi-point tracker.
+
+    >>> t = Tracker(TrackerConfig(min_hits=2))
+    >>> [len(t.step(FrameContext.of(f, [[10.0 + f, 20.0]]))) for f in (1, 2, 3)]
+    [0, 1, 1]
+    """
+
+    def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track (ids start again at 1)."""
+        self.mean = np.zeros((0, 4))
+        self.cov = np.zeros((0, 4, 4))
+        self.out_id = np.zeros(0, np.int64)  # 0 while tentative
+        self.hits = np.zeros(0, np.int64)
+        self.streak = np.zeros(0, np.int64)
+        self.misses = np.zeros(0, np.int64)
+        self.score = np.zeros(0)
+        self.next_id = 1
+        self.seen_detections = False
+        self.last_index: int | None = None
+
+    @property
+    def confirmed(self) -> np.ndarray:
+        """(T,) bool: tracks that have an id."""
+        return self.out_id > 0
+
+    def step(self, frame: FrameContext) -> TrackedPoints:
+        """Advance by one frame and return the confirmed tracks to show in it.
+
+        Raises:
+            ValueError: when frames do not come in increasing order.
+        """
+        if self.last_index is not None and frame.index <= self.last_index:
+            raise ValueError(f"frame {frame.index} after frame {self.last_index}: frames must increase")
+        self.last_index = frame.index
+        cfg = self.config
+        if frame.warp is not None and len(self.mean):
+            self.mean, self.cov = kalman.warp(self.mean, self.cov, frame.warp)
+        if len(self.mean):
+            self.mean, self.cov = kalman.predict(self.mean, self.cov, cfg.kalman)
+        predicted = self.mean[:, :2].copy()
+        track_det = self._associate(frame, predicted)
+        self._update(frame, track_det)
+        self._confirm()
+        self._delete()
+        self._birth(frame, track_det)
+        return self._output(frame, predicted)
+
+    def gate_radius(self, altitude_m: float | None) -> np.ndarray:
+        """(T,) gate radius of every track, px."""
+        cfg = self.config
+        base = cfg.gate_px
+        if cfg.altitude_gating and altitude_m is not None:
+            base = max(cfg.gate_px, cfg.gate_px * cfg.altitude_ref_m / altitude_m)  # the paper's ALT
+        if cfg.coast_gate_growth_px == 0:
+            return np.full(len(self.mean), base)
+        grown = base + cfg.coast_gate_growth_px * self.misses
+        return np.minimum(grown, max(base, cfg.max_gate_px * base / cfg.gate_px))
+
+    def _associate(self, frame: FrameContext, predicted: np.ndarray) -> np.ndarray:
+        """(T,) index of the detection each track takes, or -1."""
+        cfg = self.config
+        track_det = np.full(len(predicted), -1)
+        if len(predicted) == 0 or len(frame.points) == 0:
+            return track_det
+        radius = self.gate_radius(frame.altitude_m)
+        strong = np.flatnonzero(frame.scores >= cfg.low_score)
+        t, d = gated_matching(predicted, radius, frame.points.take(strong, axis=0))
+        track_det[t] = strong.take(d)
+        if cfg.low_score > 0:  # second pass: weak detections extend confirmed tracks only
+            weak = np.flatnonzero(frame.scores < cfg.low_score)
+            free = np.flatnonzero((track_det < 0) & self.confirmed)
+            if len(weak) and len(free):
+                t, d = gated_matching(predicted.take(free, axis=0), radius.take(free), frame.points.take(weak, axis=0))
+                track_det[free.take(t)] = weak.take(d)
+        return track_det
+
+    def _update(self, frame: FrameContext, track_det: np.ndarray) -> None:
+        matched = np.flatnonzero(track_det >= 0)
+        if len(matched):
+            det = track_det.take(matched)
+            mean, cov = kalman.update(self.mean.take(matched, axis=0), self.cov.take(matched, axis=0),
+                                      frame.points.take(det, axis=0), self.config.kalman)
+            self.mean[matched], self.cov[matched] = mean, cov
+            self.score[matched] = frame.scores.take(det)
+        hit = track_det >= 0
+        self.hits += hit
+        self.streak = np.where(hit, self.streak + 1, 0)
+        self.misses = np.where(hit, 0, self.misses + 1)
+
+    def _confirm(self) -> None:
+        count = self.streak if self.config.consecutive_hits else self.hits
+        new = np.flatnonzero((self.out_id == 0) & (count >= self.config.min_hits))
+        self.out_id[new] = self.next_id + np.arange(len(new))
+        self.next_id += len(new)
+
+    def _delete(self) -> None:
+        cfg = self.config
+        limit = np.where(self.confirmed, cfg.max_age, cfg.tentative_max_age)
+        keep = self.misses <= limit
+        if not keep.all():
+            self._keep(keep)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        self.mean, self.cov = self.mean.compress(keep, axis=0), self.cov.compress(keep, axis=0)
+        self.out_id, self.hits = self.out_id.compress(keep), self.hits.compress(keep)
+        self.streak, self.misses, self.score = self.streak.compress(keep), self.misses.compress(keep), \
+            self.score.compress(keep)
+
+    def _birth(self, frame: FrameContext, track_det: np.ndarray) -> None:
+        """New tracks at the confident detections no track took."""
+        cfg = self.config
+        free = np.ones(len(frame.points), dtype=bool)
+        free[track_det[track_det >= 0]] = False
+        free &= frame.scores >= cfg.low_score
+        new = np.flatnonzero(free)
+        if len(new) == 0:
+            return
+        mean, cov = kalman.initiate(frame.points.take(new, axis=0), cfg.kalman)
+        n = len(new)
+        out_id = np.zeros(n, np.int64)
+        if cfg.confirm_first_frame and not self.seen_detections:
+            out_id = self.next_id + np.arange(n)
+            self.next_id += n
+        self.mean, self.cov = np.concatenate([self.mean, mean]), np.concatenate([self.cov, cov])
+        self.out_id = np.concatenate([self.out_id, out_id])
+        self.hits = np.concatenate([self.hits, np.ones(n, np.int64)])
+        self.streak = np.concatenate([self.streak, np.ones(n, np.int64)])
+        self.misses = np.concatenate([self.misses, np.zeros(n, np.int64)])
+        self.score = np.concatenate([self.score, frame.scores.take(new)])
+        self._confirm()  # min_hits = 1 confirms at birth
+        self.seen_detections = self.seen_detections or len(frame.points) > 0
+
+    def _output(self, frame: FrameContext, predicted: np.ndarray) -> TrackedPoints:
+        shown = np.flatnonzero(self.confirmed & (self.misses <= self.config.output_coasting))
+        xy = self.mean[:, :2].take(shown, axis=0)
+        if self.config.output_prediction:
+            old = shown < len(predicted)  # tracks born this frame have no prediction
+            xy[old] = predicted.take(shown.compress(old), axis=0)
+        order = np.argsort(self.out_id.take(shown))
+        shown = shown.take(order)
+        return TrackedPoints(frame=frame.index, id=self.out_id.take(shown), xy=xy.take(order, axis=0),
+                             score=self.score.take(shown), coasting=self.misses.take(shown) > 0)

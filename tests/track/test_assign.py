@@ -1,0 +1,33 @@
+"""The gated, component-wise assignment against a dense Hungarian solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from crowdtrack.track.assign import gated_matching
+
+
+def _dense(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[list[int], list[int]]:
+    d = np.linalg.norm(track_xy[:, None, :] - det_xy[None, :, :], axis=2)
+    cost = np.minimum(0.0, d - radius[:, None])
+    r, c = linear_sum_assignment(cost)
+    keep = cost[r, c] < 0
+    return r[keep].tolist(), c[keep].tolist()
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_component_matching_equals_dense_hungarian(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n_t, n_d = rng.integers(0, 60, 2)
+    side = rng.choice([30.0, 100.0, 400.0])  # from very crowded to sparse
+    tracks, dets = rng.uniform(0, side, (n_t, 2)), rng.uniform(0, side, (n_d, 2))
+    radius = rng.choice([5.0, 10.0, 20.0], size=n_t)
+    t, d = gated_matching(tracks, radius, dets)
+    assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
+
+
+def test_gate_is_strict() -> None:
+    t, _ = gated_matching(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[10.0, 0.0]]))
+    assert len(t) == 0

@@ -1,0 +1,109 @@
+"""End-to-end behaviour of the tracker on small synthetic scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdtrack.errors import ConfigError
+from crowdtrack.metrics.evaluate import evaluate_sequence
+from crowdtrack.track.config import PRESETS, TrackerConfig, preset, with_overrides
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext, MotTable
+
+
+def _walkers(n: int, frames: int, rng: np.random.Generator) -> np.ndarray:
+    """(frames, n, 2) positions of people walking straight at 0.5-1.5 px/frame, 40 px apart or more."""
+    grid = np.stack(np.meshgrid(np.arange(10) * 60.0, np.arange(10) * 60.0), -1).reshape(-1, 2)[:n] + 100
+    heading = rng.uniform(0, 2 * np.pi, n)
+    speed = rng.uniform(0.5, 1.5, n)
+    v = np.stack([np.cos(heading), np.sin(heading)], 1) * speed[:, None]
+    return grid[None] + np.arange(frames)[:, None, None] * v[None]
+
+
+def _run(config: TrackerConfig, points: list[np.ndarray]) -> MotTable:
+    tracker = Tracker(config)
+    rows = []
+    for f, pts in enumerate(points, start=1):
+        out = tracker.step(FrameContext.of(f, pts))
+        rows.append((np.full(len(out), f), out.id, out.xy))
+    frame, ids, xy = (np.concatenate([r[k] for r in rows]) for k in range(3))
+    return MotTable.from_points(frame, ids, xy.reshape(-1, 2), np.ones(len(ids)))
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_perfect_detections_give_no_id_switch(name: str) -> None:
+    rng = np.random.default_rng(0)
+    truth = _walkers(50, 120, rng)
+    pred = _run(preset(name), list(truth))
+    gt = MotTable.from_points(np.repeat(np.arange(1, 121), 50), np.tile(np.arange(1, 51), 120),
+                              truth.reshape(-1, 2), np.ones(6000))
+    r = evaluate_sequence("walkers", gt, pred, 120)
+    assert r.clear.IDSW == 0
+    assert r.ids == 50  # one track per person, nothing spurious
+    first_frame = 1 if preset(name).confirm_first_frame else preset(name).min_hits
+    assert r.clear.TP == 50 * (120 - first_frame + 1)
+
+
+def test_tracker_is_deterministic() -> None:
+    rng = np.random.default_rng(3)
+    truth = _walkers(40, 80, rng)
+    noisy = [(p + rng.normal(0, 1.0, p.shape))[rng.random(len(p)) > 0.2] for p in truth]  # jitter, 20 % missed
+    a, b = _run(preset("crowdtrack"), noisy), _run(preset("crowdtrack"), noisy)
+    np.testing.assert_array_equal(a.id, b.id)
+    np.testing.assert_array_equal(a.box, b.box)
+
+
+def test_confirmation_needs_min_hits_and_paper_counts_all_hits() -> None:
+    # A point seen in frames 1, 2, 4, 5: four hits, never more than two in a row.
+    frames = [[[50.0, 50.0]], [[50.0, 50.0]], [], [[50.0, 50.0]], [[50.0, 50.0]]]
+    paper = with_overrides(preset("paper"), min_hits=4)
+    consecutive = with_overrides(paper, consecutive_hits=True)
+    assert len(_run(paper, [np.array(f).reshape(-1, 2) for f in frames])) == 1  # confirmed in frame 5
+    assert len(_run(consecutive, [np.array(f).reshape(-1, 2) for f in frames])) == 0
+
+
+def test_max_age_deletes_a_lost_track() -> None:
+    cfg = with_overrides(preset("paper"), min_hits=1, max_age=2)
+    tracker = Tracker(cfg)
+    tracker.step(FrameContext.of(1, [[5.0, 5.0]]))
+    for f in (2, 3, 4):
+        tracker.step(FrameContext.of(f, np.zeros((0, 2))))
+    assert len(tracker.mean) == 0  # unmatched 3 times > max_age 2
+    out = tracker.step(FrameContext.of(5, [[5.0, 5.0]]))
+    assert out.id.tolist() == [2]  # a new person, a new id
+
+
+def test_reference_confirms_the_first_frame_and_writes_the_prediction() -> None:
+    tracker = Tracker(preset("reference"))
+    first = tracker.step(FrameContext.of(1, [[0.0, 0.0], [100.0, 0.0]]))
+    assert first.id.tolist() == [1, 2]
+    tracker.step(FrameContext.of(2, [[2.0, 0.0], [100.0, 0.0]]))
+    third = tracker.step(FrameContext.of(3, [[4.0, 0.0], [100.0, 0.0]]))
+    corrected = Tracker(with_overrides(preset("reference"), output_prediction=False))
+    for f, pts in enumerate([[[0.0, 0.0], [100.0, 0.0]], [[2.0, 0.0], [100.0, 0.0]], [[4.0, 0.0], [100.0, 0.0]]], 1):
+        last = corrected.step(FrameContext.of(f, pts))
+    assert third.xy[0, 0] < last.xy[0, 0]  # the prediction lags behind the measurement
+
+
+def test_altitude_gate_follows_the_paper_formula() -> None:
+    tracker = Tracker(preset("paper-alt"))
+    tracker.step(FrameContext.of(1, [[0.0, 0.0]]))
+    assert tracker.gate_radius(50.0).tolist() == [20.0]  # max(10, 100 / 50 * 10)
+    assert tracker.gate_radius(200.0).tolist() == [10.0]
+    assert Tracker(preset("paper")).gate_radius(50.0).tolist() == []
+
+
+def test_bad_input_is_refused() -> None:
+    tracker = Tracker()
+    tracker.step(FrameContext.of(2, [[1.0, 1.0]]))
+    with pytest.raises(ValueError, match="frames must increase"):
+        tracker.step(FrameContext.of(2, [[1.0, 1.0]]))
+    with pytest.raises(ValueError, match="NaN"):
+        FrameContext.of(3, [[np.nan, 1.0]])
+    with pytest.raises(ValueError, match="altitude"):
+        FrameContext.of(3, [[1.0, 1.0]], altitude_m=0.0)
+    with pytest.raises(ConfigError, match="preset"):
+        preset("nope")
+    with pytest.raises(ConfigError, match="not a tracker setting"):
+        with_overrides(TrackerConfig(), gate=3)
