@@ -5,24 +5,26 @@ than the circle's radius"). Among those pairs the matching maximises ``sum(r - d
 is worth how far inside the gate it lies, and leaving a track unmatched costs nothing. That is
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 
-The pairs inside the gates come from a KD-tree query; pairs whose track and detection have no
-other candidate (almost all of them at a 10 px gate) are matched at once, and the contested rest
-splits into connected components, each solved by scipy on its own small matrix. With distinct
-distances the optimum is unique, so the components give exactly the dense solve's matching.
+The pairs inside the gates come from a KD-tree of the detections queried for each track's nearest
+few. Pairs whose track and detection have no other candidate (most of them) are matched at once;
+the contested rest falls apart into connected components: a star takes its best pair, a larger
+component is solved by scipy on its own small matrix. With distinct distances the optimum is
+unique, so the components give exactly the dense solve's matching.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+
+#: Nearest detections looked up per track at first; more when a track has that many inside its gate.
+FIRST_K = 4
 
 
 def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(track, detection, distance) of every pair closer than the track's radius.
+    """(track, detection, distance) of every pair closer than the track's radius, sorted by track, then distance.
 
     >>> t, d, dist = gated_pairs(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[3.0, 4.0], [20.0, 0.0]]))
     >>> t.tolist(), d.tolist(), dist.tolist()
@@ -31,10 +33,17 @@ def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
     empty = np.zeros(0, np.int64)
     if len(track_xy) == 0 or len(det_xy) == 0:
         return empty, empty, np.zeros(0)
-    found = cKDTree(track_xy).sparse_distance_matrix(cKDTree(det_xy), float(radius.max()), output_type="ndarray")
-    t, d, dist = found["i"].astype(np.int64), found["j"].astype(np.int64), found["v"]
-    inside = dist < radius.take(t)
-    return t.compress(inside), d.compress(inside), dist.compress(inside)
+    tree = cKDTree(det_xy)
+    k = min(FIRST_K, len(det_xy))
+    while True:
+        dist, det = tree.query(track_xy, k=k, distance_upper_bound=float(radius.max()))
+        dist, det = dist.reshape(len(track_xy), k), det.reshape(len(track_xy), k)
+        inside = dist < radius[:, None]
+        if k == len(det_xy) or not inside[:, -1].any():  # no track has more neighbours inside than asked for
+            break
+        k = min(2 * k, len(det_xy))
+    t = np.nonzero(inside)[0]
+    return t, det[inside].astype(np.int64), dist[inside]
 
 
 def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,35 +64,52 @@ def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray)
         return t, d
     gain = radius.take(t) - dist
     alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
-    matched_t, matched_d = [t.compress(alone)], [d.compress(alone)]
+    if alone.all():
+        return t, d
     rest = np.flatnonzero(~alone)
-    if len(rest):
-        rt, rd = _solve_contested(t.take(rest), d.take(rest), gain.take(rest))
-        matched_t.append(rt)
-        matched_d.append(rd)
-    mt, md = np.concatenate(matched_t), np.concatenate(matched_d)
+    picked = _solve_contested(t.take(rest).tolist(), d.take(rest).tolist(), gain.take(rest))
+    mt = np.concatenate([t.compress(alone), t.take(rest.take(picked))])
+    md = np.concatenate([d.compress(alone), d.take(rest.take(picked))])
     order = np.argsort(mt)
     return mt.take(order), md.take(order)
 
 
-def _solve_contested(t: np.ndarray, d: np.ndarray, gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Maximum-gain matching of the pairs that share a track or a detection, per connected component."""
-    tracks, ti = np.unique(t, return_inverse=True)
-    dets, di = np.unique(d, return_inverse=True)
-    n_t = len(tracks)
-    graph = coo_matrix((np.ones(len(t)), (ti, di + n_t)), shape=(n_t + len(dets),) * 2)
-    _, label = connected_components(graph, directed=False)
-    comp = label.take(ti)
-    order = np.argsort(comp, kind="stable")
-    bounds = np.flatnonzero(np.diff(comp.take(order))) + 1
-    out_t, out_d = [], []
-    for part in np.split(order, bounds):
-        rows, r = np.unique(ti.take(part), return_inverse=True)
-        cols, c = np.unique(di.take(part), return_inverse=True)
+def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray:
+    """Indices of the chosen pairs among those sharing a track or a detection, per connected component.
+
+    The contested pairs are few (a fraction of the frame's people), so the components are found
+    by a union-find in Python; a star (one track or one detection) takes its best pair, anything
+    larger goes to scipy on its own small matrix.
+    """
+    parent: dict[tuple[int, int], tuple[int, int]] = {}
+
+    def find(node: tuple[int, int]) -> tuple[int, int]:
+        while parent.get(node, node) != node:
+            node = parent[node]
+        return node
+
+    for ti, di in zip(t, d, strict=True):
+        a, b = find((0, ti)), find((1, di))
+        if a != b:
+            parent[a] = b
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, ti in enumerate(t):
+        groups.setdefault(find((0, ti)), []).append(i)
+    chosen = []
+    for members in groups.values():
+        idx = np.array(members)
+        rows = sorted({t[i] for i in members})
+        cols = sorted({d[i] for i in members})
+        if len(rows) == 1 or len(cols) == 1:
+            chosen.append(idx[int(np.argmax(gain.take(idx)))])
+            continue
+        row_of, col_of = {v: i for i, v in enumerate(rows)}, {v: i for i, v in enumerate(cols)}
         cost = np.zeros((len(rows), len(cols)))
-        cost[r, c] = -gain.take(part)
+        r, c = [row_of[t[i]] for i in members], [col_of[d[i]] for i in members]
+        cost[r, c] = -gain.take(idx)
+        at = np.full(cost.shape, -1)
+        at[r, c] = idx
         pr, pc = linear_sum_assignment(cost)
-        keep = cost[pr, pc] < 0
-        out_t.append(tracks.take(rows.take(pr.compress(keep))))
-        out_d.append(dets.take(cols.take(pc.compress(keep))))
-    return np.concatenate(out_t), np.concatenate(out_d)
+        got = at[pr, pc]
+        chosen.extend(got[got >= 0].tolist())
+    return np.array(chosen, dtype=np.int64)

@@ -1,0 +1,116 @@
+"""Running the tracker over whole sequences: detections in, MOT predictions out, written as it goes."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.mot import format_mot_lines, read_mot
+from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext, MotTable, TrackedPoints
+
+
+def iter_frames(det: MotTable, num_frames: int, altitude_m: np.ndarray | None = None) -> Iterator[FrameContext]:
+    """Every frame 1 .. num_frames (empty ones too: tracks age in them) as a tracker input."""
+    bounds = np.searchsorted(det.frame, np.arange(1, num_frames + 2))
+    xy, conf = det.xy, det.conf
+    for f in range(1, num_frames + 1):
+        lo, hi = bounds[f - 1], bounds[f]
+        alt = None if altitude_m is None else float(altitude_m[f - 1])
+        yield FrameContext(f, xy[lo:hi], conf[lo:hi], altitude_m=alt)
+
+
+def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitude_m: np.ndarray | None = None,
+                   sink: Callable[[TrackedPoints], None] | None = None) -> list[TrackedPoints]:
+    """Track one sequence; every frame's output also goes to ``sink`` as soon as it exists."""
+    tracker = Tracker(config)
+    out = []
+    for ctx in iter_frames(det, num_frames, altitude_m):
+        result = tracker.step(ctx)
+        out.append(result)
+        if sink is not None:
+            sink(result)
+    return out
+
+
+def mot_lines(points: TrackedPoints) -> str:
+    """MOT rows (20 x 20 boxes around the points) for one frame's output."""
+    table = MotTable.from_points(np.full(len(points), points.frame), points.id, points.xy, points.score)
+    return "".join(format_mot_lines(table))
+
+
+def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarray | None:
+    """Per-frame altitude of a sequence from ``--altitude``: none, ``dronecrowd``, metres, or a folder.
+
+    A folder holds ``<seq>.txt`` with one altitude in metres per frame.
+    """
+    if spec is None:
+        return None
+    if spec == "dronecrowd":
+        digits = re.findall(r"\d+", name)
+        alt = DRONECROWD_ALTITUDE_M.get(int(digits[-1])) if digits else None
+        if alt is None:
+            raise InputError(name, "not a DroneCrowd test sequence number, so its emulated altitude is unknown")
+        return np.full(num_frames, alt)
+    try:
+        return np.full(num_frames, _positive(float(spec), spec))
+    except ValueError:
+        pass
+    path = Path(spec) / f"{name}.txt"
+    if not path.is_file():
+        raise InputError(path, "altitude file not found (expected one altitude in metres per frame)")
+    try:
+        values = np.loadtxt(path, ndmin=1, comments="#")
+    except ValueError as err:
+        raise InputError(path, f"not a column of numbers ({err})") from None
+    if len(values) != num_frames:
+        raise InputError(path, f"{len(values)} altitudes for {num_frames} frames")
+    bad = np.flatnonzero(~np.isfinite(values) | (values <= 0))
+    if len(bad):
+        raise InputError(path, f"altitude must be a positive number of metres, got {values[bad[0]]}",
+                         line=int(bad[0]) + 1)
+    return values
+
+
+def _positive(value: float, spec: str) -> float:
+    if not (np.isfinite(value) and value > 0):
+        raise InputError("--altitude", f"must be a positive number of metres, got {spec}")
+    return value
+
+
+def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig, *, altitude: str | None = None,
+                 num_frames: dict[str, int] | None = None,
+                 progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
+    """Track every ``<seq>.txt`` of a detection folder into ``out_dir/<seq>.txt``.
+
+    Args:
+        num_frames: sequence lengths (default: each file's last frame).
+        progress: called with (sequence, frame, frames) after every frame.
+    """
+    det_dir, out_dir = Path(det_dir), Path(out_dir)
+    files = sorted(det_dir.glob("*.txt")) if det_dir.is_dir() else []
+    if not files:
+        raise InputError(det_dir, "holds no detection file (<seq>.txt)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for path in files:
+        name = path.stem
+        det = read_mot(path, what="detection", unique_ids=False)
+        n = (num_frames or {}).get(name, int(det.frame.max()) if len(det) else 0)
+        alt = sequence_altitude(name, altitude, n)
+        target = out_dir / f"{name}.txt"
+        with target.open("w", encoding="utf-8") as fh:
+
+            def sink(points: TrackedPoints, fh=fh, name=name, n=n) -> None:  # noqa: ANN001
+                fh.write(mot_lines(points))
+                if progress is not None:
+                    progress(name, points.frame, n)
+
+            track_sequence(det, n, config, alt, sink)
+        written.append(target)
+    return written
