@@ -102,4 +102,23 @@ def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config
     return written
 
 
-__all__ = ["evaluate_folders", "evaluate_localisation", "perturb_folder"]
+def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed: int,
+                  seqmap: str | Path | None = None) -> list[Path]:
+    """Write one simulated detection file per ground-truth sequence (``crowdtrack detsim``)."""
+    from crowdtrack.sim.detections import noise_preset, simulate_detections
+
+    noise = noise_preset(preset)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(out_dir, "output exists and is not a folder")
+    rng = np.random.default_rng(seed)
+    written = []
+    for name in list_gt_sequences(gt_dir, seqmap):
+        seq = read_gt_sequence(gt_dir, name)
+        path = out_dir / f"{name}.txt"
+        write_mot(path, simulate_detections(seq.table, seq.info.length, noise, rng))
+        written.append(path)
+    return written
+
+
+__all__ = ["detsim_folder", "evaluate_folders", "evaluate_localisation", "perturb_folder"]

@@ -127,6 +127,57 @@ def sample_command(
     typer.echo(f"copied the sample ground truth to {out} (see {out / 'ATTRIBUTION.md'})")
 
 
+@app.command("detsim")
+def detsim_command(
+    gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],
+    out: Annotated[Path, typer.Option(help="Folder for the <seq>.txt detection files.")],
+    preset: Annotated[str, typer.Option(help="Noise model: dronecrowd or upcount.")] = "dronecrowd",
+    seed: Annotated[int, typer.Option(help="Random seed: the same seed gives the same files.")] = 0,
+) -> None:
+    """Simulate an imperfect point detector on real trajectories (the detection-noise model)."""
+    from crowdtrack.workflows import detsim_folder
+
+    try:
+        written = detsim_folder(gt, out, preset=preset, seed=seed)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"wrote {len(written)} detection files to {out}")
+
+
+@app.command("track-dets")
+def track_dets_command(
+    dets: Annotated[Path, typer.Option(help="Detection folder: one <seq>.txt of MOT rows per sequence.")],
+    out: Annotated[Path, typer.Option(help="Folder for the <seq>.txt tracks (MOT, 20 x 20 boxes).")],
+    preset: Annotated[str, typer.Option(help="Tracker: paper, paper-alt, reference, crowdtrack.")] = "crowdtrack",
+    altitude: Annotated[str | None, typer.Option(
+        help="Flight altitude: 'dronecrowd' (the emulated one), metres, or a folder of <seq>.txt per-frame files.")
+    ] = None,
+    gt: Annotated[Path | None, typer.Option(help="Ground-truth folder, for the sequence lengths.")] = None,
+) -> None:
+    """Track point detections with the point tracker, writing each sequence as it goes."""
+    from rich.progress import Progress
+
+    from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
+    from crowdtrack.track.config import preset as tracker_preset
+    from crowdtrack.track.run import track_folder
+
+    try:
+        config = tracker_preset(preset)
+        lengths = None
+        if gt is not None:
+            lengths = {n: read_seqinfo(gt / n / "seqinfo.ini", n).length for n in list_gt_sequences(gt)}
+        with Progress(transient=True) as bar:
+            task = bar.add_task("tracking", total=None)
+
+            def progress(name: str, frame: int, frames: int) -> None:
+                bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
+
+            written = track_folder(dets, out, config, altitude=altitude, num_frames=lengths, progress=progress)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"wrote {len(written)} track files to {out}")
+
+
 def main() -> None:
     """Console-script entry point."""
     app(prog_name="crowdtrack")

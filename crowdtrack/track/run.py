@@ -52,18 +52,17 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
     if spec is None:
         return None
     if spec == "dronecrowd":
-        digits = re.findall(r"\d+", name)
-        alt = DRONECROWD_ALTITUDE_M.get(int(digits[-1])) if digits else None
+        number = re.fullmatch(r"(?:dronecrowd[-_])?(\d+)", name, flags=re.IGNORECASE)
+        alt = DRONECROWD_ALTITUDE_M.get(int(number.group(1))) if number else None
         if alt is None:
-            raise InputError(name, "not a DroneCrowd test sequence number, so its emulated altitude is unknown")
+            raise InputError(name, "not a DroneCrowd test sequence (like '011' or 'dronecrowd-011'), so its emulated "
+                                   "altitude is unknown; give --altitude in metres or a folder of altitude files")
         return np.full(num_frames, alt)
     try:
         return np.full(num_frames, _positive(float(spec), spec))
     except ValueError:
         pass
-    path = Path(spec) / f"{name}.txt"
-    if not path.is_file():
-        raise InputError(path, "altitude file not found (expected one altitude in metres per frame)")
+    path = _altitude_file(spec, name)
     try:
         values = np.loadtxt(path, ndmin=1, comments="#")
     except ValueError as err:
@@ -75,6 +74,21 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
         raise InputError(path, f"altitude must be a positive number of metres, got {values[bad[0]]}",
                          line=int(bad[0]) + 1)
     return values
+
+
+def _altitude_file(folder: str, name: str) -> Path:
+    path = Path(folder) / f"{name}.txt"
+    if not path.is_file():
+        raise InputError(path, "altitude file not found (expected one altitude in metres per frame)")
+    return path
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _positive(value: float, spec: str) -> float:
@@ -96,6 +110,12 @@ def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig
     files = sorted(det_dir.glob("*.txt")) if det_dir.is_dir() else []
     if not files:
         raise InputError(det_dir, "holds no detection file (<seq>.txt)")
+    if altitude is not None:  # fail before any work on an altitude that cannot be had for some sequence
+        for path in files:
+            if altitude == "dronecrowd" or _is_number(altitude):
+                sequence_altitude(path.stem, altitude, 0)
+            else:
+                _altitude_file(altitude, path.stem)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for path in files:

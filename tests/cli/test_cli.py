@@ -69,3 +69,36 @@ def test_parallel_jobs_give_the_same_results_and_errors(tmp_path: Path) -> None:
     (pred / "upcount-0035.txt").write_text("1,1,0,0,20,20,1\n0,1,5,5,20,20,1\n")  # fails inside a worker
     res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(pred), "--jobs", "2"])
     assert res.exit_code == 2 and "upcount-0035.txt:2: frame < 1" in res.output
+
+
+def test_detsim_track_eval_pipeline(tmp_path: Path) -> None:
+    gt, dets, tracks = tmp_path / "gt", tmp_path / "dets", tmp_path / "tracks"
+    runner.invoke(app, ["sample", str(gt)])
+    assert runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets), "--seed", "1"]).exit_code == 0
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--gt", str(gt),
+                              "--altitude", "60", "--preset", "paper-alt"])
+    assert res.exit_code == 0, res.output
+    lines = (tracks / "dronecrowd-070.txt").read_text().splitlines()
+    assert lines and all(line.split(",")[4:6] == ["20.0", "20.0"] for line in lines)
+    res = runner.invoke(app, ["eval", "--gt", str(gt), "--pred", str(tracks)])
+    assert res.exit_code == 0, res.output
+
+
+def test_track_dets_refuses_bad_altitude_before_writing(tmp_path: Path) -> None:
+    gt, dets, tracks = tmp_path / "gt", tmp_path / "dets", tmp_path / "tracks"
+    runner.invoke(app, ["sample", str(gt)])
+    runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets)])
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--altitude", "dronecrowd"])
+    assert res.exit_code == 2 and "not a DroneCrowd test sequence" in res.output
+    assert not tracks.exists()
+    alt = tmp_path / "alt"
+    alt.mkdir()
+    (alt / "dronecrowd-070.txt").write_text("50\n" * 3)
+    (alt / "upcount-0035.txt").write_text("50\n")
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--altitude", str(alt),
+                              "--gt", str(gt)])
+    assert res.exit_code == 2 and "altitudes for" in res.output
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--altitude", "-5"])
+    assert res.exit_code == 2 and "positive number of metres" in res.output
+    res = runner.invoke(app, ["track-dets", "--dets", str(tmp_path / "none"), "--out", str(tracks)])
+    assert res.exit_code == 2 and "holds no detection file" in res.output
