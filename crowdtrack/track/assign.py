@@ -77,39 +77,49 @@ def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray)
 def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray:
     """Indices of the chosen pairs among those sharing a track or a detection, per connected component.
 
-    The contested pairs are few (a fraction of the frame's people), so the components are found
-    by a union-find in Python; a star (one track or one detection) takes its best pair, anything
-    larger goes to scipy on its own small matrix.
+    The contested pairs are few (a fraction of the frame's people) and their components small, so
+    this runs in plain Python, which costs less than numpy's calls at that size: a union-find
+    for the components, the best pair of a star (one track or one detection), and scipy on its
+    own small matrix for anything larger.
     """
-    parent: dict[tuple[int, int], tuple[int, int]] = {}
+    offset = max(t) + 1  # node of detection j: offset + j
+    parent = list(range(offset + max(d) + 1))
 
-    def find(node: tuple[int, int]) -> tuple[int, int]:
-        while parent.get(node, node) != node:
+    def find(node: int) -> int:
+        while parent[node] != node:
+            parent[node] = parent[parent[node]]  # path halving
             node = parent[node]
         return node
 
     for ti, di in zip(t, d, strict=True):
-        a, b = find((0, ti)), find((1, di))
+        a, b = find(ti), find(offset + di)
         if a != b:
             parent[a] = b
-    groups: dict[tuple[int, int], list[int]] = {}
+    groups: dict[int, list[int]] = {}
     for i, ti in enumerate(t):
-        groups.setdefault(find((0, ti)), []).append(i)
-    chosen = []
+        groups.setdefault(find(ti), []).append(i)
+    gains = gain.tolist()
+    chosen: list[int] = []
     for members in groups.values():
-        idx = np.array(members)
-        rows = sorted({t[i] for i in members})
-        cols = sorted({d[i] for i in members})
+        rows = {t[i] for i in members}
+        cols = {d[i] for i in members}
         if len(rows) == 1 or len(cols) == 1:
-            chosen.append(idx[int(np.argmax(gain.take(idx)))])
-            continue
-        row_of, col_of = {v: i for i, v in enumerate(rows)}, {v: i for i, v in enumerate(cols)}
-        cost = np.zeros((len(rows), len(cols)))
-        r, c = [row_of[t[i]] for i in members], [col_of[d[i]] for i in members]
-        cost[r, c] = -gain.take(idx)
-        at = np.full(cost.shape, -1)
-        at[r, c] = idx
-        pr, pc = linear_sum_assignment(cost)
-        got = at[pr, pc]
-        chosen.extend(got[got >= 0].tolist())
+            chosen.append(max(members, key=gains.__getitem__))
+        else:
+            chosen.extend(_solve_matrix(members, t, d, gain, sorted(rows), sorted(cols)))
     return np.array(chosen, dtype=np.int64)
+
+
+def _solve_matrix(members: list[int], t: list[int], d: list[int], gain: np.ndarray, rows: list[int],
+                  cols: list[int]) -> list[int]:
+    """One component on its small matrix (scipy), as pair indices."""
+    row_of, col_of = {v: i for i, v in enumerate(rows)}, {v: i for i, v in enumerate(cols)}
+    idx = np.array(members)
+    r, c = [row_of[t[i]] for i in members], [col_of[d[i]] for i in members]
+    cost = np.zeros((len(rows), len(cols)))
+    cost[r, c] = -gain.take(idx)
+    at = np.full(cost.shape, -1)
+    at[r, c] = idx
+    pr, pc = linear_sum_assignment(cost)
+    got = at[pr, pc]
+    return got[got >= 0].tolist()

@@ -70,9 +70,18 @@ def predict(mean: np.ndarray, cov: np.ndarray, params: KalmanParams) -> tuple[np
     >>> m.tolist()
     [[1.0, 2.0, 1.0, 2.0]]
     """
-    mean = mean @ F.T
-    cov = F @ cov @ F.T + params.process_noise
-    return mean, cov
+    # F = [[I, I], [0, I]] in 2 x 2 blocks, so with P = [[A, B], [C, D]]:
+    # F P F^T = [[A + B + C + D, B + D], [C + D, D]]; written out, it costs less than two products.
+    p, v = mean[:, :2], mean[:, 2:]
+    mean = np.concatenate([p + v, v], axis=1)
+    a, b, c, dd = cov[:, :2, :2], cov[:, :2, 2:], cov[:, 2:, :2], cov[:, 2:, 2:]
+    out = np.empty_like(cov)
+    out[:, 2:, 2:] = dd
+    out[:, :2, 2:] = b + dd
+    out[:, 2:, :2] = c + dd
+    out[:, :2, :2] = a + b + out[:, 2:, :2]
+    out += params.process_noise
+    return mean, out
 
 
 def update(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
