@@ -63,7 +63,7 @@ class DetectionNoise:
 
 
 NOISE_PRESETS = {
-    "dronecrowd": DetectionNoise(),
+    "dronecrowd": DetectionNoise(miss_rate=0.3, jitter_px=1.2, static_fp_ratio=0.3, static_fp_rate=0.6),
     "upcount": DetectionNoise(miss_rate=0.15, hard_fraction=0.1, hard_miss_rate=0.6, jitter_px=3.0,
                               static_fp_ratio=0.1, transient_fp_ratio=0.06),
 }

@@ -1,0 +1,119 @@
+"""Replay benchmark: the point tracker on simulated detections of real trajectories.
+
+For each dataset of ``../shared/data``, the detection-noise model (its preset for that dataset,
+seed 0) turns the ground truth into detections; each tracker preset tracks them; ``crowdtrack``'s
+evaluation scores the tracks with the paper's protocol. Also printed: the detections' L-AP@10 (the
+calibration anchor against the paper's localiser), the tracker's frames per second (detections in
+memory, no I/O, one process), and its cost per frame on synthetic crowds of growing size.
+
+Usage::
+
+    python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
+from crowdtrack.metrics.evaluate import combine, evaluate_sequence
+from crowdtrack.metrics.localisation import localisation_ap
+from crowdtrack.sim.detections import noise_preset, simulate_detections
+from crowdtrack.track.config import PRESETS, preset
+from crowdtrack.track.run import sequence_altitude, track_sequence
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext, MotTable
+
+DATASETS = {"dronecrowd": ("dronecrowd", "dronecrowd"), "upcount-track": ("upcount", None)}
+#: UP-COUNT-TRACK's per-frame altitude is not in ../shared/data; its flights span 29-100 m.
+UPCOUNT_ALTITUDE_M = 60.0
+
+
+def _tracks(out: list) -> MotTable:
+    frame = np.concatenate([np.full(len(o), o.frame) for o in out])
+    return MotTable.from_points(frame, np.concatenate([o.id for o in out]),
+                                np.concatenate([o.xy for o in out]).reshape(-1, 2),
+                                np.concatenate([o.score for o in out]))
+
+
+def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> None:
+    noise_name, altitude_spec = DATASETS[dataset]
+    root = data / dataset
+    names = list_gt_sequences(root)[:n_seq]
+    rng = np.random.default_rng(0)
+    results: dict[str, list] = {p: [] for p in presets}
+    seconds = dict.fromkeys(presets, 0.0)
+    loc, frames, offset = [], 0, 0
+    for name in names:
+        seq = read_gt_sequence(root, name)
+        n = seq.info.length
+        det = simulate_detections(seq.table, n, noise_preset(noise_name), rng)
+        kept = seq.table.annotated()
+        loc.append((kept.frame + offset, kept.xy, det.frame + offset, det.xy, det.conf))
+        offset += n + 1
+        frames += n
+        alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
+        for p in presets:
+            t0 = time.perf_counter()
+            out = track_sequence(det, n, preset(p), alt)
+            seconds[p] += time.perf_counter() - t0
+            results[p].append(evaluate_sequence(name, seq.table, _tracks(out), n))
+    cat = np.concatenate
+    lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
+    print(f"\n### {dataset}: {len(names)} sequences, {frames} frames, detections L-AP@10 {lap:.1f}\n")
+    print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | Tr-MAE | Tr-nMAE | IDs (GT) | fps |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for p in presets:
+        s = combine(results[p]).summary()
+        print(f"| {p} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW'] / len(names):.0f} | "
+              f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.2f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
+
+
+def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 2000), frames: int = 150) -> None:
+    """Milliseconds per frame on synthetic crowds: walkers with 80 % recall and 1 px jitter."""
+    print("\n### Cost per frame against crowd size (synthetic walkers, 80 % recall)\n")
+    print("| tracker | " + " | ".join(f"{n} people" for n in sizes) + " | log-log slope |")
+    print("|---|" + "---|" * (len(sizes) + 1))
+    for p in presets:
+        ms = []
+        for n in sizes:
+            rng = np.random.default_rng(n)
+            side = np.sqrt(n) * 60.0  # about one person per 60 x 60 px
+            start = rng.uniform(0, side, (n, 2))
+            velocity = rng.normal(0, 1.0, (n, 2))
+            ctx = []
+            for f in range(1, frames + 1):
+                keep = rng.random(n) < 0.8
+                pts = (start + velocity * f + rng.normal(0, 1.0, (n, 2)))[keep]
+                ctx.append(FrameContext(f, pts, rng.uniform(0.3, 1.0, len(pts))))
+            tracker = Tracker(preset(p))
+            t0 = time.perf_counter()
+            for c in ctx:
+                tracker.step(c)
+            ms.append((time.perf_counter() - t0) / frames * 1e3)
+        slope = np.polyfit(np.log(sizes), np.log(ms), 1)[0]
+        print(f"| {p} | " + " | ".join(f"{m:.2f} ms" for m in ms) + f" | {slope:.2f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt")
+    parser.add_argument("--sequences", type=int, default=None, help="first N sequences of each dataset")
+    parser.add_argument("--presets", default=",".join(PRESETS))
+    parser.add_argument("--skip-scaling", action="store_true")
+    args = parser.parse_args()
+    presets = args.presets.split(",")
+    for p in presets:
+        preset(p)
+    for dataset in DATASETS:
+        replay(args.data, dataset, presets, args.sequences)
+    if not args.skip_scaling:
+        scaling(presets)
+
+
+if __name__ == "__main__":
+    main()
