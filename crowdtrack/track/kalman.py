@@ -1,9 +1,12 @@
 """Constant-velocity Kalman filter on image points, batched over tracks.
 
-State ``x = (px, py, vx, vy)`` in px and px/frame, one row per track; covariances are (T, 4, 4).
-The functions are pure: they take the arrays of all tracks and return new ones, so a frame costs
-a handful of array operations whatever the number of tracks (no per-track objects, unlike
-filterpy-based trackers whose per-track ``predict`` dominates their run time).
+State ``x = (px, py, vx, vy)`` in px and px/frame, one row per track. The noise is isotropic
+and the two image axes never mix (camera-motion warps are similarities: rotation, uniform scale,
+translation), so the 4 x 4 covariance of every track is ``kron(C, I2)`` for a 2 x 2 matrix
+``C = [[pp, pv], [pv, vv]]`` of one axis: it is stored as those three numbers, (T, 3). A frame
+then costs a dozen operations on (T,) arrays whatever the number of tracks (no per-track
+objects, unlike filterpy-based trackers whose per-track ``predict`` dominates their run time).
+``full_covariance`` gives back the 4 x 4 matrices.
 
 Noise model (``KalmanParams``): the measurement is the detected point with isotropic noise
 ``measurement_std``; the motion is a random walk on velocity (discrete white-noise acceleration,
@@ -43,88 +46,100 @@ class KalmanParams:
 
     @property
     def process_noise(self) -> np.ndarray:
-        """Q = G G^T accel_std^2 with G = (1/2, 1/2, 1, 1) per axis (white-noise acceleration)."""
+        """Q = G G^T accel_std^2 with G = (1/2, 1/2, 1, 1) per axis (white-noise acceleration), 4 x 4."""
         q = self.accel_std**2
         return q * np.array([[0.25, 0.0, 0.5, 0.0], [0.0, 0.25, 0.0, 0.5], [0.5, 0.0, 1.0, 0.0], [0.0, 0.5, 0.0, 1.0]])
+
+
+def full_covariance(cov: np.ndarray) -> np.ndarray:
+    """(T, 4, 4) covariances from the (T, 3) per-axis form ``(pp, pv, vv)``."""
+    out = np.zeros((len(cov), 4, 4))
+    for axis in (0, 1):
+        p, v = axis, axis + 2
+        out[:, p, p], out[:, p, v], out[:, v, p], out[:, v, v] = cov[:, 0], cov[:, 1], cov[:, 1], cov[:, 2]
+    return out
 
 
 def initiate(xy: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
     """States of new tracks at the points ``xy`` (N, 2), at rest.
 
-    >>> m, P = initiate(np.array([[3.0, 4.0]]), KalmanParams())
-    >>> m.tolist(), P[0].diagonal().tolist()
-    ([[3.0, 4.0, 0.0, 0.0]], [4.0, 4.0, 9.0, 9.0])
+    >>> m, c = initiate(np.array([[3.0, 4.0]]), KalmanParams())
+    >>> m.tolist(), c.tolist()
+    ([[3.0, 4.0, 0.0, 0.0]], [[4.0, 0.0, 9.0]])
     """
     n = len(xy)
     mean = np.zeros((n, 4))
     mean[:, :2] = xy
-    var = np.array([params.measurement_std**2] * 2 + [params.initial_velocity_std**2] * 2)
-    cov = np.broadcast_to(np.diag(var), (n, 4, 4)).copy()
+    cov = np.empty((n, 3))
+    cov[:] = (params.measurement_std**2, 0.0, params.initial_velocity_std**2)
     return mean, cov
 
 
 def predict(mean: np.ndarray, cov: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
     """One frame ahead: ``x = F x``, ``P = F P F^T + Q``.
 
-    >>> m, P = predict(np.array([[0.0, 0.0, 1.0, 2.0]]), np.zeros((1, 4, 4)), KalmanParams())
-    >>> m.tolist()
-    [[1.0, 2.0, 1.0, 2.0]]
+    Per axis, with ``F = [[1, 1], [0, 1]]`` and ``Q = q [[1/4, 1/2], [1/2, 1]]``:
+    ``pp' = pp + 2 pv + vv + q/4``, ``pv' = pv + vv + q/2``, ``vv' = vv + q``.
+
+    >>> m, c = predict(np.array([[0.0, 0.0, 1.0, 2.0]]), np.zeros((1, 3)), KalmanParams(accel_std=1.0))
+    >>> m.tolist(), c.tolist()
+    ([[1.0, 2.0, 1.0, 2.0]], [[0.25, 0.5, 1.0]])
     """
-    # F = [[I, I], [0, I]] in 2 x 2 blocks, so with P = [[A, B], [C, D]]:
-    # F P F^T = [[A + B + C + D, B + D], [C + D, D]]; written out, it costs less than two products.
-    p, v = mean[:, :2], mean[:, 2:]
-    mean = np.concatenate([p + v, v], axis=1)
-    a, b, c, dd = cov[:, :2, :2], cov[:, :2, 2:], cov[:, 2:, :2], cov[:, 2:, 2:]
+    q = params.accel_std**2
+    out_mean = mean.copy()
+    out_mean[:, :2] += mean[:, 2:]
+    pp, pv, vv = cov[:, 0], cov[:, 1], cov[:, 2]
     out = np.empty_like(cov)
-    out[:, 2:, 2:] = dd
-    out[:, :2, 2:] = b + dd
-    out[:, 2:, :2] = c + dd
-    out[:, :2, :2] = a + b + out[:, 2:, :2]
-    out += params.process_noise
-    return mean, out
+    out[:, 2] = vv + q
+    out[:, 1] = pv + vv + 0.5 * q
+    out[:, 0] = pp + 2.0 * pv + vv + 0.25 * q
+    return out_mean, out
 
 
 def update(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
     """Correct the states with measured points ``z`` (T, 2), one per row.
 
     ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x = x + K (z - H x)``, ``P = (I - K H) P`` with
-    ``H = [I 0]``; S is 2 x 2 and inverted in closed form.
+    ``H = [I 0]``; per axis S is the scalar ``pp + r`` and ``K = (pp, pv) / S``.
 
-    >>> m, P = initiate(np.array([[0.0, 0.0]]), KalmanParams())
-    >>> m, P = update(m, P, np.array([[2.0, 0.0]]), KalmanParams())
+    >>> m, c = initiate(np.array([[0.0, 0.0]]), KalmanParams())
+    >>> m, c = update(m, c, np.array([[2.0, 0.0]]), KalmanParams())
     >>> m[0, :2].tolist()
     [1.0, 0.0]
     """
-    r = params.measurement_std**2
-    s00, s01 = cov[:, 0, 0] + r, cov[:, 0, 1]
-    s10, s11 = cov[:, 1, 0], cov[:, 1, 1] + r
-    det = s00 * s11 - s01 * s10
-    s_inv = np.empty((len(mean), 2, 2))
-    s_inv[:, 0, 0], s_inv[:, 0, 1] = s11 / det, -s01 / det
-    s_inv[:, 1, 0], s_inv[:, 1, 1] = -s10 / det, s00 / det
-    gain = cov[:, :, :2] @ s_inv  # (T, 4, 2)
+    pp, pv, vv = cov[:, 0], cov[:, 1], cov[:, 2]
+    s = pp + params.measurement_std**2
+    k_p, k_v = pp / s, pv / s  # gain on position and on velocity, the same on both axes
     innovation = z - mean[:, :2]
-    mean = mean + np.einsum("tij,tj->ti", gain, innovation)
-    cov = cov - gain @ cov[:, :2, :]  # (I - K H) P, with H P = the first two rows of P
-    return mean, cov
+    out_mean = mean.copy()
+    out_mean[:, :2] += k_p[:, None] * innovation
+    out_mean[:, 2:] += k_v[:, None] * innovation
+    out = np.empty_like(cov)
+    out[:, 0] = pp - k_p * pp
+    out[:, 1] = pv - k_p * pv
+    out[:, 2] = vv - k_v * pv
+    return out_mean, out
 
 
 def warp(mean: np.ndarray, cov: np.ndarray, affine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Move states into the next frame's image by a 2 x 3 affine camera-motion warp.
+    """Move states into the next frame's image by a 2 x 3 similarity camera-motion warp.
 
-    The position takes the whole affine map ``p' = A p + t``; the velocity, a difference of
-    positions, takes only its linear part ``v' = A v``; covariances follow by ``M P M^T`` with
-    ``M = diag(A, A)``.
+    The position takes the whole map ``p' = A p + t``; the velocity, a difference of positions,
+    takes only its linear part ``v' = A v``; with ``A = s R`` every covariance term scales by s^2.
+
+    Raises:
+        ValueError: when A is not a rotation times a uniform scale.
 
     >>> a = np.array([[0.0, -1.0, 10.0], [1.0, 0.0, 0.0]])  # a quarter turn, then 10 px right
-    >>> m, _ = warp(np.array([[1.0, 0.0, 1.0, 0.0]]), np.zeros((1, 4, 4)), a)
+    >>> m, _ = warp(np.array([[1.0, 0.0, 1.0, 0.0]]), np.ones((1, 3)), a)
     >>> m.tolist()
     [[10.0, 1.0, 0.0, 1.0]]
     """
     a, t = affine[:, :2], affine[:, 2]
-    m = np.zeros((4, 4))
-    m[:2, :2] = a
-    m[2:, 2:] = a
-    mean = mean @ m.T
-    mean[:, :2] += t
-    return mean, m @ cov @ m.T
+    if not (np.isclose(a[0, 0], a[1, 1], rtol=0, atol=1e-9) and np.isclose(a[0, 1], -a[1, 0], rtol=0, atol=1e-9)):
+        raise ValueError(f"camera-motion warp must be a similarity (rotation, uniform scale, shift), got {a.tolist()}")
+    scale2 = a[0, 0] ** 2 + a[1, 0] ** 2
+    out = np.empty_like(mean)
+    out[:, :2] = mean[:, :2] @ a.T + t
+    out[:, 2:] = mean[:, 2:] @ a.T
+    return out, cov * scale2

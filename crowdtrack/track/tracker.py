@@ -34,7 +34,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget every track (ids start again at 1)."""
         self.mean = np.zeros((0, 4))
-        self.cov = np.zeros((0, 4, 4))
+        self.cov = np.zeros((0, 3))  # per-axis covariance (pp, pv, vv), see kalman.py
         self.out_id = np.zeros(0, np.int64)  # 0 while tentative
         self.hits = np.zeros(0, np.int64)
         self.streak = np.zeros(0, np.int64)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from crowdtrack.track import kalman
 from crowdtrack.track.kalman import KalmanParams
@@ -47,7 +48,7 @@ def test_batched_filter_equals_per_track_filter_over_1000_steps() -> None:
         for i, zi in zip(seen, z, strict=True):
             singles[i].update(zi)
     np.testing.assert_allclose(mean, [s.x for s in singles], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(cov, [s.P for s in singles], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(kalman.full_covariance(cov), [s.P for s in singles], rtol=0, atol=1e-9)
 
 
 def test_warp_moves_position_fully_and_velocity_linearly() -> None:
@@ -56,9 +57,16 @@ def test_warp_moves_position_fully_and_velocity_linearly() -> None:
     a = scale * np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
     affine = np.hstack([a, [[5.0], [-3.0]]])
     mean = rng.normal(0, 10, (5, 4))
-    cov = np.stack([np.cov(rng.normal(size=(4, 20))) for _ in range(5)])
+    _, cov = kalman.initiate(mean[:, :2], KalmanParams())
+    cov = kalman.predict(mean, cov, KalmanParams())[1]
     m, c = kalman.warp(mean, cov, affine)
     np.testing.assert_allclose(m[:, :2], mean[:, :2] @ a.T + affine[:, 2], atol=1e-12)
     np.testing.assert_allclose(m[:, 2:], mean[:, 2:] @ a.T, atol=1e-12)
-    big = np.kron(np.eye(2), a)
-    np.testing.assert_allclose(c, big @ cov @ big.T, atol=1e-12)
+    big = np.kron(np.eye(2), a)  # state order (px, py, vx, vy): diag(A, A)
+    full = kalman.full_covariance(cov)
+    np.testing.assert_allclose(kalman.full_covariance(c), big @ full @ big.T, atol=1e-12)
+
+
+def test_warp_refuses_a_shear() -> None:
+    with pytest.raises(ValueError, match="similarity"):
+        kalman.warp(np.zeros((1, 4)), np.ones((1, 3)), np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0]]))
