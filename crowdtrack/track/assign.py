@@ -105,9 +105,38 @@ def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray
         cols = {d[i] for i in members}
         if len(rows) == 1 or len(cols) == 1:
             chosen.append(max(members, key=gains.__getitem__))
+        elif len(rows) * len(cols) <= SEARCH_CELLS:
+            chosen.extend(_search(members, t, d, gains))
         else:
             chosen.extend(_solve_matrix(members, t, d, gain, sorted(rows), sorted(cols)))
     return np.array(chosen, dtype=np.int64)
+
+
+#: Components with at most this many cells are solved by exhaustive search in Python.
+SEARCH_CELLS = 9
+
+
+def _search(members: list[int], t: list[int], d: list[int], gains: list[float]) -> list[int]:
+    """Best set of pairs with no shared track or detection, by depth-first search over the tracks."""
+    by_track: dict[int, list[int]] = {}
+    for i in members:
+        by_track.setdefault(t[i], []).append(i)
+    options = list(by_track.values())
+    best: tuple[float, list[int]] = (-1.0, [])
+
+    def visit(k: int, used: frozenset[int], total: float, picked: list[int]) -> None:
+        nonlocal best
+        if k == len(options):
+            if total > best[0]:
+                best = (total, picked)
+            return
+        visit(k + 1, used, total, picked)  # this track stays unmatched
+        for i in options[k]:
+            if d[i] not in used:
+                visit(k + 1, used | {d[i]}, total + gains[i], [*picked, i])
+
+    visit(0, frozenset(), 0.0, [])
+    return best[1]
 
 
 def _solve_matrix(members: list[int], t: list[int], d: list[int], gain: np.ndarray, rows: list[int],
