@@ -1,7 +1,8 @@
 """Replay benchmark: the point tracker on simulated detections of real trajectories.
 
 For each dataset of ``../shared/data``, the detection-noise model (its preset for that dataset,
-seed 0) turns the ground truth into detections; each tracker preset tracks them; ``crowdtrack``'s
+seed 0) turns the ground truth into detections; each tracker preset and the offline GOG baseline
+track them; ``crowdtrack``'s
 evaluation scores the tracks with the paper's protocol. Also printed: the detections' L-AP@10 (the
 calibration anchor against the paper's localiser), the tracker's frames per second (detections in
 memory, no I/O, one process), and its cost per frame on synthetic crowds of growing size.
@@ -22,6 +23,7 @@ import numpy as np
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.metrics.localisation import localisation_ap
+from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
 from crowdtrack.track.config import PRESETS, preset
 from crowdtrack.track.run import sequence_altitude, track_sequence
@@ -59,9 +61,9 @@ def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> N
         alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
         for p in presets:
             t0 = time.perf_counter()
-            out = track_sequence(det, n, preset(p), alt)
+            tracks = gog_tracks(det) if p == "gog" else _tracks(track_sequence(det, n, preset(p), alt))
             seconds[p] += time.perf_counter() - t0
-            results[p].append(evaluate_sequence(name, seq.table, _tracks(out), n))
+            results[p].append(evaluate_sequence(name, seq.table, tracks, n))
     cat = np.concatenate
     lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
     print(f"\n### {dataset}: {len(names)} sequences, {frames} frames, detections L-AP@10 {lap:.1f}\n")
@@ -103,16 +105,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt")
     parser.add_argument("--sequences", type=int, default=None, help="first N sequences of each dataset")
-    parser.add_argument("--presets", default=",".join(PRESETS))
+    parser.add_argument("--presets", default=",".join([*PRESETS, "gog"]), help="tracker presets, and gog")
     parser.add_argument("--skip-scaling", action="store_true")
     args = parser.parse_args()
     presets = args.presets.split(",")
     for p in presets:
-        preset(p)
+        if p != "gog":
+            preset(p)
     for dataset in DATASETS:
         replay(args.data, dataset, presets, args.sequences)
     if not args.skip_scaling:
-        scaling(presets)
+        scaling([p for p in presets if p != "gog"])
 
 
 if __name__ == "__main__":

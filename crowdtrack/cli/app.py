@@ -15,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.errors import CrowdtrackError, InputError
+from crowdtrack.errors import ConfigError, CrowdtrackError, InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Track and count people in drone video.")
 
@@ -153,16 +153,20 @@ def track_dets_command(
         help="Flight altitude: 'dronecrowd' (the emulated one), metres, or a folder of <seq>.txt per-frame files.")
     ] = None,
     gt: Annotated[Path | None, typer.Option(help="Ground-truth folder, for the sequence lengths.")] = None,
+    method: Annotated[str, typer.Option(help="online (the point tracker) or gog (the offline baseline).")] = "online",
 ) -> None:
-    """Track point detections with the point tracker, writing each sequence as it goes."""
+    """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
     from rich.progress import Progress
 
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
+    from crowdtrack.offline.gog import GOGConfig
     from crowdtrack.track.config import preset as tracker_preset
     from crowdtrack.track.run import track_folder
 
     try:
-        config = tracker_preset(preset)
+        if method not in ("online", "gog"):
+            raise ConfigError("method", f"unknown method {method!r}; choose online or gog")
+        config = tracker_preset(preset) if method == "online" else GOGConfig()
         lengths = None
         if gt is not None:
             lengths = {n: read_seqinfo(gt / n / "seqinfo.ini", n).length for n in list_gt_sequences(gt)}

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.mot import format_mot_lines, read_mot
+from crowdtrack.io.mot import format_mot_lines, read_mot, write_mot
+from crowdtrack.offline.gog import GOGConfig, gog_tracks
 from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable, TrackedPoints
@@ -97,12 +98,14 @@ def _positive(value: float, spec: str) -> float:
     return value
 
 
-def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig, *, altitude: str | None = None,
-                 num_frames: dict[str, int] | None = None,
+def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
+                 altitude: str | None = None, num_frames: dict[str, int] | None = None,
                  progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
     """Track every ``<seq>.txt`` of a detection folder into ``out_dir/<seq>.txt``.
 
     Args:
+        config: the online tracker's configuration, or GOG's for the offline baseline (which
+            writes each sequence once it is solved, and ignores the altitude).
         num_frames: sequence lengths (default: each file's last frame).
         progress: called with (sequence, frame, frames) after every frame.
     """
@@ -124,6 +127,12 @@ def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig
         n = (num_frames or {}).get(name, int(det.frame.max()) if len(det) else 0)
         alt = sequence_altitude(name, altitude, n)
         target = out_dir / f"{name}.txt"
+        if isinstance(config, GOGConfig):
+            write_mot(target, gog_tracks(det, config))
+            if progress is not None:
+                progress(name, n, n)
+            written.append(target)
+            continue
         with target.open("w", encoding="utf-8") as fh:
 
             def sink(points: TrackedPoints, fh=fh, name=name, n=n) -> None:  # noqa: ANN001

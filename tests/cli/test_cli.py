@@ -102,3 +102,14 @@ def test_track_dets_refuses_bad_altitude_before_writing(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "positive number of metres" in res.output
     res = runner.invoke(app, ["track-dets", "--dets", str(tmp_path / "none"), "--out", str(tracks)])
     assert res.exit_code == 2 and "holds no detection file" in res.output
+
+
+def test_track_dets_with_gog(tmp_path: Path) -> None:
+    gt, dets, tracks = tmp_path / "gt", tmp_path / "dets", tmp_path / "tracks"
+    runner.invoke(app, ["sample", str(gt)])
+    runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets)])
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--method", "gog"])
+    assert res.exit_code == 0, res.output
+    assert (tracks / "upcount-0035.txt").read_text().strip()
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--method", "magic"])
+    assert res.exit_code == 2 and "unknown method" in res.output

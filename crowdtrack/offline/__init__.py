@@ -1,0 +1,1 @@
+"""Offline (whole-sequence) trackers: the GOG baseline."""
