@@ -42,6 +42,33 @@ def _tracks(out: list) -> MotTable:
                                 np.concatenate([o.score for o in out]))
 
 
+def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> MotTable:
+    """Norfair 2.3 (a peer tracker, benchmark only) on the same detections, set up like the paper's tracker.
+
+    Euclidean distance with the paper's altitude-aware gate as ``distance_threshold`` (the altitude
+    is constant within each sequence here), ``hit_counter_max = 60`` (max_age) and
+    ``initialization_delay = 29`` (min_hits 30). Norfair pins numpy < 2 but runs on numpy 2:
+    install it with ``pip install --no-deps norfair==2.3.0 filterpy``.
+    """
+    from norfair import Detection
+    from norfair import Tracker as NorfairTracker
+
+    gate = max(10.0, 100.0 / float(altitude_m[0]) * 10.0)
+    tracker = NorfairTracker(distance_function="euclidean", distance_threshold=gate, hit_counter_max=60,
+                             initialization_delay=29)
+    bounds = np.searchsorted(det.frame, np.arange(1, num_frames + 2))
+    xy, conf = det.xy, det.conf
+    rows = []
+    for f in range(1, num_frames + 1):
+        lo, hi = bounds[f - 1], bounds[f]
+        found = tracker.update([Detection(points=xy[i:i + 1], scores=conf[i:i + 1]) for i in range(lo, hi)])
+        rows += [(f, o.id, *o.estimate[0], float(o.last_detection.scores[0])) for o in found if not o.is_initializing]
+    if not rows:
+        return MotTable.empty()
+    a = np.array(rows)
+    return MotTable.from_points(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:4], a[:, 4])
+
+
 def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> None:
     noise_name, altitude_spec = DATASETS[dataset]
     root = data / dataset
@@ -61,7 +88,12 @@ def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> N
         alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
         for p in presets:
             t0 = time.perf_counter()
-            tracks = gog_tracks(det) if p == "gog" else _tracks(track_sequence(det, n, preset(p), alt))
+            if p == "gog":
+                tracks = gog_tracks(det)
+            elif p == "norfair":
+                tracks = norfair_tracks(det, n, alt)
+            else:
+                tracks = _tracks(track_sequence(det, n, preset(p), alt))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, seq.table, tracks, n))
     cat = np.concatenate
@@ -105,17 +137,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt")
     parser.add_argument("--sequences", type=int, default=None, help="first N sequences of each dataset")
-    parser.add_argument("--presets", default=",".join([*PRESETS, "gog"]), help="tracker presets, and gog")
+    parser.add_argument("--presets", default=",".join([*PRESETS, "gog"]),
+                        help="tracker presets, gog, and norfair (when installed)")
     parser.add_argument("--skip-scaling", action="store_true")
     args = parser.parse_args()
     presets = args.presets.split(",")
     for p in presets:
-        if p != "gog":
+        if p not in ("gog", "norfair"):
             preset(p)
     for dataset in DATASETS:
         replay(args.data, dataset, presets, args.sequences)
     if not args.skip_scaling:
-        scaling([p for p in presets if p != "gog"])
+        scaling([p for p in presets if p not in ("gog", "norfair")])
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from crowdtrack.io.sequences import (
 from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, SequenceResult, combine, evaluate_sequence
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
 from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
+from crowdtrack.types import MotTable
 
 
 def evaluate_folders(
@@ -89,17 +90,7 @@ def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: st
 def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config: PerturbConfig = PerturbConfig(),
                    seqmap: str | Path | None = None) -> list[Path]:
     """Write one perturbed prediction file per ground-truth sequence (``crowdtrack perturb``)."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(out_dir, "output exists and is not a folder")
-    rng = np.random.default_rng(seed)
-    written = []
-    for name in list_gt_sequences(gt_dir, seqmap):
-        seq = read_gt_sequence(gt_dir, name)
-        path = out_dir / f"{name}.txt"
-        write_mot(path, perturb_tracks(seq.table, seq.info.length, config, rng))
-        written.append(path)
-    return written
+    return _derive_folder(gt_dir, out_dir, seed, seqmap, lambda table, n, rng: perturb_tracks(table, n, config, rng))
 
 
 def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed: int,
@@ -108,6 +99,13 @@ def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed:
     from crowdtrack.sim.detections import noise_preset, simulate_detections
 
     noise = noise_preset(preset)
+    return _derive_folder(gt_dir, out_dir, seed, seqmap,
+                          lambda table, n, rng: simulate_detections(table, n, noise, rng))
+
+
+def _derive_folder(gt_dir: str | Path, out_dir: str | Path, seed: int, seqmap: str | Path | None,
+                   derive: Callable[[MotTable, int, np.random.Generator], MotTable]) -> list[Path]:
+    """``out_dir/<seq>.txt`` for every ground-truth sequence, from one seeded generator in sequence order."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(out_dir, "output exists and is not a folder")
@@ -116,7 +114,7 @@ def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed:
     for name in list_gt_sequences(gt_dir, seqmap):
         seq = read_gt_sequence(gt_dir, name)
         path = out_dir / f"{name}.txt"
-        write_mot(path, simulate_detections(seq.table, seq.info.length, noise, rng))
+        write_mot(path, derive(seq.table, seq.info.length, rng))
         written.append(path)
     return written
 

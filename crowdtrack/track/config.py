@@ -12,9 +12,12 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   twice the radius), 30 *consecutive* hits, every detection of the first non-empty frame confirmed
   at once, the Kalman prediction written instead of the corrected position. Its other quirks
   (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
-* ``crowdtrack``: ours. The altitude-aware gate, gates that widen while a track coasts, short-lived
-  tentative tracks, confirmed tracks shown while they coast for a few frames, and a second pass
-  that gives low-confidence detections to confirmed tracks only (they never start a track).
+* ``crowdtrack``: ours. The altitude-aware gate, gates that widen by 1 px per unmatched frame up to
+  1.5 times the base gate, tentative tracks dropped after 3 misses, confirmed tracks shown at their
+  prediction for up to 30 unmatched frames (what the correlation filters will refine), and a
+  second pass that gives detections below confidence 0.3 to confirmed tracks only (they never
+  start a track). Chosen on the replay benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK
+  sequences.
 """
 
 from __future__ import annotations
@@ -92,8 +95,8 @@ PRESETS: dict[str, TrackerConfig] = {
     "paper-alt": TrackerConfig(altitude_gating=True),
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
-    "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=5,
-                                coast_gate_growth_px=1.5, max_gate_px=20.0, low_score=0.3),
+    "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=30,
+                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3),
 }
 
 
