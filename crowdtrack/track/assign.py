@@ -5,26 +5,28 @@ than the circle's radius"). Among those pairs the matching maximises ``sum(r - d
 is worth how far inside the gate it lies, and leaving a track unmatched costs nothing. That is
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 
-The pairs inside the gates come from a KD-tree of the detections queried for each track's nearest
-few. Pairs whose track and detection have no other candidate (most of them) are matched at once;
-the contested rest falls apart into connected components: a star takes its best pair, a larger
-component is solved by scipy on its own small matrix. With distinct distances the optimum is
-unique, so the components give exactly the dense solve's matching.
+The pairs inside the gates come from a sweep over x (``gated_pairs``). Pairs whose track and
+detection have no other candidate (most of them) are matched at once; the contested rest falls
+apart into connected components: a star takes its best pair, a component of a few cells is
+searched exhaustively, a larger one is solved by scipy on its own small matrix. With distinct
+distances the optimum is unique, so the components give exactly the dense solve's matching.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
-#: Nearest detections looked up per track at first; more when a track has that many inside its gate.
-FIRST_K = 4
+from crowdtrack._arrays import concat_ranges
 
 
 def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(track, detection, distance) of every pair closer than the track's radius, sorted by track, then distance.
+    """(track, detection, distance) of every pair closer than the track's radius, sorted by track.
+
+    A sweep over x: the detections sorted by x, each track reads the run within its radius in x
+    (two binary searches for all tracks at once), and the exact distance keeps the pairs inside.
+    The runs hold about ``2 r / width`` of the detections, a few per track at crowd densities.
 
     >>> t, d, dist = gated_pairs(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[3.0, 4.0], [20.0, 0.0]]))
     >>> t.tolist(), d.tolist(), dist.tolist()
@@ -33,17 +35,17 @@ def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
     empty = np.zeros(0, np.int64)
     if len(track_xy) == 0 or len(det_xy) == 0:
         return empty, empty, np.zeros(0)
-    tree = cKDTree(det_xy)
-    k = min(FIRST_K, len(det_xy))
-    while True:
-        dist, det = tree.query(track_xy, k=k, distance_upper_bound=float(radius.max()))
-        dist, det = dist.reshape(len(track_xy), k), det.reshape(len(track_xy), k)
-        inside = dist < radius[:, None]
-        if k == len(det_xy) or not inside[:, -1].any():  # no track has more neighbours inside than asked for
-            break
-        k = min(2 * k, len(det_xy))
-    t = np.nonzero(inside)[0]
-    return t, det[inside].astype(np.int64), dist[inside]
+    order = np.argsort(det_xy[:, 0])
+    xs = det_xy[:, 0].take(order)
+    tx = track_xy[:, 0]
+    lo = np.searchsorted(xs, tx - radius, side="left")
+    hi = np.searchsorted(xs, tx + radius, side="right")
+    t = np.repeat(np.arange(len(track_xy)), hi - lo)
+    d = order.take(concat_ranges(lo, hi))
+    delta = track_xy.take(t, axis=0) - det_xy.take(d, axis=0)
+    dist = np.sqrt(delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1])
+    inside = dist < radius.take(t)
+    return t.compress(inside), d.compress(inside), dist.compress(inside)
 
 
 def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
