@@ -69,11 +69,13 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
     return MotTable.from_points(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:4], a[:, 4])
 
 
-def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> None:
-    noise_name, altitude_spec = DATASETS[dataset]
+def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None, seed: int = 0,
+           noise_name: str | None = None) -> None:
+    default_noise, altitude_spec = DATASETS[dataset]
+    noise_name = noise_name or default_noise
     root = data / dataset
     names = list_gt_sequences(root)[:n_seq]
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
     loc, frames, offset = [], 0, 0
@@ -98,7 +100,8 @@ def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None) -> N
             results[p].append(evaluate_sequence(name, seq.table, tracks, n))
     cat = np.concatenate
     lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
-    print(f"\n### {dataset}: {len(names)} sequences, {frames} frames, detections L-AP@10 {lap:.1f}\n")
+    print(f"\n### {dataset}: {len(names)} sequences, {frames} frames, noise {noise_name} seed {seed}, "
+          f"detections L-AP@10 {lap:.1f}\n")
     print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | Tr-MAE | Tr-nMAE | IDs (GT) | fps |")
     print("|---|---|---|---|---|---|---|---|---|")
     for p in presets:
@@ -140,13 +143,15 @@ def main() -> None:
     parser.add_argument("--presets", default=",".join([*PRESETS, "gog"]),
                         help="tracker presets, gog, and norfair (when installed)")
     parser.add_argument("--skip-scaling", action="store_true")
+    parser.add_argument("--noise-seed", type=int, default=0)
+    parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
     args = parser.parse_args()
     presets = args.presets.split(",")
     for p in presets:
         if p not in ("gog", "norfair"):
             preset(p)
     for dataset in DATASETS:
-        replay(args.data, dataset, presets, args.sequences)
+        replay(args.data, dataset, presets, args.sequences, args.noise_seed, args.noise)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in ("gog", "norfair")])
 

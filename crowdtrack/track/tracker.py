@@ -34,6 +34,7 @@ class Tracker:
     def reset(self) -> None:
         """Forget every track (ids start again at 1)."""
         self.mean = np.zeros((0, 4))
+        self.predicted = np.zeros((0, 2))
         self.cov = np.zeros((0, 3))  # per-axis covariance (pp, pv, vv), see kalman.py
         self.out_id = np.zeros(0, np.int64)  # 0 while tentative
         self.hits = np.zeros(0, np.int64)
@@ -63,13 +64,13 @@ class Tracker:
             self.mean, self.cov = kalman.warp(self.mean, self.cov, frame.warp)
         if len(self.mean):
             self.mean, self.cov = kalman.predict(self.mean, self.cov, cfg.kalman)
-        predicted = self.mean[:, :2].copy()
-        track_det = self._associate(frame, predicted)
+        self.predicted = self.mean[:, :2].copy()  # kept aligned with the tracks through deletions and births
+        track_det = self._associate(frame, self.predicted)
         self._update(frame, track_det)
         self._confirm()
         self._delete()
         self._birth(frame, track_det)
-        return self._output(frame, predicted)
+        return self._output(frame)
 
     def gate_radius(self, altitude_m: float | None) -> np.ndarray:
         """(T,) gate radius of every track, px."""
@@ -128,6 +129,7 @@ class Tracker:
 
     def _keep(self, keep: np.ndarray) -> None:
         self.mean, self.cov = self.mean.compress(keep, axis=0), self.cov.compress(keep, axis=0)
+        self.predicted = self.predicted.compress(keep, axis=0)
         self.out_id, self.hits = self.out_id.compress(keep), self.hits.compress(keep)
         self.streak, self.misses, self.score = self.streak.compress(keep), self.misses.compress(keep), \
             self.score.compress(keep)
@@ -148,6 +150,7 @@ class Tracker:
             out_id = self.next_id + np.arange(n)
             self.next_id += n
         self.mean, self.cov = np.concatenate([self.mean, mean]), np.concatenate([self.cov, cov])
+        self.predicted = np.concatenate([self.predicted, mean[:, :2]])
         self.out_id = np.concatenate([self.out_id, out_id])
         self.hits = np.concatenate([self.hits, np.ones(n, np.int64)])
         self.streak = np.concatenate([self.streak, np.ones(n, np.int64)])
@@ -156,12 +159,11 @@ class Tracker:
         self._confirm()  # min_hits = 1 confirms at birth
         self.seen_detections = self.seen_detections or len(frame.points) > 0
 
-    def _output(self, frame: FrameContext, predicted: np.ndarray) -> TrackedPoints:
+    def _output(self, frame: FrameContext) -> TrackedPoints:
         shown = np.flatnonzero(self.confirmed & (self.misses <= self.config.output_coasting))
         xy = self.mean[:, :2].take(shown, axis=0)
-        if self.config.output_prediction:
-            old = shown < len(predicted)  # tracks born this frame have no prediction
-            xy[old] = predicted.take(shown.compress(old), axis=0)
+        if self.config.output_prediction:  # tracks born in this frame are at their detection
+            xy = self.predicted.take(shown, axis=0)
         order = np.argsort(self.out_id.take(shown))
         shown = shown.take(order)
         return TrackedPoints(frame=frame.index, id=self.out_id.take(shown), xy=xy.take(order, axis=0),

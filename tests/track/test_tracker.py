@@ -107,3 +107,14 @@ def test_bad_input_is_refused() -> None:
         preset("nope")
     with pytest.raises(ConfigError, match="not a tracker setting"):
         with_overrides(TrackerConfig(), gate=3)
+
+
+def test_written_prediction_stays_with_its_track_after_deletions() -> None:
+    # Track 1 is lost (deleted) while track 2 goes on: the prediction written for track 2 must be
+    # track 2's, not that of the row that moved into its place.
+    cfg = with_overrides(preset("reference"), max_age=0, tentative_max_age=0, confirm_first_frame=True)
+    tracker = Tracker(cfg)
+    tracker.step(FrameContext.of(1, [[0.0, 0.0], [100.0, 0.0]]))
+    out = tracker.step(FrameContext.of(2, [[101.0, 0.0]]))
+    assert out.id.tolist() == [2]
+    assert abs(out.xy[0, 0] - 100.0) < 1.0  # the prediction of track 2 (at rest near 100), not of track 1 (0)
