@@ -14,10 +14,11 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
 * ``crowdtrack``: ours. The altitude-aware gate, gates that widen by 1 px per unmatched frame up to
   1.5 times the base gate, tentative tracks dropped after 3 misses, confirmed tracks shown at their
-  prediction for up to 30 unmatched frames (what the correlation filters will refine), and a
-  second pass that gives detections below confidence 0.3 to confirmed tracks only (they never
-  start a track). Chosen on the replay benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK
-  sequences.
+  prediction for up to 30 unmatched frames (what the correlation filters will refine), a second
+  pass that gives detections below confidence 0.3 to confirmed tracks only (they never start a
+  track), and a gate never tighter than 5 times the measured prediction-to-detection gap (robust,
+  per axis), so that a noisier detector does not break every track. Chosen on the replay
+  benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK sequences.
 """
 
 from __future__ import annotations
@@ -54,6 +55,8 @@ class TrackerConfig:
         coast_gate_growth_px: widen a track's gate by this much per unmatched frame ...
         max_gate_px: ... up to this radius (never below the base gate).
         low_score: detections below this confidence only extend confirmed tracks, in a second pass.
+        adaptive_gate_sigmas: widen the base gate to this many times the measured per-axis gap
+            between predictions and detections, when that is larger (0: off).
         kalman: the filter's noise levels.
     """
 
@@ -70,6 +73,7 @@ class TrackerConfig:
     coast_gate_growth_px: float = 0.0
     max_gate_px: float = 10.0
     low_score: float = 0.0
+    adaptive_gate_sigmas: float = 0.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
@@ -96,7 +100,7 @@ PRESETS: dict[str, TrackerConfig] = {
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
     "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=30,
-                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3),
+                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0),
 }
 
 

@@ -42,6 +42,7 @@ class Tracker:
         self.misses = np.zeros(0, np.int64)
         self.score = np.zeros(0)
         self.next_id = 1
+        self.innovation_std = self.config.kalman.measurement_std
         self.seen_detections = False
         self.last_index: int | None = None
 
@@ -78,6 +79,8 @@ class Tracker:
         base = cfg.gate_px
         if cfg.altitude_gating and altitude_m is not None:
             base = max(cfg.gate_px, cfg.gate_px * cfg.altitude_ref_m / altitude_m)  # the paper's ALT
+        if cfg.adaptive_gate_sigmas > 0:  # never tighter than the measured detection noise allows
+            base = max(base, cfg.adaptive_gate_sigmas * self.innovation_std)
         if cfg.coast_gate_growth_px == 0:
             return np.full(len(self.mean), base)
         grown = base + cfg.coast_gate_growth_px * self.misses
@@ -107,12 +110,23 @@ class Tracker:
             det = track_det.take(matched)
             mean, cov = kalman.update(self.mean.take(matched, axis=0), self.cov.take(matched, axis=0),
                                       frame.points.take(det, axis=0), self.config.kalman)
+            self._track_innovation(frame.points.take(det, axis=0) - self.predicted.take(matched, axis=0))
             self.mean[matched], self.cov[matched] = mean, cov
             self.score[matched] = frame.scores.take(det)
         hit = track_det >= 0
         self.hits += hit
         self.streak = np.where(hit, self.streak + 1, 0)
         self.misses = np.where(hit, 0, self.misses + 1)
+
+    def _track_innovation(self, innovation: np.ndarray) -> None:
+        """Running robust estimate of the per-axis gap between predictions and their detections, px.
+
+        The median absolute innovation of the frame (1.4826 x MAD for a Gaussian), smoothed over
+        about 20 frames; it measures detector jitter plus motion the filter does not foresee.
+        """
+        if self.config.adaptive_gate_sigmas > 0 and len(innovation) >= 10:
+            frame_std = 1.4826 * float(np.median(np.abs(innovation)))
+            self.innovation_std += 0.05 * (frame_std - self.innovation_std)
 
     def _confirm(self) -> None:
         count = self.streak if self.config.consecutive_hits else self.hits
