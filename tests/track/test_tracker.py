@@ -118,3 +118,18 @@ def test_written_prediction_stays_with_its_track_after_deletions() -> None:
     out = tracker.step(FrameContext.of(2, [[101.0, 0.0]]))
     assert out.id.tolist() == [2]
     assert abs(out.xy[0, 0] - 100.0) < 1.0  # the prediction of track 2 (at rest near 100), not of track 1 (0)
+
+
+def test_adaptive_gate_follows_the_measured_jitter() -> None:
+    rng = np.random.default_rng(4)
+    truth = _walkers(40, 60, rng)
+    cfg = with_overrides(preset("paper"), adaptive_gate_sigmas=5.0, min_hits=5)
+    for jitter, expect_wider in ((0.3, False), (4.0, True)):
+        tracker = Tracker(cfg)
+        for f, p in enumerate(truth, start=1):
+            tracker.step(FrameContext.of(f, p + rng.normal(0, jitter, p.shape)))
+        radius = tracker.gate_radius(None)
+        assert (radius.min() > cfg.gate_px) == expect_wider
+        if expect_wider:
+            assert radius.min() == pytest.approx(5.0 * tracker.innovation_std)
+            assert 4.0 < tracker.innovation_std < 8.0  # jitter of the detection plus the filter's own error
