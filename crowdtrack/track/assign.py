@@ -107,6 +107,8 @@ def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray
         cols = {d[i] for i in members}
         if len(rows) == 1 or len(cols) == 1:
             chosen.append(max(members, key=gains.__getitem__))
+        elif len(rows) == 2 and len(cols) == 2:
+            chosen.extend(_two_by_two(members, t, d, gains))
         elif len(rows) * len(cols) <= SEARCH_CELLS:
             chosen.extend(_search(members, t, d, gains))
         else:
@@ -116,6 +118,18 @@ def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray
 
 #: Components with at most this many cells are solved by exhaustive search in Python.
 SEARCH_CELLS = 9
+
+
+def _two_by_two(members: list[int], t: list[int], d: list[int], gains: list[float]) -> list[int]:
+    """Two tracks, two detections (the commonest contested case): the best single pair or crossing pair."""
+    best_total, best = -1.0, []
+    for a in members:
+        if gains[a] > best_total:
+            best_total, best = gains[a], [a]
+        for b in members:
+            if t[b] != t[a] and d[b] != d[a] and a < b and gains[a] + gains[b] > best_total:
+                best_total, best = gains[a] + gains[b], [a, b]
+    return best
 
 
 def _search(members: list[int], t: list[int], d: list[int], gains: list[float]) -> list[int]:

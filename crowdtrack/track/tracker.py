@@ -125,7 +125,8 @@ class Tracker:
         about 20 frames; it measures detector jitter plus motion the filter does not foresee.
         """
         if self.config.adaptive_gate_sigmas > 0 and len(innovation) >= 10:
-            frame_std = 1.4826 * float(np.median(np.abs(innovation)))
+            gaps = np.abs(innovation).ravel()
+            frame_std = 1.4826 * float(np.partition(gaps, len(gaps) // 2)[len(gaps) // 2])  # the (upper) median
             self.innovation_std += 0.05 * (frame_std - self.innovation_std)
 
     def _confirm(self) -> None:
