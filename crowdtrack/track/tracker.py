@@ -1,7 +1,7 @@
 """The paper's point-oriented SORT tracker, vectorised over tracks.
 
 ``Tracker(config).step(frame)`` per frame, online. All tracks live in parallel arrays (state,
-covariance, counters); a frame is one batched Kalman predict, a KD-tree gate, the component-wise
+covariance, counters); a frame is one batched Kalman predict, a sweep-line gate, the component-wise
 assignment of ``assign.py``, one batched update, and array bookkeeping. See ``config.py`` for the
 decisions where the paper's text and the authors' code differ.
 
