@@ -56,18 +56,6 @@ def unique_inverse(key: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray
     return np.flatnonzero(present), rank.take(key)
 
 
-def unique_ints(values: np.ndarray) -> np.ndarray:
-    """Sorted distinct values of an integer array (sort-based: faster than hashing here).
-
-    >>> unique_ints(np.array([3, 1, 3, 2])).tolist()
-    [1, 2, 3]
-    """
-    values = np.sort(values)
-    if len(values) == 0:
-        return values
-    return values[np.concatenate([[True], values[1:] != values[:-1]])]
-
-
 def presence_bits(track: np.ndarray, frame: np.ndarray, n_tracks: int, num_frames: int) -> np.ndarray:
     """(n_tracks, words) uint64 bitsets of the frames (0 .. num_frames) in which each track has a row.
 

@@ -71,6 +71,7 @@ class Tracker:
         self._confirm()
         self._delete()
         self._birth(frame, track_det)
+        self.seen_detections = self.seen_detections or len(frame.points) > 0
         return self._output(frame)
 
     def gate_radius(self, altitude_m: float | None) -> np.ndarray:
@@ -172,7 +173,6 @@ class Tracker:
         self.misses = np.concatenate([self.misses, np.zeros(n, np.int64)])
         self.score = np.concatenate([self.score, frame.scores.take(new)])
         self._confirm()  # min_hits = 1 confirms at birth
-        self.seen_detections = self.seen_detections or len(frame.points) > 0
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
         shown = np.flatnonzero(self.confirmed & (self.misses <= self.config.output_coasting))
