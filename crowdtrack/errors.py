@@ -7,6 +7,7 @@ traceback.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 
@@ -49,3 +50,21 @@ class ConfigError(CrowdtrackError):
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         return (ConfigError, (self.field, self.problem))
+
+
+def require(config: object, names: Iterable[str], ok: Callable[[float], bool], rule: str) -> None:
+    """Refuse the first named field of a configuration whose value fails ``ok``.
+
+    The range checks of every configuration dataclass (``__post_init__``) go through here, so
+    their messages read alike: ``<field>: must be <rule>, got <value>``.
+
+    >>> from types import SimpleNamespace
+    >>> require(SimpleNamespace(rate=2.0), ["rate"], lambda v: 0 <= v <= 1, "in [0, 1]")
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.ConfigError: rate: must be in [0, 1], got 2.0
+    """
+    for name in names:
+        value = getattr(config, name)
+        if not ok(value):
+            raise ConfigError(name, f"must be {rule}, got {value}")

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from crowdtrack._arrays import concat_ranges
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import require
 from crowdtrack.types import MotTable
 
 
@@ -43,13 +43,9 @@ class GOGConfig:
     min_length: int = 10
 
     def __post_init__(self) -> None:
-        if not self.link_px > 0:
-            raise ConfigError("link_px", f"must be > 0, got {self.link_px}")
-        if self.max_gap < 1:
-            raise ConfigError("max_gap", f"must be >= 1, got {self.max_gap}")
-        for name in ("link_weight", "gap_cost", "entry_cost", "exit_cost"):
-            if getattr(self, name) < 0:
-                raise ConfigError(name, f"must be >= 0, got {getattr(self, name)}")
+        require(self, ("link_px",), lambda v: v > 0, "> 0")
+        require(self, ("max_gap",), lambda v: v >= 1, ">= 1")
+        require(self, ("link_weight", "gap_cost", "entry_cost", "exit_cost"), lambda v: v >= 0, ">= 0")
 
 
 def _links(frame: np.ndarray, xy: np.ndarray, config: GOGConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

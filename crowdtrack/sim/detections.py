@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import ConfigError, require
 from crowdtrack.types import MotTable
 
 
@@ -48,15 +48,10 @@ class DetectionNoise:
     false_conf: tuple[float, float] = (2.0, 3.0)
 
     def __post_init__(self) -> None:
-        for name in ("miss_rate", "hard_fraction", "hard_miss_rate", "static_fp_rate"):
-            value = getattr(self, name)
-            if not 0.0 <= value < 1.0:
-                raise ConfigError(name, f"must be in [0, 1), got {value}")
-        for name in ("jitter_px", "static_fp_ratio", "transient_fp_ratio"):
-            if getattr(self, name) < 0:
-                raise ConfigError(name, f"must be >= 0, got {getattr(self, name)}")
-        if self.miss_burst < 1:
-            raise ConfigError("miss_burst", f"must be >= 1 frame, got {self.miss_burst}")
+        require(self, ("miss_rate", "hard_fraction", "hard_miss_rate", "static_fp_rate"), lambda v: 0.0 <= v < 1.0,
+                "in [0, 1)")
+        require(self, ("jitter_px", "static_fp_ratio", "transient_fp_ratio"), lambda v: v >= 0, ">= 0")
+        require(self, ("miss_burst",), lambda v: v >= 1, ">= 1 frame")
         for name in ("true_conf", "false_conf"):
             if min(getattr(self, name)) <= 0:
                 raise ConfigError(name, f"Beta parameters must be > 0, got {getattr(self, name)}")

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import ConfigError, require
 from crowdtrack.io.mot import MAX_ID
 from crowdtrack.metrics.similarity import same_frame_pairs
 from crowdtrack.types import MotTable
@@ -43,15 +43,9 @@ class PerturbConfig:
     false_track_length: float = 40.0
 
     def __post_init__(self) -> None:
-        for name in ("miss_rate", "fragment_rate", "swap_rate"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ConfigError(name, f"must be a probability in [0, 1], got {value}")
-        for name in ("jitter_px", "swap_radius_px", "false_track_ratio"):
-            if getattr(self, name) < 0:
-                raise ConfigError(name, f"must be >= 0, got {getattr(self, name)}")
-        if self.false_track_length < 1:
-            raise ConfigError("false_track_length", f"must be >= 1 frame, got {self.false_track_length}")
+        require(self, ("miss_rate", "fragment_rate", "swap_rate"), lambda v: 0.0 <= v <= 1.0, "a probability in [0, 1]")
+        require(self, ("jitter_px", "swap_radius_px", "false_track_ratio"), lambda v: v >= 0, ">= 0")
+        require(self, ("false_track_length",), lambda v: v >= 1, ">= 1 frame")
 
 
 def perturb_tracks(gt: MotTable, num_frames: int, config: PerturbConfig, rng: np.random.Generator) -> MotTable:

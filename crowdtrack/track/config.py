@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import ConfigError, require
 from crowdtrack.track.kalman import KalmanParams
 
 #: DroneCrowd's emulated altitude per sequence number (``../shared/data/README.md``): "small
@@ -77,19 +77,11 @@ class TrackerConfig:
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
-        for name in ("gate_px", "altitude_ref_m"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(name, f"must be > 0, got {getattr(self, name)}")
-        for name in ("min_hits",):
-            if getattr(self, name) < 1:
-                raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
-        for name in ("max_age", "tentative_max_age", "output_coasting"):
-            if getattr(self, name) < 0:
-                raise ConfigError(name, f"must be >= 0, got {getattr(self, name)}")
-        if self.coast_gate_growth_px < 0:
-            raise ConfigError("coast_gate_growth_px", f"must be >= 0, got {self.coast_gate_growth_px}")
-        if not 0.0 <= self.low_score <= 1.0:
-            raise ConfigError("low_score", f"must be in [0, 1], got {self.low_score}")
+        require(self, ("gate_px", "altitude_ref_m"), lambda v: v > 0, "> 0")
+        require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
+        require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
+                       "adaptive_gate_sigmas"), lambda v: v >= 0, ">= 0")
+        require(self, ("low_score",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import require
 
 #: x_{t+1} = F x_t (dt = 1 frame).
 F = np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
@@ -40,9 +40,7 @@ class KalmanParams:
     initial_velocity_std: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("measurement_std", "accel_std", "initial_velocity_std"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(name, f"must be > 0, got {getattr(self, name)}")
+        require(self, ("measurement_std", "accel_std", "initial_velocity_std"), lambda v: v > 0, "> 0")
 
     @property
     def process_noise(self) -> np.ndarray:
