@@ -6,10 +6,11 @@ is worth how far inside the gate it lies, and leaving a track unmatched costs no
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 
 The pairs inside the gates come from a sweep over x (``gated_pairs``). Pairs whose track and
-detection have no other candidate (most of them) are matched at once; the contested rest falls
-apart into connected components: a star takes its best pair, a component of a few cells is
-searched exhaustively, a larger one is solved by scipy on its own small matrix. With distinct
-distances the optimum is unique, so the components give exactly the dense solve's matching.
+detection have no other candidate (most of them) are matched at once. The contested rest is
+small at crowd densities (a few dozen tracks), and is solved by scipy on one small matrix of its
+own rows and columns; when it is larger it is cut along connected components into blocks of
+about ``BLOCK_ROWS`` rows, so the solve stays near linear in the crowd size. With distinct
+gains the optimum is unique, so this gives exactly the dense solve's matching.
 """
 
 from __future__ import annotations
@@ -19,13 +20,16 @@ from scipy.optimize import linear_sum_assignment
 
 from crowdtrack._arrays import concat_ranges
 
+#: Contested parts with more tracks than this are split into blocks of whole components.
+BLOCK_ROWS = 96
+
 
 def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(track, detection, distance) of every pair closer than the track's radius, sorted by track.
 
     A sweep over x: the detections sorted by x, each track reads the run within its radius in x
-    (two binary searches for all tracks at once), and the exact distance keeps the pairs inside.
+    (one binary search for both ends of all runs), and the exact distance keeps the pairs inside.
     The runs hold about ``2 r / width`` of the detections, a few per track at crowd densities.
 
     >>> t, d, dist = gated_pairs(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[3.0, 4.0], [20.0, 0.0]]))
@@ -33,19 +37,45 @@ def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
     ([0], [0], [5.0])
     """
     empty = np.zeros(0, np.int64)
-    if len(track_xy) == 0 or len(det_xy) == 0:
+    n = len(track_xy)
+    if n == 0 or len(det_xy) == 0:
         return empty, empty, np.zeros(0)
     order = np.argsort(det_xy[:, 0])
-    xs = det_xy[:, 0].take(order)
     tx = track_xy[:, 0]
-    lo = np.searchsorted(xs, tx - radius, side="left")
-    hi = np.searchsorted(xs, tx + radius, side="right")
-    t = np.repeat(np.arange(len(track_xy)), hi - lo)
+    # a run ends before the first x >= tx + r: |dx| = r lies outside the strict gate anyway
+    ends = np.searchsorted(det_xy[:, 0].take(order), np.concatenate([tx - radius, tx + radius]))
+    lo, hi = ends[:n], ends[n:]
+    t = np.repeat(np.arange(n), hi - lo)
     d = order.take(concat_ranges(lo, hi))
     delta = track_xy.take(t, axis=0) - det_xy.take(d, axis=0)
-    dist = np.sqrt(delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1])
+    dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
     inside = dist < radius.take(t)
     return t.compress(inside), d.compress(inside), dist.compress(inside)
+
+
+def best_matching(t: np.ndarray, d: np.ndarray, gain: np.ndarray, track_x: np.ndarray, det_x: np.ndarray
+                  ) -> np.ndarray:
+    """Indices of the chosen pairs, maximising the total gain, in increasing order.
+
+    Args:
+        t, d: (P,) track and detection of each candidate pair (any order, no duplicates).
+        gain: (P,) positive worth of each pair.
+        track_x, det_x: x of every track and detection, to cut large problems into strips.
+
+    >>> x = np.zeros(2)
+    >>> best_matching(np.array([0, 0, 1]), np.array([0, 1, 0]), np.array([5.0, 1.0, 5.0]), x, x).tolist()
+    [1, 2]
+    """
+    if len(t) == 0:
+        return np.zeros(0, np.int64)
+    alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
+    if alone.all():
+        return np.arange(len(t))
+    rest = np.flatnonzero(~alone)
+    chosen = np.concatenate([np.flatnonzero(alone), rest.take(_solve_contested(
+        t.take(rest), d.take(rest), gain.take(rest), track_x, det_x))])
+    chosen.sort()
+    return chosen
 
 
 def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,109 +92,81 @@ def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray)
     ([0, 1], [0, 1])
     """
     t, d, dist = gated_pairs(track_xy, radius, det_xy)
-    if len(t) == 0:
-        return t, d
-    gain = radius.take(t) - dist
-    alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
-    if alone.all():
-        return t, d
-    rest = np.flatnonzero(~alone)
-    picked = _solve_contested(t.take(rest).tolist(), d.take(rest).tolist(), gain.take(rest))
-    mt = np.concatenate([t.compress(alone), t.take(rest.take(picked))])
-    md = np.concatenate([d.compress(alone), d.take(rest.take(picked))])
-    order = np.argsort(mt)
-    return mt.take(order), md.take(order)
+    chosen = best_matching(t, d, radius.take(t) - dist, track_xy[:, 0], det_xy[:, 0])
+    return t.take(chosen), d.take(chosen)
 
 
-def _solve_contested(t: list[int], d: list[int], gain: np.ndarray) -> np.ndarray:
-    """Indices of the chosen pairs among those sharing a track or a detection, per connected component.
+def _solve_contested(t: np.ndarray, d: np.ndarray, gain: np.ndarray, track_x: np.ndarray,
+                     det_x: np.ndarray) -> np.ndarray:
+    """Chosen pairs among those sharing a track or a detection, by scipy on blocks of whole components.
 
-    The contested pairs are few (a fraction of the frame's people) and their components small, so
-    this runs in plain Python, which costs less than numpy's calls at that size: a union-find
-    for the components, the best pair of a star (one track or one detection), and scipy on its
-    own small matrix for anything larger.
+    Up to ``BLOCK_ROWS`` contested tracks form one block. More are cut into strips along x: the
+    tracks and detections ordered by x, a cut falls wherever no pair spans it (so no component is
+    cut), and consecutive strips are joined into blocks of about ``BLOCK_ROWS`` tracks.
     """
-    offset = max(t) + 1  # node of detection j: offset + j
-    parent = list(range(offset + max(d) + 1))
-
-    def find(node: int) -> int:
-        while parent[node] != node:
-            parent[node] = parent[parent[node]]  # path halving
-            node = parent[node]
-        return node
-
-    for ti, di in zip(t, d, strict=True):
-        a, b = find(ti), find(offset + di)
-        if a != b:
-            parent[a] = b
-    groups: dict[int, list[int]] = {}
-    for i, ti in enumerate(t):
-        groups.setdefault(find(ti), []).append(i)
-    gains = gain.tolist()
-    chosen: list[int] = []
-    for members in groups.values():
-        rows = {t[i] for i in members}
-        cols = {d[i] for i in members}
-        if len(rows) == 1 or len(cols) == 1:
-            chosen.append(max(members, key=gains.__getitem__))
-        elif len(rows) == 2 and len(cols) == 2:
-            chosen.extend(_two_by_two(members, t, d, gains))
-        elif len(rows) * len(cols) <= SEARCH_CELLS:
-            chosen.extend(_search(members, t, d, gains))
-        else:
-            chosen.extend(_solve_matrix(members, t, d, gain, sorted(rows), sorted(cols)))
-    return np.array(chosen, dtype=np.int64)
+    row, n_rows = _compact(t)
+    col, n_cols = _compact(d)
+    if n_rows <= BLOCK_ROWS:
+        return _solve_block(row, col, gain, np.arange(len(t)))
+    tracks, dets = _first_of_each(row, n_rows), _first_of_each(col, n_cols)
+    track_x, det_x = track_x.take(t.take(tracks)), det_x.take(d.take(dets))
+    n = n_rows + n_cols  # nodes: the contested tracks, then the contested detections
+    order = np.concatenate([track_x, det_x]).argsort(kind="stable")
+    pos = np.empty(n, np.int64)
+    pos[order] = np.arange(n)
+    a, b = pos.take(row), pos.take(col + n_rows)
+    spanning = np.cumsum(np.bincount(np.minimum(a, b), minlength=n) - np.bincount(np.maximum(a, b), minlength=n))
+    strip_at = np.concatenate([[0], np.cumsum(spanning[:-1] == 0)])  # strip of each position in x order
+    tracks_in_strip = np.bincount(strip_at, weights=order < n_rows)
+    block_at = ((np.cumsum(tracks_in_strip) - tracks_in_strip) // BLOCK_ROWS).astype(np.int64).take(strip_at)
+    node_block = block_at.take(pos)
+    row_block, col_block = node_block[:n_rows], node_block[n_rows:]
+    block = row_block.take(row)
+    row, col = _rank_within(row_block).take(row), _rank_within(col_block).take(col)
+    by_block = np.argsort(block, kind="stable")
+    parts = np.split(by_block, np.flatnonzero(np.diff(block.take(by_block))) + 1)
+    return np.concatenate([_solve_block(row, col, gain, part) for part in parts])
 
 
-#: Components with at most this many cells are solved by exhaustive search in Python.
-SEARCH_CELLS = 9
+def _compact(node: np.ndarray) -> tuple[np.ndarray, int]:
+    """Nodes renumbered 0 .. n-1 in increasing order, and n.
+
+    >>> [x.tolist() if hasattr(x, "tolist") else x for x in _compact(np.array([7, 3, 7]))]
+    [[1, 0, 1], 2]
+    """
+    present = np.zeros(int(node.max()) + 1, dtype=bool)
+    present[node] = True
+    rank = present.cumsum()
+    return rank.take(node) - 1, int(rank[-1])
 
 
-def _two_by_two(members: list[int], t: list[int], d: list[int], gains: list[float]) -> list[int]:
-    """Two tracks, two detections (the commonest contested case): the best single pair or crossing pair."""
-    best_total, best = -1.0, []
-    for a in members:
-        if gains[a] > best_total:
-            best_total, best = gains[a], [a]
-        for b in members:
-            if t[b] != t[a] and d[b] != d[a] and a < b and gains[a] + gains[b] > best_total:
-                best_total, best = gains[a] + gains[b], [a, b]
-    return best
+def _first_of_each(index: np.ndarray, n: int) -> np.ndarray:
+    """Position of one occurrence of each value 0 .. n-1 in ``index``."""
+    first = np.empty(n, np.int64)
+    first[index] = np.arange(len(index))
+    return first
 
 
-def _search(members: list[int], t: list[int], d: list[int], gains: list[float]) -> list[int]:
-    """Best set of pairs with no shared track or detection, by depth-first search over the tracks."""
-    by_track: dict[int, list[int]] = {}
-    for i in members:
-        by_track.setdefault(t[i], []).append(i)
-    options = list(by_track.values())
-    best: tuple[float, list[int]] = (-1.0, [])
+def _rank_within(group: np.ndarray) -> np.ndarray:
+    """Rank of every element among those of its group, in index order.
 
-    def visit(k: int, used: frozenset[int], total: float, picked: list[int]) -> None:
-        nonlocal best
-        if k == len(options):
-            if total > best[0]:
-                best = (total, picked)
-            return
-        visit(k + 1, used, total, picked)  # this track stays unmatched
-        for i in options[k]:
-            if d[i] not in used:
-                visit(k + 1, used | {d[i]}, total + gains[i], [*picked, i])
-
-    visit(0, frozenset(), 0.0, [])
-    return best[1]
+    >>> _rank_within(np.array([1, 0, 1, 1])).tolist()
+    [0, 0, 1, 2]
+    """
+    order = np.argsort(group, kind="stable")
+    count = np.bincount(group)
+    rank = np.empty(len(group), np.int64)
+    rank[order] = np.arange(len(group)) - (np.cumsum(count) - count).take(group.take(order))
+    return rank
 
 
-def _solve_matrix(members: list[int], t: list[int], d: list[int], gain: np.ndarray, rows: list[int],
-                  cols: list[int]) -> list[int]:
-    """One component on its small matrix (scipy), as pair indices."""
-    row_of, col_of = {v: i for i, v in enumerate(rows)}, {v: i for i, v in enumerate(cols)}
-    idx = np.array(members)
-    r, c = [row_of[t[i]] for i in members], [col_of[d[i]] for i in members]
-    cost = np.zeros((len(rows), len(cols)))
-    cost[r, c] = -gain.take(idx)
+def _solve_block(row: np.ndarray, col: np.ndarray, gain: np.ndarray, part: np.ndarray) -> np.ndarray:
+    """Chosen pairs of one block (``part`` indexes its pairs), on its dense matrix ``-gain`` (0 elsewhere)."""
+    r, c = row.take(part), col.take(part)
+    cost = np.zeros((int(r.max()) + 1, int(c.max()) + 1))
+    cost[r, c] = -gain.take(part)
     at = np.full(cost.shape, -1)
-    at[r, c] = idx
+    at[r, c] = part
     pr, pc = linear_sum_assignment(cost)
     got = at[pr, pc]
-    return got[got >= 0].tolist()
+    return got.compress(got >= 0)

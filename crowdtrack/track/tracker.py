@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from crowdtrack.track import kalman
-from crowdtrack.track.assign import gated_matching
+from crowdtrack.track.assign import best_matching, gated_pairs
 from crowdtrack.track.config import TrackerConfig
 from crowdtrack.types import FrameContext, TrackedPoints
 
@@ -88,21 +88,30 @@ class Tracker:
         return np.minimum(grown, max(base, cfg.max_gate_px * base / cfg.gate_px))
 
     def _associate(self, frame: FrameContext, predicted: np.ndarray) -> np.ndarray:
-        """(T,) index of the detection each track takes, or -1."""
+        """(T,) index of the detection each track takes, or -1.
+
+        One gate search for all detections; with ``low_score`` the pairs of confident detections
+        are matched first, then those of weak detections with the confirmed tracks still free.
+        """
         cfg = self.config
         track_det = np.full(len(predicted), -1)
         if len(predicted) == 0 or len(frame.points) == 0:
             return track_det
         radius = self.gate_radius(frame.altitude_m)
-        strong = np.flatnonzero(frame.scores >= cfg.low_score)
-        t, d = gated_matching(predicted, radius, frame.points.take(strong, axis=0))
-        track_det[t] = strong.take(d)
-        if cfg.low_score > 0:  # second pass: weak detections extend confirmed tracks only
-            weak = np.flatnonzero(frame.scores < cfg.low_score)
-            free = np.flatnonzero((track_det < 0) & self.confirmed)
-            if len(weak) and len(free):
-                t, d = gated_matching(predicted.take(free, axis=0), radius.take(free), frame.points.take(weak, axis=0))
-                track_det[free.take(t)] = weak.take(d)
+        t, d, dist = gated_pairs(predicted, radius, frame.points)
+        gain = radius.take(t) - dist
+        track_x, det_x = predicted[:, 0], frame.points[:, 0]
+        if cfg.low_score > 0:
+            strong = frame.scores.take(d) >= cfg.low_score
+            passes = [strong.nonzero()[0], None]
+        else:
+            passes = [np.arange(len(t))]
+        for k, pairs in enumerate(passes):
+            if k == 1:  # weak detections: only for confirmed tracks the first pass left free
+                pairs = (~strong & (track_det.take(t) < 0) & (self.out_id.take(t) > 0)).nonzero()[0]
+            if len(pairs):
+                chosen = pairs.take(best_matching(t.take(pairs), d.take(pairs), gain.take(pairs), track_x, det_x))
+                track_det[t.take(chosen)] = d.take(chosen)
         return track_det
 
     def _update(self, frame: FrameContext, track_det: np.ndarray) -> None:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from crowdtrack.track import assign
 from crowdtrack.track.assign import gated_matching
 
 
@@ -23,6 +24,18 @@ def test_component_matching_equals_dense_hungarian(seed: int) -> None:
     n_t, n_d = rng.integers(0, 60, 2)
     side = rng.choice([30.0, 100.0, 400.0])  # from very crowded to sparse
     tracks, dets = rng.uniform(0, side, (n_t, 2)), rng.uniform(0, side, (n_d, 2))
+    radius = rng.choice([5.0, 10.0, 20.0], size=n_t)
+    t, d = gated_matching(tracks, radius, dets)
+    assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_blocks_of_components_equal_dense_hungarian(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Large contested parts are cut into strips along x; tiny blocks make every case take that path."""
+    monkeypatch.setattr(assign, "BLOCK_ROWS", int(np.random.default_rng(seed).integers(1, 6)))
+    rng = np.random.default_rng(1000 + seed)
+    n_t, n_d = rng.integers(20, 150, 2)
+    tracks, dets = rng.uniform(0, 120, (n_t, 2)), rng.uniform(0, 120, (n_d, 2))
     radius = rng.choice([5.0, 10.0, 20.0], size=n_t)
     t, d = gated_matching(tracks, radius, dets)
     assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
