@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from crowdtrack._arrays import concat_ranges
+#: Gate search columns per (largest) gate radius: finer columns read fewer needless candidates.
+COLUMNS_PER_RADIUS = 4
 
 #: Contested parts with more tracks than this are split into blocks of whole components.
 BLOCK_ROWS = 96
@@ -28,29 +29,44 @@ def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(track, detection, distance) of every pair closer than the track's radius, sorted by track.
 
-    A sweep over x: the detections sorted by x, each track reads the run within its radius in x
-    (one binary search for both ends of all runs), and the exact distance keeps the pairs inside.
-    The runs hold about ``2 r / width`` of the detections, a few per track at crowd densities.
+    A sweep over x without binary searches: the detections are binned into columns a quarter of
+    the largest radius wide (a radix sort of small integers), each track reads the run of columns
+    its gate overlaps from a table of column offsets, and the exact distance keeps the pairs
+    inside. The runs hold a few detections per track at crowd densities; binary searches, whose
+    branches the processor cannot predict, cost more than the whole rest.
 
     >>> t, d, dist = gated_pairs(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[3.0, 4.0], [20.0, 0.0]]))
     >>> t.tolist(), d.tolist(), dist.tolist()
     ([0], [0], [5.0])
     """
-    empty = np.zeros(0, np.int64)
     n = len(track_xy)
     if n == 0 or len(det_xy) == 0:
+        empty = np.zeros(0, np.int64)
         return empty, empty, np.zeros(0)
-    order = np.argsort(det_xy[:, 0])
-    tx = track_xy[:, 0]
-    # a run ends before the first x >= tx + r: |dx| = r lies outside the strict gate anyway
-    ends = np.searchsorted(det_xy[:, 0].take(order), np.concatenate([tx - radius, tx + radius]))
-    lo, hi = ends[:n], ends[n:]
-    t = np.repeat(np.arange(n), hi - lo)
-    d = order.take(concat_ranges(lo, hi))
-    delta = track_xy.take(t, axis=0) - det_xy.take(d, axis=0)
-    dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-    inside = dist < radius.take(t)
-    return t.compress(inside), d.compress(inside), dist.compress(inside)
+    x0 = float(det_xy[:, 0].min())
+    per_px = COLUMNS_PER_RADIUS / float(radius.max())
+    span = (float(det_xy[:, 0].max()) - x0) * per_px
+    if span >= 32000:  # an absurd spread of points: fewer, wider columns so they fit in int16
+        per_px *= 32000 / span
+    column = ((det_xy[:, 0] - x0) * per_px).astype(np.int16)
+    order = column.argsort(kind="stable")
+    n_columns = int(column.take(order[-1])) + 1
+    column_start = np.zeros(n_columns + 1, np.int64)
+    column_start[1:] = np.bincount(column, minlength=n_columns).cumsum()
+    tx, reach = (track_xy[:, 0] - x0) * per_px, radius * per_px
+    edges = np.concatenate([tx - reach, tx + reach])
+    edges = np.floor(edges, out=edges)
+    edges[n:] += 1.0  # runs end after the last column the gate overlaps
+    edges = edges.clip(0, n_columns).astype(np.int64)
+    lo, hi = column_start.take(edges[:n]), column_start.take(edges[n:])
+    count = hi - lo
+    t = np.arange(n).repeat(count)
+    d = order.take(np.arange(len(t)) + (lo - (count.cumsum() - count)).take(t))
+    a, b = track_xy.take(t, axis=0), det_xy.take(d, axis=0)
+    dx, dy = a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]
+    dist = np.sqrt(dx * dx + dy * dy)
+    keep = (dist < radius.take(t)).nonzero()[0]
+    return t.take(keep), d.take(keep), dist.take(keep)
 
 
 def best_matching(t: np.ndarray, d: np.ndarray, gain: np.ndarray, track_x: np.ndarray, det_x: np.ndarray

@@ -41,6 +41,17 @@ def test_blocks_of_components_equal_dense_hungarian(seed: int, monkeypatch: pyte
     assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
 
 
+def test_points_spread_over_a_huge_range() -> None:
+    """More gate columns than int16 holds: the columns widen, the pairs stay exact."""
+    rng = np.random.default_rng(5)
+    tracks = np.concatenate([rng.uniform(0, 50, (30, 2)), [[1e7, 0.0], [-3e6, 5.0]]])
+    dets = np.concatenate([tracks[:-1] + rng.normal(0, 3, (31, 2)), rng.uniform(0, 50, (10, 2))])
+    radius = np.full(len(tracks), 10.0)
+    t, d = gated_matching(tracks, radius, dets)
+    assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
+    assert 30 in t.tolist()
+
+
 def test_gate_is_strict() -> None:
     t, _ = gated_matching(np.array([[0.0, 0.0]]), np.array([10.0]), np.array([[10.0, 0.0]]))
     assert len(t) == 0
