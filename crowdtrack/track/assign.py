@@ -6,11 +6,12 @@ is worth how far inside the gate it lies, and leaving a track unmatched costs no
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 
 The pairs inside the gates come from a sweep over x (``gated_pairs``). Pairs whose track and
-detection have no other candidate (most of them) are matched at once. The contested rest is
-small at crowd densities (a few dozen tracks), and is solved by scipy on one small matrix of its
-own rows and columns; when it is larger it is cut along connected components into blocks of
-about ``BLOCK_ROWS`` rows, so the solve stays near linear in the crowd size. With distinct
-gains the optimum is unique, so this gives exactly the dense solve's matching.
+detection have no other candidate (most of them) are matched at once. The contested rest, a few
+dozen to a hundred tracks at DroneCrowd densities, is solved by scipy on one matrix of just its
+own rows and columns (one call costs less than splitting it into its connected components in
+numpy or Python); beyond ``BLOCK_ROWS`` tracks it is cut, between components, into strips along x,
+so the solve stays near linear in the crowd size. With distinct gains the optimum is unique, so
+this gives exactly the dense solve's matching.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from scipy.optimize import linear_sum_assignment
 #: Gate search columns per (largest) gate radius: finer columns read fewer needless candidates.
 COLUMNS_PER_RADIUS = 4
 
-#: Contested parts with more tracks than this are split into blocks of whole components.
-BLOCK_ROWS = 96
+#: Contested parts with more tracks than this are split into blocks of whole components (256 was
+#: the fastest of 96 / 160 / 256 on the densest simulated DroneCrowd sequences).
+BLOCK_ROWS = 256
 
 
 def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray

@@ -84,14 +84,12 @@ def predict(mean: np.ndarray, cov: np.ndarray, params: KalmanParams) -> tuple[np
     ([[1.0, 2.0, 1.0, 2.0]], [[0.25, 0.5, 1.0]])
     """
     q = params.accel_std**2
-    out_mean = mean.copy()
-    out_mean[:, :2] += mean[:, 2:]
-    pp, pv, vv = cov[:, 0], cov[:, 1], cov[:, 2]
-    out = np.empty_like(cov)
-    out[:, 2] = vv + q
-    out[:, 1] = pv + vv + 0.5 * q
-    out[:, 0] = pp + 2.0 * pv + vv + 0.25 * q
-    return out_mean, out
+    return mean @ F.T, cov @ _COV_STEP.T + q * _COV_NOISE  # two small matrix products: fewer numpy calls
+
+
+#: The per-axis covariance recursion of ``predict`` as a linear map of ``(pp, pv, vv)``, plus noise.
+_COV_STEP = np.array([[1.0, 2.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+_COV_NOISE = np.array([0.25, 0.5, 1.0])
 
 
 def update(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,12 @@
 """The paper's point-oriented SORT tracker, vectorised over tracks.
 
-``Tracker(config).step(frame)`` per frame, online. All tracks live in parallel arrays (state,
-covariance, counters); a frame is one batched Kalman predict, a sweep-line gate, the component-wise
-assignment of ``assign.py``, one batched update, and array bookkeeping. See ``config.py`` for the
-decisions where the paper's text and the authors' code differ.
+``Tracker(config).step(frame)`` per frame, online. All tracks live in two arrays, one row per
+track (floats: Kalman state and covariance, prediction, score; integers: id and counters), so a
+frame is one batched Kalman predict, a gate search, the component-wise assignment of
+``assign.py``, one batched update, and a few array operations of bookkeeping whatever the number
+of people: at crowd sizes numpy's cost per call, not per element, is what a frame costs, so the
+step keeps the calls few. See ``config.py`` for the decisions where the paper's text and the
+authors' code differ.
 
 Ids: a track gets its id when it is confirmed, so ids are 1, 2, ... without gaps and the largest id
 is the number of people counted so far (unconfirmed tracks never consume one).
@@ -17,6 +20,13 @@ from crowdtrack.track import kalman
 from crowdtrack.track.assign import best_matching, gated_pairs
 from crowdtrack.track.config import TrackerConfig
 from crowdtrack.types import FrameContext, TrackedPoints
+
+# Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
+# kalman.py), this frame's prediction (x, y), score of the last matched detection.
+_MEAN, _COV, _PRED, _SCORE = slice(0, 4), slice(4, 7), slice(7, 9), 9
+# Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
+# unmatched frames since the last match.
+_ID, _HITS, _STREAK, _MISSES = 0, 1, 2, 3
 
 
 class Tracker:
@@ -33,23 +43,27 @@ class Tracker:
 
     def reset(self) -> None:
         """Forget every track (ids start again at 1)."""
-        self.mean = np.zeros((0, 4))
-        self.predicted = np.zeros((0, 2))
-        self.cov = np.zeros((0, 3))  # per-axis covariance (pp, pv, vv), see kalman.py
-        self.out_id = np.zeros(0, np.int64)  # 0 while tentative
-        self.hits = np.zeros(0, np.int64)
-        self.streak = np.zeros(0, np.int64)
-        self.misses = np.zeros(0, np.int64)
-        self.score = np.zeros(0)
+        self._f = np.zeros((0, 10))
+        self._i = np.zeros((0, 4), np.int64)
         self.next_id = 1
         self.innovation_std = self.config.kalman.measurement_std
         self.seen_detections = False
         self.last_index: int | None = None
 
+    # Views of the state, one row per track.
+    mean = property(lambda self: self._f[:, _MEAN], doc="(T, 4) Kalman state (px, py, vx, vy).")
+    cov = property(lambda self: self._f[:, _COV], doc="(T, 3) per-axis covariance (pp, pv, vv).")
+    predicted = property(lambda self: self._f[:, _PRED], doc="(T, 2) this frame's prediction.")
+    score = property(lambda self: self._f[:, _SCORE], doc="(T,) confidence of the last matched detection.")
+    out_id = property(lambda self: self._i[:, _ID], doc="(T,) id, 0 while tentative.")
+    hits = property(lambda self: self._i[:, _HITS], doc="(T,) matched frames.")
+    streak = property(lambda self: self._i[:, _STREAK], doc="(T,) current run of matched frames.")
+    misses = property(lambda self: self._i[:, _MISSES], doc="(T,) unmatched frames since the last match.")
+
     @property
     def confirmed(self) -> np.ndarray:
         """(T,) bool: tracks that have an id."""
-        return self.out_id > 0
+        return self._i[:, _ID] > 0
 
     def step(self, frame: FrameContext) -> TrackedPoints:
         """Advance by one frame and return the confirmed tracks to show in it.
@@ -60,13 +74,12 @@ class Tracker:
         if self.last_index is not None and frame.index <= self.last_index:
             raise ValueError(f"frame {frame.index} after frame {self.last_index}: frames must increase")
         self.last_index = frame.index
-        cfg = self.config
-        if frame.warp is not None and len(self.mean):
-            self.mean, self.cov = kalman.warp(self.mean, self.cov, frame.warp)
-        if len(self.mean):
-            self.mean, self.cov = kalman.predict(self.mean, self.cov, cfg.kalman)
-        self.predicted = self.mean[:, :2].copy()  # kept aligned with the tracks through deletions and births
-        track_det = self._associate(frame, self.predicted)
+        if len(self._f):
+            if frame.warp is not None:
+                self._f[:, _MEAN], self._f[:, _COV] = kalman.warp(self.mean, self.cov, frame.warp)
+            self._f[:, _MEAN], self._f[:, _COV] = kalman.predict(self.mean, self.cov, self.config.kalman)
+            self._f[:, _PRED] = self._f[:, 0:2]  # kept aligned with the tracks through deletions and births
+        track_det = self._associate(frame)
         self._update(frame, track_det)
         self._confirm()
         self._delete()
@@ -83,50 +96,55 @@ class Tracker:
         if cfg.adaptive_gate_sigmas > 0:  # never tighter than the measured detection noise allows
             base = max(base, cfg.adaptive_gate_sigmas * self.innovation_std)
         if cfg.coast_gate_growth_px == 0:
-            return np.full(len(self.mean), base)
-        grown = base + cfg.coast_gate_growth_px * self.misses
-        return np.minimum(grown, max(base, cfg.max_gate_px * base / cfg.gate_px))
+            return np.full(len(self._f), base)
+        grown = self._i[:, _MISSES] * cfg.coast_gate_growth_px + base
+        return np.minimum(grown, max(base, cfg.max_gate_px * base / cfg.gate_px), out=grown)
 
-    def _associate(self, frame: FrameContext, predicted: np.ndarray) -> np.ndarray:
+    def _associate(self, frame: FrameContext) -> np.ndarray:
         """(T,) index of the detection each track takes, or -1.
 
         One gate search for all detections; with ``low_score`` the pairs of confident detections
         are matched first, then those of weak detections with the confirmed tracks still free.
         """
         cfg = self.config
-        track_det = np.full(len(predicted), -1)
-        if len(predicted) == 0 or len(frame.points) == 0:
+        track_det = np.full(len(self._f), -1)
+        if len(self._f) == 0 or len(frame.points) == 0:
             return track_det
+        predicted = self.predicted
         radius = self.gate_radius(frame.altitude_m)
         t, d, dist = gated_pairs(predicted, radius, frame.points)
         gain = radius.take(t) - dist
         track_x, det_x = predicted[:, 0], frame.points[:, 0]
-        if cfg.low_score > 0:
-            strong = frame.scores.take(d) >= cfg.low_score
-            passes = [strong.nonzero()[0], None]
-        else:
-            passes = [np.arange(len(t))]
-        for k, pairs in enumerate(passes):
-            if k == 1:  # weak detections: only for confirmed tracks the first pass left free
-                pairs = (~strong & (track_det.take(t) < 0) & (self.out_id.take(t) > 0)).nonzero()[0]
+
+        def match(pairs: np.ndarray) -> None:
             if len(pairs):
                 chosen = pairs.take(best_matching(t.take(pairs), d.take(pairs), gain.take(pairs), track_x, det_x))
                 track_det[t.take(chosen)] = d.take(chosen)
+
+        if cfg.low_score == 0:
+            match(np.arange(len(t)))
+            return track_det
+        weak = frame.scores.take(d) < cfg.low_score
+        match((~weak).nonzero()[0])
+        match((weak & (track_det.take(t) < 0) & (self._i[:, _ID].take(t) > 0)).nonzero()[0])
         return track_det
 
     def _update(self, frame: FrameContext, track_det: np.ndarray) -> None:
-        matched = np.flatnonzero(track_det >= 0)
+        hit = track_det >= 0
+        matched = hit.nonzero()[0]
         if len(matched):
             det = track_det.take(matched)
-            mean, cov = kalman.update(self.mean.take(matched, axis=0), self.cov.take(matched, axis=0),
-                                      frame.points.take(det, axis=0), self.config.kalman)
-            self._track_innovation(frame.points.take(det, axis=0) - self.predicted.take(matched, axis=0))
-            self.mean[matched], self.cov[matched] = mean, cov
-            self.score[matched] = frame.scores.take(det)
-        hit = track_det >= 0
-        self.hits += hit
-        self.streak = np.where(hit, self.streak + 1, 0)
-        self.misses = np.where(hit, 0, self.misses + 1)
+            rows, z = self._f.take(matched, axis=0), frame.points.take(det, axis=0)
+            self._track_innovation(z - rows[:, _PRED])
+            rows[:, _MEAN], rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
+            rows[:, _SCORE] = frame.scores.take(det)
+            self._f[matched] = rows
+        counts, h = self._i, hit.view(np.int8)
+        counts[:, _HITS] += h
+        counts[:, _STREAK] += 1
+        counts[:, _STREAK] *= h
+        counts[:, _MISSES] += 1
+        counts[matched, _MISSES] = 0
 
     def _track_innovation(self, innovation: np.ndarray) -> None:
         """Running robust estimate of the per-axis gap between predictions and their detections, px.
@@ -140,55 +158,54 @@ class Tracker:
             self.innovation_std += 0.05 * (frame_std - self.innovation_std)
 
     def _confirm(self) -> None:
-        count = self.streak if self.config.consecutive_hits else self.hits
-        new = np.flatnonzero((self.out_id == 0) & (count >= self.config.min_hits))
-        self.out_id[new] = self.next_id + np.arange(len(new))
-        self.next_id += len(new)
+        counts = self._i
+        new = ((counts[:, _STREAK if self.config.consecutive_hits else _HITS] >= self.config.min_hits)
+               & (counts[:, _ID] == 0)).nonzero()[0]
+        if len(new):
+            counts[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
+            self.next_id += len(new)
 
     def _delete(self) -> None:
         cfg = self.config
-        limit = np.where(self.confirmed, cfg.max_age, cfg.tentative_max_age)
-        keep = self.misses <= limit
+        misses = self._i[:, _MISSES]
+        if cfg.tentative_max_age == cfg.max_age:
+            keep = misses <= cfg.max_age
+        else:
+            keep = misses <= np.where(self._i[:, _ID] > 0, cfg.max_age, cfg.tentative_max_age)
         if not keep.all():
-            self._keep(keep)
-
-    def _keep(self, keep: np.ndarray) -> None:
-        self.mean, self.cov = self.mean.compress(keep, axis=0), self.cov.compress(keep, axis=0)
-        self.predicted = self.predicted.compress(keep, axis=0)
-        self.out_id, self.hits = self.out_id.compress(keep), self.hits.compress(keep)
-        self.streak, self.misses, self.score = self.streak.compress(keep), self.misses.compress(keep), \
-            self.score.compress(keep)
+            self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
 
     def _birth(self, frame: FrameContext, track_det: np.ndarray) -> None:
         """New tracks at the confident detections no track took."""
         cfg = self.config
-        free = np.ones(len(frame.points), dtype=bool)
-        free[track_det[track_det >= 0]] = False
-        free &= frame.scores >= cfg.low_score
-        new = np.flatnonzero(free)
-        if len(new) == 0:
-            return
-        mean, cov = kalman.initiate(frame.points.take(new, axis=0), cfg.kalman)
+        taken = np.zeros(len(frame.points) + 1, dtype=bool)
+        taken[track_det] = True  # -1, no detection, marks the spare last slot
+        free = ~taken[:-1]
+        if cfg.low_score > 0:
+            free &= frame.scores >= cfg.low_score
+        new = free.nonzero()[0]
         n = len(new)
-        out_id = np.zeros(n, np.int64)
+        if n == 0:
+            return
+        rows = np.zeros((n, 10))
+        rows[:, _MEAN], rows[:, _COV] = kalman.initiate(frame.points.take(new, axis=0), cfg.kalman)
+        rows[:, _PRED] = rows[:, 0:2]
+        rows[:, _SCORE] = frame.scores.take(new)
+        counts = np.zeros((n, 4), np.int64)
+        counts[:, _HITS:_STREAK + 1] = 1
         if cfg.confirm_first_frame and not self.seen_detections:
-            out_id = self.next_id + np.arange(n)
+            counts[:, _ID] = np.arange(self.next_id, self.next_id + n)
             self.next_id += n
-        self.mean, self.cov = np.concatenate([self.mean, mean]), np.concatenate([self.cov, cov])
-        self.predicted = np.concatenate([self.predicted, mean[:, :2]])
-        self.out_id = np.concatenate([self.out_id, out_id])
-        self.hits = np.concatenate([self.hits, np.ones(n, np.int64)])
-        self.streak = np.concatenate([self.streak, np.ones(n, np.int64)])
-        self.misses = np.concatenate([self.misses, np.zeros(n, np.int64)])
-        self.score = np.concatenate([self.score, frame.scores.take(new)])
-        self._confirm()  # min_hits = 1 confirms at birth
+        self._f, self._i = np.concatenate([self._f, rows]), np.concatenate([self._i, counts])
+        if cfg.min_hits <= 1:  # confirmed at birth
+            self._confirm()
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
-        shown = np.flatnonzero(self.confirmed & (self.misses <= self.config.output_coasting))
-        xy = self.mean[:, :2].take(shown, axis=0)
-        if self.config.output_prediction:  # tracks born in this frame are at their detection
-            xy = self.predicted.take(shown, axis=0)
-        order = np.argsort(self.out_id.take(shown))
-        shown = shown.take(order)
-        return TrackedPoints(frame=frame.index, id=self.out_id.take(shown), xy=xy.take(order, axis=0),
-                             score=self.score.take(shown), coasting=self.misses.take(shown) > 0)
+        counts = self._i
+        shown = ((counts[:, _ID] > 0) & (counts[:, _MISSES] <= self.config.output_coasting)).nonzero()[0]
+        ids = counts[:, _ID].take(shown)
+        shown = shown.take(ids.argsort())
+        rows = self._f.take(shown, axis=0)
+        xy = rows[:, _PRED] if self.config.output_prediction else rows[:, 0:2]  # newborns: at their detection
+        return TrackedPoints(frame=frame.index, id=counts[:, _ID].take(shown), xy=xy, score=rows[:, _SCORE],
+                             coasting=counts[:, _MISSES].take(shown) > 0)
