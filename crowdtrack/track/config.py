@@ -18,7 +18,11 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   pass that gives detections below confidence 0.3 to confirmed tracks only (they never start a
   track), and a gate never tighter than 5 times the measured prediction-to-detection gap (robust,
   per axis), so that a noisier detector does not break every track. Chosen on the replay
-  benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK sequences.
+  benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK sequences. Since then: a newly confirmed
+  track takes over the id of a confirmed track lost up to 120 frames before its birth when it
+  starts within the gate plus 0.5 px per frame of the gap from where that one was last seen
+  (``relink_frames``), so a person lost and found again is counted once and keeps their id
+  (measured on all sequences of both datasets: fewer ID switches and a better count on both).
 """
 
 from __future__ import annotations
@@ -57,6 +61,9 @@ class TrackerConfig:
         low_score: detections below this confidence only extend confirmed tracks, in a second pass.
         adaptive_gate_sigmas: widen the base gate to this many times the measured per-axis gap
             between predictions and detections, when that is larger (0: off).
+        relink_frames: a newly confirmed track takes the id of a confirmed track lost up to this many
+            frames before it was born, when it starts near where that one was last seen (0: off).
+        relink_speed_px: ... within the gate plus this many px per frame of the gap.
         kalman: the filter's noise levels.
     """
 
@@ -74,13 +81,15 @@ class TrackerConfig:
     max_gate_px: float = 10.0
     low_score: float = 0.0
     adaptive_gate_sigmas: float = 0.0
+    relink_frames: int = 0
+    relink_speed_px: float = 1.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
         require(self, ("gate_px", "altitude_ref_m"), lambda v: v > 0, "> 0")
         require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
-                       "adaptive_gate_sigmas"), lambda v: v >= 0, ">= 0")
+                       "adaptive_gate_sigmas", "relink_frames", "relink_speed_px"), lambda v: v >= 0, ">= 0")
         require(self, ("low_score",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
@@ -92,7 +101,8 @@ PRESETS: dict[str, TrackerConfig] = {
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
     "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=30,
-                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0),
+                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
+                                relink_frames=120, relink_speed_px=0.5),
 }
 
 

@@ -22,11 +22,14 @@ from crowdtrack.track.config import TrackerConfig
 from crowdtrack.types import FrameContext, TrackedPoints
 
 # Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
-# kalman.py), this frame's prediction (x, y), score of the last matched detection.
-_MEAN, _COV, _PRED, _SCORE = slice(0, 4), slice(4, 7), slice(7, 9), 9
+# kalman.py), this frame's prediction (x, y), score of the last matched detection, position at
+# the last match, the detection that started the track.
+_MEAN, _COV, _PRED, _SCORE, _LAST, _BIRTH = slice(0, 4), slice(4, 7), slice(7, 9), 9, slice(10, 12), slice(12, 14)
+_N_FLOAT = 14
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
-# unmatched frames since the last match.
-_ID, _HITS, _STREAK, _MISSES = 0, 1, 2, 3
+# unmatched frames since the last match, frame of birth, frame of the last match.
+_ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
+_N_INT = 6
 
 
 class Tracker:
@@ -43,8 +46,10 @@ class Tracker:
 
     def reset(self) -> None:
         """Forget every track (ids start again at 1)."""
-        self._f = np.zeros((0, 10))
-        self._i = np.zeros((0, 4), np.int64)
+        self._f = np.zeros((0, _N_FLOAT))
+        self._i = np.zeros((0, _N_INT), np.int64)
+        # confirmed tracks deleted in the last ``relink_frames`` frames: position, id, frame of last match
+        self._lost_xy, self._lost_id, self._lost_frame = np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64)
         self.next_id = 1
         self.innovation_std = self.config.kalman.measurement_std
         self.seen_detections = False
@@ -81,20 +86,26 @@ class Tracker:
             self._f[:, _PRED] = self._f[:, 0:2]  # kept aligned with the tracks through deletions and births
         track_det = self._associate(frame)
         self._update(frame, track_det)
-        self._confirm()
-        self._delete()
+        self._confirm(frame)
+        self._delete(frame.index)
         self._birth(frame, track_det)
         self.seen_detections = self.seen_detections or len(frame.points) > 0
         return self._output(frame)
 
-    def gate_radius(self, altitude_m: float | None) -> np.ndarray:
-        """(T,) gate radius of every track, px."""
+    def base_gate(self, altitude_m: float | None) -> float:
+        """Gate radius of a track matched in the last frame, px."""
         cfg = self.config
         base = cfg.gate_px
         if cfg.altitude_gating and altitude_m is not None:
             base = max(cfg.gate_px, cfg.gate_px * cfg.altitude_ref_m / altitude_m)  # the paper's ALT
         if cfg.adaptive_gate_sigmas > 0:  # never tighter than the measured detection noise allows
             base = max(base, cfg.adaptive_gate_sigmas * self.innovation_std)
+        return base
+
+    def gate_radius(self, altitude_m: float | None) -> np.ndarray:
+        """(T,) gate radius of every track, px."""
+        cfg = self.config
+        base = self.base_gate(altitude_m)
         if cfg.coast_gate_growth_px == 0:
             return np.full(len(self._f), base)
         grown = self._i[:, _MISSES] * cfg.coast_gate_growth_px + base
@@ -138,6 +149,7 @@ class Tracker:
             self._track_innovation(z - rows[:, _PRED])
             rows[:, _MEAN], rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
             rows[:, _SCORE] = frame.scores.take(det)
+            rows[:, _LAST] = rows[:, 0:2]
             self._f[matched] = rows
         counts, h = self._i, hit.view(np.int8)
         counts[:, _HITS] += h
@@ -145,6 +157,7 @@ class Tracker:
         counts[:, _STREAK] *= h
         counts[:, _MISSES] += 1
         counts[matched, _MISSES] = 0
+        counts[matched, _LAST_HIT] = frame.index
 
     def _track_innovation(self, innovation: np.ndarray) -> None:
         """Running robust estimate of the per-axis gap between predictions and their detections, px.
@@ -157,21 +170,77 @@ class Tracker:
             frame_std = 1.4826 * float(np.partition(gaps, len(gaps) // 2)[len(gaps) // 2])  # the (upper) median
             self.innovation_std += 0.05 * (frame_std - self.innovation_std)
 
-    def _confirm(self) -> None:
+    def _confirm(self, frame: FrameContext) -> None:
         counts = self._i
         new = ((counts[:, _STREAK if self.config.consecutive_hits else _HITS] >= self.config.min_hits)
                & (counts[:, _ID] == 0)).nonzero()[0]
-        if len(new):
-            counts[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
-            self.next_id += len(new)
+        if len(new) == 0:
+            return
+        if self.config.relink_frames > 0:
+            new = self._relink(new, frame)
+        counts[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
+        self.next_id += len(new)
 
-    def _delete(self) -> None:
+    def _relink(self, new: np.ndarray, frame: FrameContext) -> np.ndarray:
+        """Give newly confirmed tracks the ids of the people they continue; return those left without.
+
+        A candidate is a confirmed track that lost its detections before the new track was born,
+        still coasting or deleted within ``relink_frames``. It continues as the new track when the
+        new track started within ``gate + relink_speed_px * gap`` of where the candidate was last
+        seen, ``gap`` frames after; the closest such pairs win (the tracker's own assignment).
+        The old track's row is dropped: its person has a new filter now.
+        """
+        cfg = self.config
+        coasting = ((self._i[:, _ID] > 0) & (self._i[:, _MISSES] > 0)).nonzero()[0]
+        n_alive = len(coasting)
+        cand_xy = np.concatenate([self._f[coasting, _LAST], self._lost_xy])
+        if len(cand_xy) == 0:
+            return new
+        cand_seen = np.concatenate([self._i[coasting, _LAST_HIT], self._lost_frame])
+        base = self.base_gate(frame.altitude_m)
+        birth_xy, born = self._f[new, _BIRTH], self._i[new, _BORN]
+        c, n, dist = gated_pairs(cand_xy, base + cfg.relink_speed_px * (frame.index - cand_seen), birth_xy)
+        gap = born.take(n) - cand_seen.take(c)
+        reach = gap * cfg.relink_speed_px + base
+        pairs = ((gap > 0) & (gap <= cfg.relink_frames) & (dist < reach)).nonzero()[0]
+        if len(pairs) == 0:
+            return new
+        chosen = pairs.take(best_matching(c.take(pairs), n.take(pairs), (reach - dist).take(pairs), cand_xy[:, 0],
+                                          birth_xy[:, 0]))
+        c, n = c.take(chosen), n.take(chosen)
+        alive = c < n_alive
+        cand_id = np.concatenate([self._i[coasting, _ID], self._lost_id])
+        self._i[new.take(n), _ID] = cand_id.take(c)
+        keep_lost = np.ones(len(self._lost_id), dtype=bool)
+        keep_lost[c.compress(~alive) - n_alive] = False
+        self._forget(keep_lost)
+        left = np.ones(len(new), dtype=bool)
+        left[n] = False
+        new = new.compress(left)
+        keep = np.ones(len(self._i), dtype=bool)
+        keep[coasting.take(c.compress(alive))] = False
+        self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
+        return new - (~keep).cumsum().take(new)  # rows after removed ones move up
+
+    def _forget(self, keep: np.ndarray) -> None:
+        self._lost_xy, self._lost_id = self._lost_xy.compress(keep, axis=0), self._lost_id.compress(keep)
+        self._lost_frame = self._lost_frame.compress(keep)
+
+    def _delete(self, now: int) -> None:
         cfg = self.config
         misses = self._i[:, _MISSES]
         if cfg.tentative_max_age == cfg.max_age:
             keep = misses <= cfg.max_age
         else:
             keep = misses <= np.where(self._i[:, _ID] > 0, cfg.max_age, cfg.tentative_max_age)
+        if cfg.relink_frames > 0:
+            if len(self._lost_id):
+                self._forget(now - self._lost_frame <= cfg.relink_frames)
+            gone = (~keep & (self._i[:, _ID] > 0)).nonzero()[0]
+            if len(gone):
+                self._lost_xy = np.concatenate([self._lost_xy, self._f[gone, _LAST]])
+                self._lost_id = np.concatenate([self._lost_id, self._i[gone, _ID]])
+                self._lost_frame = np.concatenate([self._lost_frame, self._i[gone, _LAST_HIT]])
         if not keep.all():
             self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
 
@@ -187,18 +256,19 @@ class Tracker:
         n = len(new)
         if n == 0:
             return
-        rows = np.zeros((n, 10))
+        rows = np.zeros((n, _N_FLOAT))
         rows[:, _MEAN], rows[:, _COV] = kalman.initiate(frame.points.take(new, axis=0), cfg.kalman)
-        rows[:, _PRED] = rows[:, 0:2]
+        rows[:, _PRED] = rows[:, _LAST] = rows[:, _BIRTH] = rows[:, 0:2]
         rows[:, _SCORE] = frame.scores.take(new)
-        counts = np.zeros((n, 4), np.int64)
+        counts = np.zeros((n, _N_INT), np.int64)
         counts[:, _HITS:_STREAK + 1] = 1
+        counts[:, _BORN] = counts[:, _LAST_HIT] = frame.index
         if cfg.confirm_first_frame and not self.seen_detections:
             counts[:, _ID] = np.arange(self.next_id, self.next_id + n)
             self.next_id += n
         self._f, self._i = np.concatenate([self._f, rows]), np.concatenate([self._i, counts])
         if cfg.min_hits <= 1:  # confirmed at birth
-            self._confirm()
+            self._confirm(frame)
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
         counts = self._i

@@ -133,3 +133,54 @@ def test_adaptive_gate_follows_the_measured_jitter() -> None:
         if expect_wider:
             assert radius.min() == pytest.approx(5.0 * tracker.innovation_std)
             assert 4.0 < tracker.innovation_std < 8.0  # jitter of the detection plus the filter's own error
+
+
+def _relink_config(**extra: object) -> TrackerConfig:
+    settings: dict[str, object] = {"min_hits": 3, "max_age": 5, "tentative_max_age": 5, "relink_frames": 20,
+                                   "relink_speed_px": 0.5}
+    return with_overrides(preset("paper"), **{**settings, **extra})
+
+
+def _lost_and_found(config: TrackerConfig, gap: int, shift: float) -> list[list[int]]:
+    """A person seen in frames 1-5, missed for ``gap`` frames, seen again ``shift`` px away."""
+    tracker = Tracker(config)
+    ids = []
+    for f in range(1, 6 + gap + 6):
+        seen = f <= 5 or f > 5 + gap
+        pts = [[50.0 + (shift if f > 5 else 0.0), 50.0]] if seen else []
+        ids.append(tracker.step(FrameContext.of(f, pts)).id.tolist())
+    return ids
+
+
+def test_relink_gives_a_found_person_their_old_id() -> None:
+    # Lost for 12 frames (deleted after 5), found 12 px away: within 10 + 0.5 * 13 px of the last sighting.
+    ids = _lost_and_found(_relink_config(), gap=12, shift=12.0)
+    assert ids[-1] == [1]
+    assert _lost_and_found(_relink_config(relink_frames=0), gap=12, shift=12.0)[-1] == [2]  # off: a new id
+
+
+def test_relink_refuses_what_is_too_far_or_too_late() -> None:
+    assert _lost_and_found(_relink_config(), gap=12, shift=20.0)[-1] == [2]  # 20 px > 10 + 0.5 * 13
+    assert _lost_and_found(_relink_config(), gap=25, shift=5.0)[-1] == [2]  # lost longer than relink_frames
+
+
+def test_relink_takes_over_a_coasting_track_and_drops_it() -> None:
+    # Lost for 3 frames (still coasting, max_age 5), found 11 px away: outside the 10 px gate,
+    # inside the 10 + 0.5 * 4 px of the relink.
+    cfg = _relink_config(output_coasting=5)
+    tracker = Tracker(cfg)
+    frames = [[[50.0, 50.0]]] * 5 + [[]] * 3 + [[[61.0, 50.0]]] * 4
+    for f, pts in enumerate(frames, 1):
+        out = tracker.step(FrameContext.of(f, pts))
+    assert out.id.tolist() == [1]  # one track, the old id, not the old track coasting beside a new one
+    assert len(tracker.mean) == 1
+    assert tracker.next_id == 2  # one person counted
+
+
+def test_relink_does_not_steal_from_a_person_still_tracked() -> None:
+    # Two people 8 px apart: one is tracked throughout, the other appears later; no id is shared.
+    tracker = Tracker(_relink_config())
+    for f in range(1, 12):
+        pts = [[50.0, 50.0]] + ([[58.0, 50.0]] if f > 4 else [])
+        out = tracker.step(FrameContext.of(f, pts))
+    assert sorted(out.id.tolist()) == [1, 2]
