@@ -2,20 +2,23 @@
 
 For each dataset of ``../shared/data``, the detection-noise model (its preset for that dataset,
 seed 0) turns the ground truth into detections; each tracker preset and the offline GOG baseline
-track them; ``crowdtrack``'s
-evaluation scores the tracks with the paper's protocol. Also printed: the detections' L-AP@10 (the
+track them; ``crowdtrack``'s evaluation scores the tracks with the paper's protocol. With
+``--synthetic N`` the same runs on N sequences of each of two ``crowdtrack sim`` presets that no
+setting was chosen on (a hovering and a moving drone). Also printed: the detections' L-AP@10 (the
 calibration anchor against the paper's localiser), the tracker's frames per second (detections in
 memory, no I/O, one process), and its cost per frame on synthetic crowds of growing size.
 
 Usage::
 
     python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
+                                [--synthetic N]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -69,25 +72,42 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
     return MotTable.from_points(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:4], a[:, 4])
 
 
-def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None, seed: int = 0,
-           noise_name: str | None = None) -> None:
-    default_noise, altitude_spec = DATASETS[dataset]
-    noise_name = noise_name or default_noise
+def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[tuple[str, MotTable, int, np.ndarray]]:
+    """(name, ground truth, frames, per-frame altitude) of the real sequences in ``../shared/data``."""
+    _, altitude_spec = DATASETS[dataset]
     root = data / dataset
-    names = list_gt_sequences(root)[:n_seq]
+    for name in list_gt_sequences(root)[:n_seq]:
+        seq = read_gt_sequence(root, name)
+        n = seq.info.length
+        alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
+        yield name, seq.table, n, alt
+
+
+def synthetic_sequences(sim_preset: str, count: int) -> Iterator[tuple[str, MotTable, int, np.ndarray]]:
+    """Sequences no tracker setting was chosen on: ``crowdtrack sim`` crowds (seeds 1000, 1001, ...),
+    their ground truth projected through the simulated flight, with its true per-frame altitude."""
+    from crowdtrack.sim.clip import ground_truth
+    from crowdtrack.sim.config import load_preset
+
+    config, base = load_preset(sim_preset)
+    for k in range(count):
+        table, flight = ground_truth(config, 1000 + k, base)
+        yield f"{sim_preset}-{1000 + k}", table, config.frames, flight.alt_m
+
+
+def replay(label: str, sequences: Iterator[tuple[str, MotTable, int, np.ndarray]], presets: list[str],
+           noise_name: str, seed: int = 0) -> None:
     rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
-    loc, frames, offset = [], 0, 0
-    for name in names:
-        seq = read_gt_sequence(root, name)
-        n = seq.info.length
-        det = simulate_detections(seq.table, n, noise_preset(noise_name), rng)
-        kept = seq.table.annotated()
+    loc, frames, offset, names = [], 0, 0, []
+    for name, truth, n, alt in sequences:
+        names.append(name)
+        det = simulate_detections(truth, n, noise_preset(noise_name), rng)
+        kept = truth.annotated()
         loc.append((kept.frame + offset, kept.xy, det.frame + offset, det.xy, det.conf))
         offset += n + 1
         frames += n
-        alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
         for p in presets:
             t0 = time.perf_counter()
             if p == "gog":
@@ -97,10 +117,12 @@ def replay(data: Path, dataset: str, presets: list[str], n_seq: int | None, seed
             else:
                 tracks = _tracks(track_sequence(det, n, preset(p), alt))
             seconds[p] += time.perf_counter() - t0
-            results[p].append(evaluate_sequence(name, seq.table, tracks, n))
+            results[p].append(evaluate_sequence(name, truth, tracks, n))
+    if not names:
+        return
     cat = np.concatenate
     lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
-    print(f"\n### {dataset}: {len(names)} sequences, {frames} frames, noise {noise_name} seed {seed}, "
+    print(f"\n### {label}: {len(names)} sequences, {frames} frames, noise {noise_name} seed {seed}, "
           f"detections L-AP@10 {lap:.1f}\n")
     print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | Tr-MAE | Tr-nMAE | IDs (GT) | fps |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -145,13 +167,20 @@ def main() -> None:
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--noise-seed", type=int, default=0)
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
+    parser.add_argument("--synthetic", type=int, default=0,
+                        help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")
     args = parser.parse_args()
     presets = args.presets.split(",")
     for p in presets:
         if p not in ("gog", "norfair"):
             preset(p)
-    for dataset in DATASETS:
-        replay(args.data, dataset, presets, args.sequences, args.noise_seed, args.noise)
+    for dataset, (noise, _) in DATASETS.items():
+        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
+               args.noise_seed)
+    for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
+        if args.synthetic:
+            replay(f"crowdtrack sim {sim_preset} (unseen)", synthetic_sequences(sim_preset, args.synthetic), presets,
+                   args.noise or noise, args.noise_seed)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in ("gog", "norfair")])
 

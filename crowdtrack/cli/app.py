@@ -127,6 +127,35 @@ def sample_command(
     typer.echo(f"copied the sample ground truth to {out} (see {out / 'ATTRIBUTION.md'})")
 
 
+@app.command("sim")
+def sim_command(
+    out: Annotated[Path, typer.Option(help="Folder to write the sequence folder <name>/ into.")],
+    preset: Annotated[str, typer.Option(help="dronecrowd-like, upcount-like, dense, tiny, or a YAML file.")] = "tiny",
+    frames: Annotated[int | None, typer.Option(help="Clip length (default: the preset's).")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed: the same seed gives the same clip.")] = 0,
+    name: Annotated[str | None, typer.Option(help="Sequence name (default: the preset's).")] = None,
+    images: Annotated[bool, typer.Option(help="Also write every frame as img1/000001.jpg (training data).")] = False,
+) -> None:
+    """Render a synthetic drone-crowd clip with exact ground truth, telemetry and camera model."""
+    from dataclasses import replace
+
+    from rich.progress import Progress
+
+    from crowdtrack.sim.clip import simulate_clip
+    from crowdtrack.sim.config import load_preset
+
+    try:
+        config, base = load_preset(preset)
+        config = replace(config, **({"frames": frames} if frames is not None else {}),
+                         **({"name": name} if name is not None else {}))
+        with Progress(transient=True) as bar:
+            task = bar.add_task(f"rendering {config.name}", total=config.frames)
+            folder = simulate_clip(config, seed, out, base, progress=lambda k: bar.advance(task, k), images=images)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"wrote {folder} ({config.frames} frames, seed {seed})")
+
+
 @app.command("detsim")
 def detsim_command(
     gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],

@@ -1,0 +1,1 @@
+"""Geometry: the camera model, ground coordinates and WGS84."""

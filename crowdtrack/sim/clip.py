@@ -1,0 +1,165 @@
+"""Making one simulated sequence: flight, crowd, scene, frames, and every file the rest reads.
+
+``simulate_clip`` writes, in ``OUT/<name>/``: the video ``<name>.mp4`` (H.264), the visible
+people's image ground truth as a MOT sequence (``gt/gt.txt``, ``seqinfo.ini``; rows of people in
+the image but hidden under a canopy carry confidence 0, so the evaluation ignores them), the same
+people on the ground (``ground.csv``: metres and WGS84), ``telemetry.csv``, ``camera.json`` and
+``sim.yaml`` (the configuration and seed that made it). Ground truth and video are written frame
+by frame, so an interrupted run keeps what it made.
+
+Random streams are split by purpose (flight, crowd, scene, looks, sensor) from one seed, so
+changing the crowd does not change the flight.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pymap3d
+import yaml
+
+from crowdtrack.config import dump
+from crowdtrack.errors import ConfigError
+from crowdtrack.geo.camera import footprint
+from crowdtrack.io.mot import read_mot
+from crowdtrack.io.video import VideoWriter, write_image
+from crowdtrack.sim.config import SimConfig
+from crowdtrack.sim.crowd import Crowd, procedural_crowd, trajectory_crowd
+from crowdtrack.sim.flight import Flight, fly, write_telemetry
+from crowdtrack.sim.render import Appearance, Renderer, visible_heads
+from crowdtrack.sim.scene import Scene, build_scene
+from crowdtrack.types import MotTable
+
+#: Largest ground mosaic, pixels (about 120 MB of RGB plus its canopy layer).
+MAX_MOSAIC_PX = 40_000_000
+
+
+def plan(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[Flight, Crowd, Scene]:
+    """The clip's flight, crowd and scene (what does not depend on rendering)."""
+    streams = np.random.SeedSequence(seed).spawn(5)
+    flight = fly(config.flight, config.frames, config.fps, np.random.default_rng(streams[0]))
+    intr = config.camera.intrinsics
+    corners = np.concatenate([footprint(intr, flight.pose(f), max_range_m=400.0)
+                              for f in range(0, len(flight), max(1, len(flight) // 20))])
+    view_w = float(np.ptp(corners[:, 0]))
+    view_h = float(np.ptp(corners[:, 1]))
+    if config.trajectories is not None:
+        crowd = _trajectories(config, base_dir)
+    else:
+        crowd = procedural_crowd(config.crowd, config.frames, config.fps, (view_w, view_h),
+                                 np.random.default_rng(streams[1]))
+    people = crowd.xy[crowd.present] if crowd.present.any() else np.zeros((1, 2))
+    west = min(corners[:, 0].min(), people[:, 0].min()) - 10.0
+    east = max(corners[:, 0].max(), people[:, 0].max()) + 10.0
+    south = min(corners[:, 1].min(), people[:, 1].min()) - 10.0
+    north = max(corners[:, 1].max(), people[:, 1].max()) + 10.0
+    mpp = config.ground_m_per_px or float(flight.alt_m.min()) / intr.fx  # the finest ground sampling needed
+    mpp = max(mpp, math.sqrt((east - west) * (north - south) / MAX_MOSAIC_PX))
+    scene = build_scene(config.scene, west, south, east, north, mpp, int(streams[2].generate_state(1)[0]))
+    return flight, crowd, scene
+
+
+def _trajectories(config: SimConfig, base_dir: Path | None) -> Crowd:
+    src = config.trajectories
+    assert src is not None
+    path = Path(src.path)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    gt = read_mot(path)
+    ground_width = 2.0 * src.altitude_m * math.tan(math.radians(src.hfov_deg) / 2.0)
+    return trajectory_crowd(gt, config.frames, ground_width / src.image_width, (src.image_width, src.image_height))
+
+
+def ground_truth(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[MotTable, Flight]:
+    """The clip's image ground truth (what ``gt/gt.txt`` holds) and flight, without rendering a pixel."""
+    flight, crowd, scene = plan(config, seed, base_dir)
+    intr = config.camera.intrinsics
+    tables = []
+    for f in range(config.frames):
+        here = np.flatnonzero(crowd.present[f])
+        heads, visible = visible_heads(intr, flight.pose(f), scene, crowd.xy[f, here])
+        keep = _inside(heads, intr.width, intr.height)
+        tables.append((np.full(int(keep.sum()), f + 1), crowd.ids[f, here][keep], heads[keep],
+                       visible[keep].astype(float)))
+    frame, ids, xy, conf = (np.concatenate([t[k] for t in tables]) for k in range(4))
+    return MotTable.from_points(frame, ids, xy.reshape(-1, 2), conf), flight
+
+
+def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | None = None,
+                  progress: Callable[[int], None] | None = None, images: bool = False) -> Path:
+    """Render ``config`` with ``seed`` into ``out_dir / config.name``; return that folder.
+
+    With ``images`` every frame is also written as ``img1/000001.jpg`` ... (quality 95), the MOT
+    layout a localiser trains on with ``gt/gt.txt`` as its point labels.
+    """
+    folder = out_dir / config.name
+    if folder.exists() and any(folder.iterdir()):
+        raise ConfigError("out", f"{folder} exists and is not empty")
+    (folder / "gt").mkdir(parents=True, exist_ok=True)
+    if images:
+        (folder / "img1").mkdir()
+    flight, crowd, scene = plan(config, seed, base_dir)
+    streams = np.random.SeedSequence(seed).spawn(5)
+    intr = config.camera.intrinsics
+    looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(streams[3]))
+    renderer = Renderer(scene, intr, config.look, config.imaging, seed=int(streams[4].generate_state(1)[0] % 2**20))
+    _write_metadata(folder, config, seed, flight)
+    video_path = folder / f"{config.name}.mp4"
+    with VideoWriter(video_path, intr.width, intr.height, config.fps, crf=config.video_crf) as video, \
+            open(folder / "gt" / "gt.txt", "w") as gt_file, open(folder / "ground.csv", "w") as ground_file:
+        ground_file.write("frame,id,east_m,north_m,lat,lon,visible\n")
+        for f in range(config.frames):
+            here = np.flatnonzero(crowd.present[f])
+            ids = crowd.ids[f, here]
+            pose = flight.pose(f)
+            image, heads, visible = renderer.render(
+                pose, crowd.xy[f, here], crowd.heading[f, here], crowd.moving[f, here],
+                Appearance(looks.hair[ids % len(looks.hair)], looks.clothes[ids % len(looks.hair)],
+                           looks.phase[ids % len(looks.hair)]), f, flight.pose(f - 1) if f else None)
+            video.write(image)
+            if images:
+                write_image(folder / "img1" / f"{f + 1:06d}.jpg", image)
+            in_image = _inside(heads, intr.width, intr.height)
+            gt_file.write(_gt_lines(f + 1, ids[in_image], heads[in_image], visible[in_image]))
+            ground_file.write(_ground_lines(f + 1, ids[in_image], crowd.xy[f, here][in_image], visible[in_image],
+                                            config))
+            if progress is not None:
+                progress(1)
+    return folder
+
+
+def _inside(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    return np.isfinite(uv).all(axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
+
+
+def _gt_lines(frame: int, ids: np.ndarray, uv: np.ndarray, visible: np.ndarray) -> str:
+    """MOT rows: 20 x 20 boxes centred on the heads (full precision), confidence 1 if visible else 0."""
+    return "".join(f"{frame},{i},{u - 10.0!r},{v - 10.0!r},20,20,{int(s)},1,{float(s)}\n"
+                   for i, u, v, s in zip(ids.tolist(), uv[:, 0].tolist(), uv[:, 1].tolist(), visible.tolist(),
+                                         strict=True))
+
+
+def _ground_lines(frame: int, ids: np.ndarray, xy: np.ndarray, visible: np.ndarray, config: SimConfig) -> str:
+    lat, lon, _ = pymap3d.enu2geodetic(xy[:, 0], xy[:, 1], np.zeros(len(xy)), config.flight.origin_lat,
+                                       config.flight.origin_lon, 0.0)
+    return "".join(f"{frame},{i},{e!r},{n!r},{a!r},{b!r},{int(s)}\n" for i, e, n, a, b, s in
+                   zip(ids.tolist(), xy[:, 0].tolist(), xy[:, 1].tolist(), np.atleast_1d(lat).tolist(),
+                       np.atleast_1d(lon).tolist(), visible.tolist(), strict=True))
+
+
+def _write_metadata(folder: Path, config: SimConfig, seed: int, flight: Flight) -> None:
+    intr = config.camera.intrinsics
+    (folder / "seqinfo.ini").write_text(
+        f"[Sequence]\nname={config.name}\nimDir=img1\nframeRate={config.fps:g}\nseqLength={config.frames}\n"
+        f"imWidth={intr.width}\nimHeight={intr.height}\nimExt=.jpg\n")
+    (folder / "camera.json").write_text(json.dumps({
+        "model": "pinhole", **intr.to_dict(), "pixel_convention": "pixel i covers [i, i+1)",
+        "origin": {"lat": config.flight.origin_lat, "lon": config.flight.origin_lon, "ground_height_m": 0.0},
+        "head_height_m": 1.7}, indent=2) + "\n")
+    (folder / "sim.yaml").write_text(yaml.safe_dump({"seed": seed, **dump(replace(config))}, sort_keys=False))
+    write_telemetry(folder / "telemetry.csv", flight, config.flight)

@@ -1,0 +1,109 @@
+"""End to end: ``crowdtrack sim`` on the tiny preset, its files, exact ground truth, determinism."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pymap3d
+import pytest
+
+from crowdtrack.errors import InputError
+from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, project
+from crowdtrack.io.mot import read_mot
+from crowdtrack.io.sequences import read_seqinfo
+from crowdtrack.io.video import read_frames
+from crowdtrack.sim.clip import ground_truth, simulate_clip
+from crowdtrack.sim.config import load_preset
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    config, base = load_preset("tiny")
+    return simulate_clip(config, 7, tmp_path_factory.mktemp("sim"), base)
+
+
+def test_the_files_of_a_sequence(tiny: Path) -> None:
+    info = read_seqinfo(tiny / "seqinfo.ini")
+    assert (info.length, info.width, info.height) == (60, 320, 180)
+    gt = read_mot(tiny / "gt" / "gt.txt", num_frames=60)
+    assert len(np.unique(gt.frame)) == 60
+    assert ((gt.xy >= 0) & (gt.xy < [320, 180])).all()  # only people inside the image are listed
+    telemetry = np.loadtxt(tiny / "telemetry.csv", delimiter=",", skiprows=1)
+    assert telemetry.shape == (60, 7)
+    assert len(list(read_frames(tiny / "tiny.mp4"))) == 60
+    assert json.loads((tiny / "camera.json").read_text())["width"] == 320
+
+
+def test_ground_truth_is_exact(tiny: Path) -> None:
+    """Ground positions, through the logged telemetry and camera, land on the image truth to 1e-6 px."""
+    cam = json.loads((tiny / "camera.json").read_text())
+    intr = Intrinsics(cam["width"], cam["height"], cam["fx"], cam["fy"], cam["cx"], cam["cy"])
+    telemetry = np.loadtxt(tiny / "telemetry.csv", delimiter=",", skiprows=1)
+    ground = np.loadtxt(tiny / "ground.csv", delimiter=",", skiprows=1)
+    gt = np.loadtxt(tiny / "gt" / "gt.txt", delimiter=",")
+    np.testing.assert_array_equal(ground[:, :2], gt[:, :2])  # the same rows, in the same order
+    origin = cam["origin"]
+    worst = 0.0
+    for frame, _, lat, lon, alt, heading, pitch in telemetry[::7]:
+        e, n, _ = pymap3d.geodetic2enu(lat, lon, 0.0, origin["lat"], origin["lon"], 0.0)
+        pose = Pose(float(e), float(n), alt, heading, pitch)
+        rows = ground[:, 0] == frame
+        uv, _ = project(intr, pose, np.column_stack([ground[rows, 2:4], np.full(rows.sum(), HEAD_HEIGHT_M)]))
+        worst = max(worst, float(np.abs(uv - (gt[rows, 2:4] + 10.0)).max()))
+    assert worst < 1e-6
+
+
+def test_ground_truth_without_rendering_is_the_clip_s(tiny: Path) -> None:
+    config, base = load_preset("tiny")
+    table, flight = ground_truth(config, 7, base)
+    written = read_mot(tiny / "gt" / "gt.txt")
+    np.testing.assert_array_equal(table.id, written.id)
+    np.testing.assert_allclose(table.xy, written.xy, atol=1e-9)
+    np.testing.assert_array_equal(table.conf, written.conf)
+    assert len(flight) == 60
+
+
+def test_same_seed_same_clip(tiny: Path, tmp_path: Path) -> None:
+    config, base = load_preset("tiny")
+    again = simulate_clip(config, 7, tmp_path, base)
+    for name in ("gt/gt.txt", "ground.csv", "telemetry.csv", "sim.yaml"):
+        assert (again / name).read_bytes() == (tiny / name).read_bytes()
+    a, b = next(read_frames(tiny / "tiny.mp4")), next(read_frames(again / "tiny.mp4"))
+    assert np.abs(a.astype(int) - b).max() <= 2
+    other = simulate_clip(replace(config, name="other"), 8, tmp_path, base)
+    assert (other / "gt" / "gt.txt").read_bytes() != (tiny / "gt" / "gt.txt").read_bytes()
+
+
+def test_people_under_canopies_are_not_visible(tmp_path: Path) -> None:
+    config, base = load_preset("tiny")
+    shady = replace(config, frames=10, scene=replace(config.scene, occluder_fraction=0.4))
+    gt = np.loadtxt(simulate_clip(shady, 1, tmp_path, base) / "gt" / "gt.txt", delimiter=",")
+    hidden = gt[:, 6] == 0
+    assert 0 < hidden.sum() < len(gt)
+    np.testing.assert_array_equal(gt[hidden, 8], 0.0)
+
+
+def test_bad_preset_files(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("frames: 10\ncrowd: {peple: 3}\n")
+    with pytest.raises(InputError, match="unknown setting 'crowd.peple'"):
+        load_preset(str(bad))
+    with pytest.raises(Exception, match="unknown preset"):
+        load_preset("nonexistent")
+
+
+def test_cli_writes_a_training_set(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from crowdtrack.cli.app import app
+
+    result = CliRunner().invoke(app, ["sim", "--out", str(tmp_path), "--preset", "tiny", "--frames", "5", "--images"])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "tiny" / "img1").iterdir()) == [f"{i:06d}.jpg" for i in range(1, 6)]
+    again = CliRunner().invoke(app, ["sim", "--out", str(tmp_path), "--preset", "tiny"])
+    assert again.exit_code == 2 and "exists and is not empty" in again.output
+    bad = CliRunner().invoke(app, ["sim", "--out", str(tmp_path), "--preset", "nope"])
+    assert bad.exit_code == 2 and "unknown preset" in bad.output
