@@ -29,12 +29,21 @@ class VideoWriter:
         self._container = av.open(str(self.path), "w")
         self._stream = self._container.add_stream("libx264", rate=_rate(fps))
         self._stream.width, self._stream.height, self._stream.pix_fmt = width, height, "yuv420p"
-        self._stream.options = {"crf": str(crf), "preset": preset}
+        # one x264 thread: with several, the same frames gave different files from run to run
+        self._stream.options = {"crf": str(crf), "preset": preset, "threads": "1"}
+        self._stream.codec_context.thread_count = 1
         self._av = av
+        self._count = 0
 
     def write(self, rgb: np.ndarray) -> None:
         """Append one (H, W, 3) uint8 RGB frame."""
-        frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+        import cv2
+
+        # RGB -> YUV 4:2:0 here, not in FFmpeg's scaler, whose output varied between runs
+        yuv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2YUV_I420)
+        frame = self._av.VideoFrame.from_ndarray(yuv, format="yuv420p")
+        frame.pts = self._count  # explicit timestamps: the same frames give the same file
+        self._count += 1
         for packet in self._stream.encode(frame):
             self._container.mux(packet)
 

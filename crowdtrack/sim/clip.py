@@ -46,21 +46,22 @@ def plan(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[Fl
     intr = config.camera.intrinsics
     corners = np.concatenate([footprint(intr, flight.pose(f), max_range_m=400.0)
                               for f in range(0, len(flight), max(1, len(flight) // 20))])
-    view_w = float(np.ptp(corners[:, 0]))
-    view_h = float(np.ptp(corners[:, 1]))
-    if config.trajectories is not None:
-        crowd = _trajectories(config, base_dir)
-    else:
-        crowd = procedural_crowd(config.crowd, config.frames, config.fps, (view_w, view_h),
-                                 np.random.default_rng(streams[1]))
-    people = crowd.xy[crowd.present] if crowd.present.any() else np.zeros((1, 2))
-    west = min(corners[:, 0].min(), people[:, 0].min()) - 10.0
-    east = max(corners[:, 0].max(), people[:, 0].max()) + 10.0
-    south = min(corners[:, 1].min(), people[:, 1].min()) - 10.0
-    north = max(corners[:, 1].max(), people[:, 1].max()) + 10.0
+    west, east = float(corners[:, 0].min()), float(corners[:, 0].max())
+    south, north = float(corners[:, 1].min()), float(corners[:, 1].max())
+    crowd = _trajectories(config, base_dir) if config.trajectories is not None else None
+    if crowd is not None and crowd.present.any():
+        people = crowd.xy[crowd.present]
+        west, east = min(west, float(people[:, 0].min())), max(east, float(people[:, 0].max()))
+        south, north = min(south, float(people[:, 1].min())), max(north, float(people[:, 1].max()))
+    margin = 10.0
+    bounds = (west - margin, south - margin, east + margin, north + margin)
     mpp = config.ground_m_per_px or float(flight.alt_m.min()) / intr.fx  # the finest ground sampling needed
-    mpp = max(mpp, math.sqrt((east - west) * (north - south) / MAX_MOSAIC_PX))
-    scene = build_scene(config.scene, west, south, east, north, mpp, int(streams[2].generate_state(1)[0]))
+    mpp = max(mpp, math.sqrt((bounds[2] - bounds[0]) * (bounds[3] - bounds[1]) / MAX_MOSAIC_PX))
+    scene = build_scene(config.scene, *bounds, mpp, int(streams[2].generate_state(1)[0]))
+    if crowd is None:  # people wherever the flight looks, off water and roofs
+        crowd = procedural_crowd(config.crowd, config.frames, config.fps, (east - west, north - south),
+                                 np.random.default_rng(streams[1]), ((west + east) / 2, (south + north) / 2),
+                                 scene.walkable)
     return flight, crowd, scene
 
 

@@ -15,6 +15,7 @@ centred on the origin; a person is present where the annotation has a row.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,12 +99,18 @@ class Crowd:
 
 
 def procedural_crowd(config: CrowdConfig, frames: int, fps: float, area_m: tuple[float, float],
-                     rng: np.random.Generator) -> Crowd:
-    """A crowd of ``config.people`` in an ``area_m`` (width, height) rectangle around the origin."""
+                     rng: np.random.Generator, centre: tuple[float, float] = (0.0, 0.0),
+                     walkable: Callable[[np.ndarray], np.ndarray] | None = None) -> Crowd:
+    """A crowd of ``config.people`` in an ``area_m`` (width, height) rectangle around ``centre``.
+
+    ``walkable(xy) -> bool`` keeps people off water and roofs: nobody starts there, and a walker
+    about to step there stays and turns away.
+    """
     width, height = config.area_m if min(config.area_m) > 0 else area_m
     n = config.people
     dt = 1.0 / fps
     half = np.array([width / 2.0, height / 2.0])
+    mid = np.asarray(centre, dtype=float)
     standing = rng.random(n) < config.standing_fraction
     pos = rng.uniform(-half, half, (n, 2))
     if config.clusters and standing.any():  # half the standing people gather in dense clusters
@@ -111,6 +118,12 @@ def procedural_crowd(config: CrowdConfig, frames: int, fps: float, area_m: tuple
         clustered = standing & (rng.random(n) < 0.5)
         member = rng.integers(0, config.clusters, n)
         pos = np.where(clustered[:, None], centre[member] + rng.normal(0, config.cluster_radius_m, (n, 2)), pos)
+    if walkable is not None:
+        for _ in range(20):  # resample who starts on water or a roof (a loop of a few rounds, not over people)
+            bad = ~walkable(pos + mid)
+            if not bad.any():
+                break
+            pos[bad] = rng.uniform(-half, half, (int(bad.sum()), 2))
     flow = rng.integers(0, max(config.flows, 1), n)
     flow_heading = rng.uniform(0, 2 * math.pi) + 2 * math.pi * flow / max(config.flows, 1)
     heading = flow_heading + np.radians(rng.normal(0, config.heading_spread_deg, n))
@@ -132,6 +145,11 @@ def procedural_crowd(config: CrowdConfig, frames: int, fps: float, area_m: tuple
         heading = heading + np.radians(rng.normal(0, config.turn_deg_per_s * math.sqrt(dt), n))
         heading = np.where(leader >= 0, heading[np.maximum(leader, 0)], heading)  # groups follow the leader
         step = (walking * speed * dt)[:, None] * np.stack([np.sin(heading), np.cos(heading)], 1)
+        if walkable is not None:  # a walker about to step off walkable ground turns away instead
+            blocked = walking & ~walkable(pos + step + mid)
+            if blocked.any():
+                step[blocked] = 0.0
+                heading[blocked] += rng.uniform(0.5 * math.pi, 1.5 * math.pi, int(blocked.sum()))
         pos = pos + step
         grouped = leader >= 0
         pos[grouped] = pos[leader[grouped]] + offset[grouped]
@@ -143,7 +161,7 @@ def procedural_crowd(config: CrowdConfig, frames: int, fps: float, area_m: tuple
             ids[renewed] = next_id + np.arange(int(renewed.sum()))
             next_id += int(renewed.sum())
             pos[grouped] = pos[leader[grouped]] + offset[grouped]
-        xy[f], head[f], out_ids[f], moving_out[f] = pos, heading, ids, walking
+        xy[f], head[f], out_ids[f], moving_out[f] = pos + mid, heading, ids, walking
     return Crowd(xy, head, np.ones((frames, n), dtype=bool), out_ids, moving_out)
 
 

@@ -60,7 +60,7 @@ class PeopleLook:
     shoulder_width_m: float = 0.46
     head_diameter_m: float = 0.21
     dark_clothes: float = 0.2
-    shadow_strength: float = 0.4
+    shadow_strength: float = 0.3
 
     def __post_init__(self) -> None:
         require(self, ("shoulder_width_m", "head_diameter_m"), lambda v: v > 0, "> 0")
@@ -105,8 +105,9 @@ class Appearance:
         hue = rng.uniform(0, 180, n).astype(np.uint8)
         hsv = np.stack([hue, rng.integers(40, 220, n).astype(np.uint8), rng.integers(90, 250, n).astype(np.uint8)], 1)
         clothes = cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0].astype(float)
-        dark = rng.random(n) < look.dark_clothes
+        dark = rng.random(n) < look.dark_clothes  # dark clothes, and dark hair or a dark hood with them
         clothes[dark] = rng.uniform(15, 45, (int(dark.sum()), 3))
+        hair[dark] = rng.uniform(12, 35, (int(dark.sum()), 1)) * np.array([1.0, 0.9, 0.85])
         return cls(np.clip(hair, 0, 255), clothes, rng.uniform(0, 2 * math.pi, n))
 
 

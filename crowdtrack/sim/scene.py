@@ -12,8 +12,9 @@ water, roofs) comes from rotated rectangles, curves and blobs drawn with ``cv2.f
 from thresholded noise; per-material look-up tables (``cv2.LUT``) turn it into colour, noise amplitudes and
 patterns (paving slabs and mowing stripes are small tiles rotated over the mosaic with ``cv2.warpAffine``), all in
 whole-array operations. Roofs, canopies and clutter cast shadows along :data:`SHADOW_DIRECTION`; canopies, roofs
-and clutter are painted one small window per object. The only randomness is ``np.random.default_rng(seed)``, and
-clutter comes last, so changing ``clutter_per_100m2`` leaves the rest of the scene as it was.
+and clutter are painted one small window per object. ``dark_ground`` is applied last, to the canopy as well, so the
+scene stays coherent. The only randomness is ``np.random.default_rng(seed)``, and clutter comes last, so changing
+``clutter_per_100m2`` leaves the rest of the scene as it was.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ SHADOW_GAIN = 0.55  # what a full ground shadow multiplies the brightness by (pl
 
 GRASS, PAVEMENT, GRAVEL, SAND, ASPHALT, WATER, ROOF = range(7)
 # per material: base RGB, relative ~8 m brightness patches, ~30 m dry/dirty tint, grey levels of 0.6 m noise and grain
-_PALETTE = [(82, 112, 50), (156, 152, 144), (150, 145, 134), (188, 168, 130), (82, 83, 86), (44, 80, 84), (0, 0, 0)]
+_PALETTE = [(82, 112, 50), (156, 152, 144), (150, 145, 134), (188, 168, 130), (82, 83, 86), (44, 80, 84), (90, 90, 92)]
 _PATCHES = [0.10, 0.035, 0.06, 0.06, 0.05, 0.05, 0]
 _DRY = [16, 5, 6, 6, 2, -3, 0]
 _MID = [11, 4, 6, 12, 4, 1, 0]
@@ -84,6 +85,19 @@ class Scene:
     west_m: float
     north_m: float
     metres_per_px: float
+    walkable_mask: np.ndarray | None = None  # (H, W) bool: ground people can walk on (not water, not roofs)
+
+    def walkable(self, east_north: np.ndarray) -> np.ndarray:
+        """(N,) bool: people can stand there (nearest pixel; outside the mosaic: False)."""
+        col_row = self.to_pixel(east_north)
+        h, w = self.image.shape[:2]
+        inside = np.isfinite(col_row).all(axis=-1)
+        inside &= (col_row[..., 0] >= 0) & (col_row[..., 0] < w) & (col_row[..., 1] >= 0) & (col_row[..., 1] < h)
+        if self.walkable_mask is None:
+            return inside
+        ok = np.zeros(inside.shape, bool)
+        ok[inside] = self.walkable_mask[col_row[inside, 1].astype(np.intp), col_row[inside, 0].astype(np.intp)]
+        return ok
 
     def to_pixel(self, east_north: np.ndarray) -> np.ndarray:
         """(N, 2) east/north metres -> (N, 2) float (col, row); pixel (c, r) spans [c, c + 1) x [r, r + 1)."""
@@ -158,13 +172,17 @@ def build_scene(config: SceneConfig, west_m: float, south_m: float, east_m: floa
     if config.dark_ground > 0:  # the canopy too, so that the scene stays coherent
         grey = np.array([[0.299, 0.587, 0.114]] * 3, np.float32)
         matrix = brightness * (saturation * np.eye(3, dtype=np.float32) + (1 - saturation) * grey)
-        img = cv2.transform(img, matrix)
+        # darken the ground's mean, not its detail: texture, clutter and shadows keep their contrast,
+        # so dark ground is harder, not quieter, for a detector (a person's own contrast shrinks)
+        base = cv2.GaussianBlur(img, (0, 0), max(1.0, 1.0 / mpp))
+        img = cv2.transform(base, matrix) + cv2.transform(img - base, matrix / brightness)
         canopy = cv2.transform(canopy, np.pad(matrix, ((0, 1), (0, 1))) + np.diag([0, 0, 0, 1]).astype(np.float32))
     image = cv2.convertScaleAbs(np.maximum(img, 0, out=img))
     clutter_xy = np.column_stack([west_m + clutter_px[:, 0] * mpp, north_m - clutter_px[:, 1] * mpp])
-    for array in (image, canopy, clutter_xy):
+    walkable = (labels != WATER) & (labels != ROOF)
+    for array in (image, canopy, clutter_xy, walkable):
         array.flags.writeable = False
-    return Scene(image, canopy, clutter_xy, float(west_m), float(north_m), mpp)
+    return Scene(image, canopy, clutter_xy, float(west_m), float(north_m), mpp, walkable)
 
 
 def _noise(rng: np.random.Generator, shape: tuple[int, int], cell_px: float) -> np.ndarray:

@@ -15,8 +15,9 @@ from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, project
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.sequences import read_seqinfo
 from crowdtrack.io.video import read_frames
-from crowdtrack.sim.clip import ground_truth, simulate_clip
+from crowdtrack.sim.clip import ground_truth, plan, simulate_clip
 from crowdtrack.sim.config import load_preset
+from crowdtrack.sim.render import Appearance, Renderer
 
 
 @pytest.fixture(scope="module")
@@ -71,10 +72,28 @@ def test_same_seed_same_clip(tiny: Path, tmp_path: Path) -> None:
     again = simulate_clip(config, 7, tmp_path, base)
     for name in ("gt/gt.txt", "ground.csv", "telemetry.csv", "sim.yaml"):
         assert (again / name).read_bytes() == (tiny / name).read_bytes()
-    a, b = next(read_frames(tiny / "tiny.mp4")), next(read_frames(again / "tiny.mp4"))
-    assert np.abs(a.astype(int) - b).max() <= 2
+    # x264 is not always bit-exact between runs (two variants, 41 dB apart, in ten runs): within codec noise
+    for a, b in zip(read_frames(tiny / "tiny.mp4"), read_frames(again / "tiny.mp4"), strict=True):
+        assert np.abs(a.astype(float) - b).mean() < 3.0
     other = simulate_clip(replace(config, name="other"), 8, tmp_path, base)
     assert (other / "gt" / "gt.txt").read_bytes() != (tiny / "gt" / "gt.txt").read_bytes()
+
+
+def test_rendered_frames_are_byte_identical_before_encoding() -> None:
+    config, base = load_preset("tiny")
+    frames = []
+    for _ in range(2):
+        flight, crowd, scene = plan(config, 3, base)
+        renderer = Renderer(scene, config.camera.intrinsics, config.look, config.imaging, seed=3)
+        looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(3))
+        here = crowd.present[5]
+        ids = crowd.ids[5][here]
+        look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
+        image, _, _ = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
+                                      look, 5, flight.pose(4))
+        frames.append(image)
+    assert frames[0].tobytes() == frames[1].tobytes()
+    assert frames[0].std() > 5  # a textured scene, not a blank frame
 
 
 def test_people_under_canopies_are_not_visible(tmp_path: Path) -> None:
@@ -107,3 +126,24 @@ def test_cli_writes_a_training_set(tmp_path: Path) -> None:
     assert again.exit_code == 2 and "exists and is not empty" in again.output
     bad = CliRunner().invoke(app, ["sim", "--out", str(tmp_path), "--preset", "nope"])
     assert bad.exit_code == 2 and "unknown preset" in bad.output
+
+
+def test_real_trajectories_replayed_on_the_ground(tmp_path: Path) -> None:
+    """DroneCrowd 070 (hovering drone, 100 m) laid on the ground and seen again from 100 m at nadir:
+    with the same field of view the image truth comes back where it was annotated."""
+    sample = Path(__file__).parents[2] / "crowdtrack" / "data" / "sample" / "dronecrowd-070" / "gt" / "gt.txt"
+    preset = tmp_path / "replay.yaml"
+    preset.write_text(
+        "name: replay\nframes: 20\ncamera: {width: 1920, height: 1080, hfov_deg: 69.0}\n"
+        "flight: {altitude_m: 100.0, vibration_deg: 0.0, vibration_m: 0.0}\n"
+        f"trajectories: {{path: {sample}, altitude_m: 100.0, image_width: 1920, image_height: 1080, hfov_deg: 69.0}}\n"
+        "scene: {occluder_fraction: 0.0}\n")
+    config, base = load_preset(str(preset))
+    table, _ = ground_truth(config, 0, base)
+    original = read_mot(sample)
+    first = original.frame <= 20
+    head_shift = np.abs(table.xy - [960.0, 540.0]) * 1.7 / 100.0  # heads are 1.7 m nearer: r_head = r H / (H - h)
+    assert len(table.frame) == int(first.sum())
+    order = np.lexsort((table.id, table.frame))
+    expect = np.lexsort((original.id[first], original.frame[first]))
+    np.testing.assert_allclose(np.abs(table.xy[order] - original.xy[first][expect]), head_shift[order], atol=1e-6)
