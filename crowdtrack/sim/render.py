@@ -147,11 +147,18 @@ class Renderer:
 
     def _noise_bank(self, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
         """Two frames of sensor noise (a margin larger than the image), split into what it adds and
-        what it takes away, so each frame adds a shifted view of one with two saturating uint8 passes."""
+        what it takes away, so each frame adds a shifted view of one with two saturating uint8 passes.
+
+        The noise is mostly shared by the three channels and correlated over about a pixel, as
+        demosaiced sensor noise is (which is also why it survives the codec: independent per-pixel
+        noise of the same strength is mostly removed by H.264)."""
         h, w = self.intr.height + NOISE_MARGIN, self.intr.width + NOISE_MARGIN
         bank = []
         for _ in range(2):
-            noise = np.round(rng.normal(0.0, self.imaging.noise_std, (h, w, 3)))
+            grain = cv2.GaussianBlur(rng.normal(0.0, 1.0, (h, w)).astype(np.float32), (0, 0), 0.8)
+            grain *= 1.0 / float(grain.std())
+            colour = rng.normal(0.0, 0.3, (h, w, 3)).astype(np.float32)
+            noise = np.round((grain[..., None] * 0.95 + colour) * self.imaging.noise_std)
             bank.append((np.clip(noise, 0, 255).astype(np.uint8), np.clip(-noise, 0, 255).astype(np.uint8)))
         return bank
 
