@@ -177,8 +177,8 @@ class Tracker:
         if len(new) == 0:
             return
         if self.config.relink_frames > 0:
-            new = self._relink(new, frame)
-        counts[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
+            new = self._relink(new, frame)  # may drop rows: self._i is a new array then
+        self._i[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
         self.next_id += len(new)
 
     def _relink(self, new: np.ndarray, frame: FrameContext) -> np.ndarray:

@@ -184,3 +184,15 @@ def test_relink_does_not_steal_from_a_person_still_tracked() -> None:
         pts = [[50.0, 50.0]] + ([[58.0, 50.0]] if f > 4 else [])
         out = tracker.step(FrameContext.of(f, pts))
     assert sorted(out.id.tolist()) == [1, 2]
+
+
+def test_relink_and_a_new_person_confirmed_in_the_same_frame() -> None:
+    # Person A is lost for 3 frames and found 11 px away while person B, far off, appears at the same
+    # time: A keeps id 1 (its coasting row dropped), B gets id 2, and nobody is left without an id.
+    tracker = Tracker(_relink_config(output_coasting=5))
+    frames = [[[50.0, 50.0]]] * 5 + [[]] * 3 + [[[61.0, 50.0], [300.0, 300.0]]] * 4
+    for f, pts in enumerate(frames, 1):
+        out = tracker.step(FrameContext.of(f, pts))
+    assert sorted(out.id.tolist()) == [1, 2]
+    assert tracker.next_id == 3
+    assert len(tracker.mean) == 2
