@@ -156,6 +156,45 @@ def sim_command(
     typer.echo(f"wrote {folder} ({config.frames} frames, seed {seed})")
 
 
+train_app = typer.Typer(no_args_is_help=True, help="Train the localiser (and, later, the crop classifier).")
+app.add_typer(train_app, name="train")
+
+
+@train_app.command("localiser")
+def train_localiser_command(
+    data: Annotated[Path, typer.Option(help="Training sequences: <seq>/img1/*.jpg with <seq>/gt/gt.txt.")],
+    out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt).")],
+    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: --data).")] = None,
+    config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
+    epochs: Annotated[int, typer.Option(help="Epochs.")] = 10,
+    steps: Annotated[int, typer.Option(help="Optimiser steps per epoch.")] = 100,
+    batch: Annotated[int, typer.Option(help="Crops per step.")] = 8,
+    crop: Annotated[int, typer.Option(help="Crop side, px (a multiple of 32).")] = 256,
+    lr: Annotated[float, typer.Option(help="Peak learning rate (AdamW, cosine decay).")] = 2e-3,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    resume: Annotated[Path | None, typer.Option(help="Continue from this last.pt.")] = None,
+) -> None:
+    """Train DOT-lite on frames with point labels (crowdtrack sim --images writes them)."""
+    from rich.progress import Progress
+
+    from crowdtrack.localise.train import TrainConfig, train
+
+    if config != "dot-lite":
+        _fail(ConfigError("config", f"only dot-lite trains here so far, got {config!r}"))
+    try:
+        cfg = TrainConfig(epochs=epochs, steps_per_epoch=steps, batch=batch, crop=crop, lr=lr, seed=seed)
+        with Progress() as bar:
+            task = bar.add_task("training", total=epochs * steps)
+
+            def progress(step: int, total: int, parts: dict[str, float]) -> None:
+                bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
+
+            best = train(data, val or data, out, cfg, resume=resume, log=bar.console.print, progress=progress)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"best checkpoint: {best}")
+
+
 @app.command("detsim")
 def detsim_command(
     gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],

@@ -1,0 +1,1 @@
+"""The localiser: DOT (paper) and DOT-lite (CPU), post-processing, training."""

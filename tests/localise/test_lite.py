@@ -1,0 +1,88 @@
+"""DOT-lite, the heatmap targets and peak finding, the DOT loss, and a short training run."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from crowdtrack.errors import InputError
+from crowdtrack.localise.dot_lite import DotLite, fuse_for_inference
+from crowdtrack.localise.losses import _greedy, focal_loss
+from crowdtrack.localise.postprocess import heatmap_target, peaks
+from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
+from crowdtrack.sim.clip import simulate_clip
+from crowdtrack.sim.config import load_preset
+
+
+def test_target_stamps_merge_by_maximum() -> None:
+    t = heatmap_target(np.array([[2.0, 2.0], [6.0, 2.0], [100.0, 1.0]]), (16, 8), (8, 4))
+    assert t[1, 1] == 1.0 and t[1, 3] == 1.0  # mask pixel int(x / 2), int(y / 2); the third is outside
+    assert t[1, 2] == pytest.approx(np.exp(-2))  # between the two: the maximum, not the sum
+    assert t[0, 0] == pytest.approx(np.exp(-4))
+    assert t.sum() == pytest.approx(2 + 2 * 4 * np.exp(-2) + 8 * np.exp(-4) - np.exp(-2) - 2 * np.exp(-4), abs=1e-6)
+
+
+def test_peaks_keep_plateaus_and_apply_the_threshold_strictly() -> None:
+    logit = torch.full((1, 1, 6, 6), -10.0)
+    logit[0, 0, 1, 1] = logit[0, 0, 1, 2] = 1.0  # a tie: both kept
+    logit[0, 0, 4, 4] = float(np.log(0.2 / 0.8))  # exactly 0.2: dropped (p > 0.2)
+    logit[0, 0, 4, 1] = 0.5
+    logit[0, 0, 4, 2] = 0.4  # beside a higher one: suppressed
+    found = peaks(logit, (12, 12))[0]
+    assert sorted(map(tuple, found[:, :2].tolist())) == [(2.0, 2.0), (2.0, 8.0), (4.0, 2.0)]
+    assert found[:, 2].max() == pytest.approx(1 / (1 + np.exp(-1.0)))
+
+
+def test_dot_lite_outputs_and_folded_batch_norm() -> None:
+    torch.manual_seed(0)
+    model = DotLite()
+    model.train()
+    with torch.no_grad():
+        model(torch.randn(2, 3, 64, 64))  # batch-norm statistics that are not the identity
+    model.eval()
+    x = torch.randn(1, 3, 96, 128)
+    with torch.inference_mode():
+        logits, feats = model(x)
+        fused = fuse_for_inference(copy.deepcopy(model))
+        fused_logits, fused_feats = fused(x.contiguous(memory_format=torch.channels_last))
+    assert [tuple(lg.shape) for lg in logits] == [(1, 1, 48, 64)] * 3 and tuple(feats.shape) == (1, 16, 48, 64)
+    assert feats.min() >= 0
+    torch.testing.assert_close(fused_feats, feats, atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(fused_logits[0], logits[0], atol=1e-5, rtol=1e-4)
+    assert 200_000 < sum(p.numel() for p in model.parameters()) < 300_000
+
+
+def test_focal_loss_and_greedy_matching() -> None:
+    target = torch.zeros(1, 1, 3, 3)
+    target[0, 0, 1, 1] = 1.0
+    perfect = torch.full((1, 1, 3, 3), -12.0)
+    perfect[0, 0, 1, 1] = 12.0
+    assert float(focal_loss(perfect, target)) < 1e-4 < float(focal_loss(torch.zeros(1, 1, 3, 3), target))
+    correct, best = _greedy(np.array([[0.9, 0.6], [0.8, 0.1], [0.2, 0.3]]))
+    assert correct.tolist() == [True, False, False]  # gt 0 goes to prediction 0; gt 1's only candidate is taken
+    assert best.tolist() == [0.9, 0.8, 0.3]
+
+
+def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
+    config, base = load_preset("tiny")
+    simulate_clip(config, 1, tmp_path / "train", base, images=True)
+    simulate_clip(replace(config, frames=4), 2, tmp_path / "val", base, images=True)
+    assert len(LabelledFrames.from_folders(tmp_path / "train")) == 60
+    losses: list[dict[str, float]] = []
+    cfg = TrainConfig(epochs=2, steps_per_epoch=12, batch=4, crop=128, seed=3)
+    best = train(tmp_path / "train", tmp_path / "val", tmp_path / "ckpt", cfg, log=lambda _: None,
+                 progress=lambda step, total, parts: losses.append(parts))
+    first, last = losses[:4], losses[-4:]
+    assert np.mean([p["loss"] for p in last]) < 0.9 * np.mean([p["loss"] for p in first])
+    assert np.mean([p["focal"] for p in last]) < 0.7 * np.mean([p["focal"] for p in first])
+    assert best.exists() and (tmp_path / "ckpt" / "last.pt").exists()
+
+
+def test_training_data_must_exist(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="img1"):
+        LabelledFrames.from_folders(tmp_path)
