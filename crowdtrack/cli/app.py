@@ -195,6 +195,25 @@ def train_localiser_command(
     typer.echo(f"best checkpoint: {best}")
 
 
+@app.command("localise")
+def localise_command(
+    video: Annotated[Path, typer.Argument(help="A video file (e.g. a crowdtrack sim <seq>.mp4).")],
+    out: Annotated[Path, typer.Option(help="Folder for <video stem>.txt (MOT detection rows).")],
+    weights: Annotated[Path, typer.Option(help="A checkpoint: ours (crowdtrack train localiser) or the authors'.")],
+    features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
+    threshold: Annotated[float, typer.Option(help="Peak probability threshold (the paper: 0.2).")] = 0.2,
+) -> None:
+    """Find the people in every frame of a video: points with confidences (and the feature maps)."""
+    from crowdtrack.localise.infer import Localiser, localise_video
+
+    try:
+        localiser = Localiser.from_checkpoint(weights, threshold=threshold)
+        path = localise_video(localiser, video, out, features=features)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"wrote {path}")
+
+
 @app.command("detsim")
 def detsim_command(
     gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],

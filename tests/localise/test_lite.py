@@ -86,3 +86,45 @@ def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
 def test_training_data_must_exist(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="img1"):
         LabelledFrames.from_folders(tmp_path)
+
+
+def _checkpoint(tmp_path: Path) -> Path:
+    from dataclasses import asdict
+
+    from crowdtrack.localise.dot_lite import DotLiteConfig
+
+    torch.manual_seed(1)
+    path = tmp_path / "lite.pt"
+    torch.save({"architecture": "dot-lite", "model_config": asdict(DotLiteConfig()), "model": DotLite().state_dict()},
+               path)
+    return path
+
+
+def test_localiser_pads_tiles_and_refuses_bad_input(tmp_path: Path) -> None:
+    from crowdtrack.localise.infer import Localiser
+
+    loc = Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0)
+    frame = np.random.default_rng(0).integers(0, 255, (200, 330, 3), dtype=np.uint8)  # not multiples of 32
+    points, feats = loc(frame)
+    assert feats.shape == (16, 100, 165) and feats.dtype == np.float32
+    assert ((points[:, 0] < 330) & (points[:, 1] < 200)).all() and len(points) > 0
+    tiled = Localiser(loc.model, threshold=0.0, tile=192)
+    t_points, t_feats = tiled(frame)
+    assert t_feats.shape == feats.shape and np.abs(t_feats).sum(axis=0).min() > 0  # every pixel covered
+    with pytest.raises(InputError, match="uint8"):
+        loc(frame.astype(np.float32))
+    with pytest.raises(InputError, match="no such weights"):
+        Localiser.from_checkpoint(tmp_path / "none.pt")
+
+
+def test_localise_a_video_writes_detections_and_features(tmp_path: Path) -> None:
+    from crowdtrack.io.mot import read_mot
+    from crowdtrack.localise.infer import Localiser, localise_video
+
+    config, base = load_preset("tiny")
+    clip = simulate_clip(replace(config, frames=3), 4, tmp_path, base)
+    path = localise_video(Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0), clip / "tiny.mp4",
+                          tmp_path / "dets", features=True)
+    dets = read_mot(path)
+    assert set(dets.frame.tolist()) == {1, 2, 3}
+    assert len(np.load(tmp_path / "dets" / "tiny_features.npz").files) == 3

@@ -1,0 +1,45 @@
+"""DOT-lite speed: frames per second of the whole localiser call (normalise, network, peaks, features).
+
+Usage::
+
+    python benchmarks/localise_speed.py [--width 960 --height 544] [--frames 20]
+
+Random weights (speed does not depend on them), batch 1, batch norm folded, channels-last; one
+and two torch threads. The issue's target: 15 fps at 960 x 544 with features on this 2-core CPU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from crowdtrack.localise.dot_lite import DotLite, fuse_for_inference
+from crowdtrack.localise.infer import Localiser
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--width", type=int, default=960)
+    parser.add_argument("--height", type=int, default=544)
+    parser.add_argument("--frames", type=int, default=20)
+    args = parser.parse_args()
+    torch.manual_seed(0)
+    localiser = Localiser(fuse_for_inference(DotLite()))
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (args.height, args.width, 3), dtype=np.uint8) for _ in range(args.frames)]
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        localiser(frames[0])  # warm-up
+        t0, c0 = time.perf_counter(), time.process_time()
+        for frame in frames:
+            localiser(frame)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        print(f"{args.width} x {args.height}, {threads} thread(s): {wall / len(frames) * 1e3:.1f} ms per frame "
+              f"({len(frames) / wall:.1f} fps wall, {cpu / len(frames) * 1e3:.1f} ms CPU per frame)")
+
+
+if __name__ == "__main__":
+    main()

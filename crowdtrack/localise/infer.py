@@ -1,0 +1,137 @@
+"""Running a trained localiser: frames in, people (points with confidences) and feature maps out.
+
+``Localiser.from_checkpoint(path)`` reads our DOT-lite checkpoints (``crowdtrack train
+localiser``) and the authors' DOT Lightning checkpoints (``checkpoint.py``). A call takes one BGR
+uint8 frame (OpenCV's order, as videos decode) and returns ``(points (N, 3) x, y, confidence in
+frame pixels, features (16, H/2, W/2) float32)``. Frames are padded to the network's multiple of
+32 and the outputs cropped back; frames larger than ``tile`` (4K) are run in overlapping tiles
+whose centres are stitched, so memory stays bounded and the result is the whole frame's up to
+the tiles' borders.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from crowdtrack.errors import InputError
+from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fuse_for_inference
+from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
+from crowdtrack.localise.train import normalise
+
+#: Overlap of neighbouring tiles, frame px (a multiple of 32, beyond the network's reach of a peak).
+TILE_OVERLAP = 64
+
+
+class Localiser:
+    """A DOT-lite (or DOT) network with its pre- and post-processing."""
+
+    def __init__(self, model: nn.Module, threshold: float = PEAK_THRESHOLD, tile: int = 2048) -> None:
+        self.model = model.eval()
+        self.threshold = threshold
+        self.tile = tile
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, **kwargs: object) -> Localiser:
+        """Our ``best.pt``/``last.pt`` (architecture dot-lite), or an authors' DOT checkpoint.
+
+        Raises:
+            InputError: for a missing file or a checkpoint of another architecture.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "no such weights file")
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        if isinstance(state, dict) and state.get("architecture") == "dot-lite":
+            config = DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                      for k, v in state["model_config"].items()})
+            model = DotLite(config)
+            result = model.load_state_dict(state["model"], strict=False)
+            if result.missing_keys or result.unexpected_keys:
+                raise InputError(path, f"not a DOT-lite of this layout: missing {result.missing_keys[:10]}, "
+                                       f"unexpected {result.unexpected_keys[:10]}")
+            return cls(fuse_for_inference(model), **kwargs)  # type: ignore[arg-type]
+        from crowdtrack.localise.checkpoint import load_authors_checkpoint
+
+        return cls(load_authors_checkpoint(path), **kwargs)  # type: ignore[arg-type]
+
+    def __call__(self, frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) people (x, y, confidence) in frame pixels, and the (16, H/2, W/2) feature map."""
+        if not (isinstance(frame_bgr, np.ndarray) and frame_bgr.dtype == np.uint8 and frame_bgr.ndim == 3
+                and frame_bgr.shape[2] == 3):
+            got = f"{frame_bgr.dtype} {frame_bgr.shape}" if isinstance(frame_bgr, np.ndarray) else type(frame_bgr)
+            raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
+        rgb = frame_bgr[..., ::-1]
+        h, w = rgb.shape[:2]
+        logit, feats = self._whole(rgb) if max(h, w) <= self.tile else self._tiled(rgb)
+        found = peaks(torch.from_numpy(logit)[None, None], (2 * logit.shape[1], 2 * logit.shape[0]),
+                      self.threshold)[0]
+        found = found[(found[:, 0] < w) & (found[:, 1] < h)]
+        return found, feats[:, : (h + 1) // 2, : (w + 1) // 2]
+
+    def _run(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Logits (H/2, W/2) and features (16, H/2, W/2) of an image whose sides are multiples of 32."""
+        with torch.inference_mode():
+            x = normalise(np.ascontiguousarray(rgb))[None].contiguous(memory_format=torch.channels_last)
+            logits, feats = self.model(x)
+        return logits[0][0, 0].float().numpy(), feats[0].float().contiguous().numpy()
+
+    def _whole(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h, w = rgb.shape[:2]
+        ph, pw = -h % 32, -w % 32
+        padded = np.pad(rgb, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else rgb
+        return self._run(padded)
+
+    def _tiled(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Overlapping tiles of ``self.tile`` px; each contributes its part away from its borders."""
+        h, w = rgb.shape[:2]
+        size, step = self.tile, self.tile - 2 * TILE_OVERLAP
+        H, W = h + (-h % 32), w + (-w % 32)  # noqa: N806 (padded sizes)
+        padded = np.pad(rgb, ((0, H - h), (0, W - w), (0, 0)), mode="reflect")
+        logit = np.zeros((H // 2, W // 2), np.float32)
+        feats = np.zeros((16, H // 2, W // 2), np.float32)
+        for y0 in range(0, max(H - 2 * TILE_OVERLAP, 1), step):  # a loop over a few tiles
+            for x0 in range(0, max(W - 2 * TILE_OVERLAP, 1), step):
+                ty, tx = min(y0, max(H - size, 0)), min(x0, max(W - size, 0))
+                tile_logit, tile_feats = self._run(padded[ty:ty + size, tx:tx + size])
+                keep_y0 = 0 if y0 == 0 else TILE_OVERLAP
+                keep_x0 = 0 if x0 == 0 else TILE_OVERLAP
+                ys, xs = slice((ty + keep_y0) // 2, (ty + size) // 2), slice((tx + keep_x0) // 2, (tx + size) // 2)
+                logit[ys, xs] = tile_logit[keep_y0 // 2:, keep_x0 // 2:]
+                feats[:, ys, xs] = tile_feats[:, keep_y0 // 2:, keep_x0 // 2:]
+        return logit, feats
+
+
+def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: bool = False,
+                   progress: object | None = None) -> Path:
+    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written frame
+    by frame; with ``features`` also ``<stem>_features.npz`` (one float16 array per frame, compressed)."""
+    import zipfile
+
+    from crowdtrack.io.mot import format_mot_lines
+    from crowdtrack.io.video import read_frames
+    from crowdtrack.types import MotTable
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{video.stem}.txt"
+    archive = zipfile.ZipFile(out_dir / f"{video.stem}_features.npz", "w", zipfile.ZIP_DEFLATED) if features else None
+    try:
+        with open(path, "w") as fh:
+            for f, rgb in enumerate(read_frames(video), start=1):
+                found, feats = localiser(np.ascontiguousarray(rgb[..., ::-1]))
+                table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
+                                             found[:, 2])
+                fh.write("".join(format_mot_lines(table)))
+                fh.flush()
+                if archive is not None:
+                    with archive.open(f"frame_{f:06d}.npy", "w") as member:
+                        np.save(member, feats.astype(np.float16))
+                if callable(progress):
+                    progress(f)
+    finally:
+        if archive is not None:
+            archive.close()
+    return path
