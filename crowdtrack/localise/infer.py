@@ -67,10 +67,21 @@ class Localiser:
         rgb = frame_bgr[..., ::-1]
         h, w = rgb.shape[:2]
         logit, feats = self._whole(rgb) if max(h, w) <= self.tile else self._tiled(rgb)
-        found = peaks(torch.from_numpy(logit)[None, None], (2 * logit.shape[1], 2 * logit.shape[0]),
+        down = self.down_scale
+        found = peaks(torch.from_numpy(logit)[None, None], (down * logit.shape[1], down * logit.shape[0]),
                       self.threshold)[0]
         found = found[(found[:, 0] < w) & (found[:, 1] < h)]
-        return found, feats[:, : (h + 1) // 2, : (w + 1) // 2]
+        return found, feats[:, : -(-h // down), : -(-w // down)]
+
+    @property
+    def down_scale(self) -> int:
+        """Frame pixels per output pixel: 2 for DOT-lite and the DroneCrowd DOT, 4 for the UP-COUNT DOT."""
+        return int(getattr(self.model, "down_scale", 2))
+
+    @property
+    def multiple(self) -> int:
+        """Frame sides must be multiples of this (the encoder's 32 at output resolution)."""
+        return 32 * self.down_scale // 2 if isinstance(self.model, DotLite) else 32 * self.down_scale
 
     def _run(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Logits (H/2, W/2) and features (16, H/2, W/2) of an image whose sides are multiples of 32."""
@@ -81,12 +92,14 @@ class Localiser:
 
     def _whole(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h, w = rgb.shape[:2]
-        ph, pw = -h % 32, -w % 32
+        ph, pw = -h % self.multiple, -w % self.multiple
         padded = np.pad(rgb, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else rgb
         return self._run(padded)
 
     def _tiled(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Overlapping tiles of ``self.tile`` px; each contributes its part away from its borders."""
+        if self.down_scale != 2:
+            raise InputError("frame", "tiling is for DOT-lite and the DroneCrowd DOT (2 frame px per output px)")
         h, w = rgb.shape[:2]
         size, step = self.tile, self.tile - 2 * TILE_OVERLAP
         H, W = h + (-h % 32), w + (-w % 32)  # noqa: N806 (padded sizes)

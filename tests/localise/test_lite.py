@@ -128,3 +128,14 @@ def test_localise_a_video_writes_detections_and_features(tmp_path: Path) -> None
     dets = read_mot(path)
     assert set(dets.frame.tolist()) == {1, 2, 3}
     assert len(np.load(tmp_path / "dets" / "tiny_features.npz").files) == 3
+
+
+def test_localiser_runs_the_papers_dot_too() -> None:
+    from crowdtrack.localise.dot import DotModel
+    from crowdtrack.localise.infer import Localiser
+
+    torch.manual_seed(0)
+    loc = Localiser(DotModel("mit_b0", down_scale=2), threshold=0.0)
+    points, feats = loc(np.random.default_rng(1).integers(0, 255, (120, 150, 3), dtype=np.uint8))
+    assert feats.shape == (16, 60, 75)
+    assert len(points) and (points[:, 0] < 150).all() and (points[:, 1] < 120).all()
