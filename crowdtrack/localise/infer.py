@@ -22,6 +22,9 @@ from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fuse_for_infere
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
 from crowdtrack.localise.train import normalise
 
+#: The shipped DOT-lite weights (trained on crowdtrack sim frames; the README has the command).
+SHIPPED_WEIGHTS = Path(__file__).parent / "weights" / "dot-lite.pt"
+
 #: Overlap of neighbouring tiles, frame px (a multiple of 32, beyond the network's reach of a peak).
 TILE_OVERLAP = 64
 
@@ -35,13 +38,14 @@ class Localiser:
         self.tile = tile
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, **kwargs: object) -> Localiser:
-        """Our ``best.pt``/``last.pt`` (architecture dot-lite), or an authors' DOT checkpoint.
+    def from_checkpoint(cls, path: str | Path | None = None, **kwargs: object) -> Localiser:
+        """Our ``best.pt``/``last.pt`` (architecture dot-lite), an authors' DOT checkpoint, or (None)
+        the shipped DOT-lite weights.
 
         Raises:
             InputError: for a missing file or a checkpoint of another architecture.
         """
-        path = Path(path)
+        path = Path(path) if path is not None else SHIPPED_WEIGHTS
         if not path.is_file():
             raise InputError(path, "no such weights file")
         state = torch.load(path, map_location="cpu", weights_only=False)

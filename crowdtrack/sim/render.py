@@ -165,8 +165,9 @@ class Renderer:
     def _mosaic_to_image(self, pose: Pose, level: int, height_m: float) -> np.ndarray:
         """3 x 3 map from OpenCV pixels of mipmap ``level`` to OpenCV pixels of the frame."""
         s = self.scene
-        mpp = s.metres_per_px * 2**level
-        to_metres = np.array([[mpp, 0.0, s.west_m + 0.5 * mpp], [0.0, -mpp, s.north_m - 0.5 * mpp], [0.0, 0.0, 1.0]])
+        mpp, half = s.metres_per_px * 2**level, 0.5 * s.metres_per_px
+        # pyrDown keeps input pixel 2i at output pixel i: centre i of level l sits at 2^l i + 0.5 level-0 pixels
+        to_metres = np.array([[mpp, 0.0, s.west_m + half], [0.0, -mpp, s.north_m - half], [0.0, 0.0, 1.0]])
         return to_opencv() @ plane_homography(self.intr, pose, height_m) @ to_metres
 
     def _warp(self, levels: list[np.ndarray], pose: Pose, height_m: float, border: int,
