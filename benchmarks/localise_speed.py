@@ -16,8 +16,9 @@ import time
 import numpy as np
 import torch
 
-from crowdtrack.localise.dot_lite import DotLite, fuse_for_inference
+from crowdtrack.localise.dot_lite import DotLite, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.infer import Localiser
+from crowdtrack.localise.train import RGB_MEAN, RGB_STD
 
 
 def main() -> None:
@@ -27,7 +28,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=20)
     args = parser.parse_args()
     torch.manual_seed(0)
-    localiser = Localiser(fuse_for_inference(DotLite()))
+    model = fold_input_normalisation(fuse_for_inference(DotLite()), RGB_MEAN, RGB_STD)
+    localiser = Localiser(model, takes_raw_bgr=True)  # as Localiser.from_checkpoint builds it
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (args.height, args.width, 3), dtype=np.uint8) for _ in range(args.frames)]
     for threads in (1, 2):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -34,12 +35,16 @@ def _conv_bn_relu(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
 
 
 class DotLite(nn.Module):
-    """Frame (B, 3, H, W), normalised RGB -> (three logit maps (B, 1, H/2, W/2), features (B, 16, H/2, W/2)).
+    """Frame (B, 3, H, W), normalised RGB -> (logit maps (B, 1, H/2, W/2), features (B, 16, H/2, W/2)).
 
-    >>> m = DotLite().eval()
-    >>> logits, feats = m(torch.zeros(1, 3, 64, 96))
+    Three logit maps in training (the loss uses all heads), only head 0's in eval mode.
+
+    >>> m = DotLite()
+    >>> logits, feats = m(torch.zeros(2, 3, 64, 96))
     >>> [tuple(x.shape) for x in logits], tuple(feats.shape)
-    ([(1, 1, 32, 48), (1, 1, 32, 48), (1, 1, 32, 48)], (1, 16, 32, 48))
+    ([(2, 1, 32, 48), (2, 1, 32, 48), (2, 1, 32, 48)], (2, 16, 32, 48))
+    >>> len(m.eval()(torch.zeros(1, 3, 64, 96))[0])
+    1
     """
 
     def __init__(self, config: DotLiteConfig = DotLiteConfig()) -> None:
@@ -73,7 +78,8 @@ class DotLite(nn.Module):
             outs.append(x)
         finest = outs[::-1]  # working resolution first
         size = finest[0].shape[-2:]
-        logits = [head(f) for head, f in zip(self.heads, finest[:3], strict=True)]
+        used = 3 if self.training else 1  # heads 1 and 2 only feed the loss
+        logits = [head(f) for head, f in zip(self.heads[:used], finest[:used], strict=True)]
         logits = [lg if lg.shape[-2:] == size else F.interpolate(lg, size=size, mode="bilinear", align_corners=True)
                   for lg in logits]
         return logits, finest[0]
@@ -93,3 +99,39 @@ def fuse_for_inference(model: DotLite) -> DotLite:
                 fused.bias.copy_(bn.bias - bn.running_mean * scale)
             seq[0], seq[1] = fused, nn.Identity()
     return model.to(memory_format=torch.channels_last)
+
+
+def fold_input_normalisation(model: DotLite, mean: np.ndarray, std: np.ndarray) -> DotLite:
+    """The (fused) model taking raw BGR values 0-255 instead of normalised RGB: the per-channel
+    ``(x / 255 - mean) / std`` and the colour order are folded into the first convolution, which
+    saves a pass over the frame in numpy (a fifth of the time of a 960 x 544 frame)."""
+    conv = model.stem[0]
+    colour = np.arange(12) // 4  # pixel_unshuffle: channel = colour * 4 + phase, colour in RGB order
+    scale = torch.tensor(1.0 / (255.0 * std[colour]), dtype=conv.weight.dtype)
+    shift = torch.tensor(-mean[colour] / std[colour], dtype=conv.weight.dtype)
+    bgr_to_rgb = torch.tensor((2 - colour) * 4 + np.arange(12) % 4)  # input channel k of a BGR frame
+    with torch.no_grad():
+        weight = conv.weight * scale[None, :, None, None]
+        bias = (conv.bias if conv.bias is not None else torch.zeros(conv.out_channels)) + \
+            (conv.weight * shift[None, :, None, None]).sum(dim=(1, 2, 3))
+        folded = nn.Conv2d(12, conv.out_channels, conv.kernel_size, conv.stride, 0, bias=True)
+        folded.weight.copy_(weight[:, bgr_to_rgb])  # the permutation swaps the B and R blocks: its own inverse
+        folded.bias.copy_(bias)
+    fill = torch.tensor(255.0 * mean[colour][bgr_to_rgb], dtype=conv.weight.dtype)  # raw value of a normalised 0
+    model.stem[0] = _PadWith(folded, fill, conv.padding[0])
+    return model
+
+
+class _PadWith(nn.Module):
+    """A convolution whose zero padding is in the normalised space: the border is padded with the
+    raw values that normalise to 0, so folding the normalisation changes no output pixel."""
+
+    def __init__(self, conv: nn.Conv2d, fill: torch.Tensor, padding: int) -> None:
+        super().__init__()
+        self.conv, self.padding = conv, padding
+        self.register_buffer("fill", fill[None, :, None, None])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        p = self.padding
+        padded = F.pad(x - self.fill, (p, p, p, p)) + self.fill
+        return self.conv(padded.contiguous(memory_format=torch.channels_last))  # F.pad drops channels-last

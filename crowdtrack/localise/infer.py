@@ -18,9 +18,9 @@ import torch
 from torch import nn
 
 from crowdtrack.errors import InputError
-from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fuse_for_inference
+from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
-from crowdtrack.localise.train import normalise
+from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
 
 #: The shipped DOT-lite weights (trained on crowdtrack sim frames; the README has the command).
 SHIPPED_WEIGHTS = Path(__file__).parent / "weights" / "dot-lite.pt"
@@ -32,10 +32,12 @@ TILE_OVERLAP = 64
 class Localiser:
     """A DOT-lite (or DOT) network with its pre- and post-processing."""
 
-    def __init__(self, model: nn.Module, threshold: float = PEAK_THRESHOLD, tile: int = 2048) -> None:
+    def __init__(self, model: nn.Module, threshold: float = PEAK_THRESHOLD, tile: int = 2048,
+                 takes_raw_bgr: bool = False) -> None:
         self.model = model.eval()
         self.threshold = threshold
         self.tile = tile
+        self.takes_raw_bgr = takes_raw_bgr  # the normalisation is folded into the model (DOT-lite)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, **kwargs: object) -> Localiser:
@@ -57,7 +59,8 @@ class Localiser:
             if result.missing_keys or result.unexpected_keys:
                 raise InputError(path, f"not a DOT-lite of this layout: missing {result.missing_keys[:10]}, "
                                        f"unexpected {result.unexpected_keys[:10]}")
-            return cls(fuse_for_inference(model), **kwargs)  # type: ignore[arg-type]
+            fast = fold_input_normalisation(fuse_for_inference(model), RGB_MEAN, RGB_STD)
+            return cls(fast, takes_raw_bgr=True, **kwargs)  # type: ignore[arg-type]
         from crowdtrack.localise.checkpoint import load_authors_checkpoint
 
         return cls(load_authors_checkpoint(path), **kwargs)  # type: ignore[arg-type]
@@ -68,9 +71,8 @@ class Localiser:
                 and frame_bgr.shape[2] == 3):
             got = f"{frame_bgr.dtype} {frame_bgr.shape}" if isinstance(frame_bgr, np.ndarray) else type(frame_bgr)
             raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
-        rgb = frame_bgr[..., ::-1]
-        h, w = rgb.shape[:2]
-        logit, feats = self._whole(rgb) if max(h, w) <= self.tile else self._tiled(rgb)
+        h, w = frame_bgr.shape[:2]
+        logit, feats = self._whole(frame_bgr) if max(h, w) <= self.tile else self._tiled(frame_bgr)
         down = self.down_scale
         found = peaks(torch.from_numpy(logit)[None, None], (down * logit.shape[1], down * logit.shape[0]),
                       self.threshold)[0]
@@ -87,27 +89,30 @@ class Localiser:
         """Frame sides must be multiples of this (the encoder's 32 at output resolution)."""
         return 32 * self.down_scale // 2 if isinstance(self.model, DotLite) else 32 * self.down_scale
 
-    def _run(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Logits (H/2, W/2) and features (16, H/2, W/2) of an image whose sides are multiples of 32."""
+    def _run(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Logits (H/2, W/2) and features (16, H/2, W/2) of a BGR image whose sides are multiples of 32."""
         with torch.inference_mode():
-            x = normalise(np.ascontiguousarray(rgb))[None].contiguous(memory_format=torch.channels_last)
+            if self.takes_raw_bgr:  # an (H, W, 3) array seen as NCHW is already channels-last
+                x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None].float()
+            else:
+                x = normalise(np.ascontiguousarray(bgr[..., ::-1]))[None].contiguous(memory_format=torch.channels_last)
             logits, feats = self.model(x)
         return logits[0][0, 0].float().numpy(), feats[0].float().contiguous().numpy()
 
-    def _whole(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h, w = rgb.shape[:2]
+    def _whole(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h, w = bgr.shape[:2]
         ph, pw = -h % self.multiple, -w % self.multiple
-        padded = np.pad(rgb, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else rgb
+        padded = np.pad(bgr, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else bgr
         return self._run(padded)
 
-    def _tiled(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _tiled(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Overlapping tiles of ``self.tile`` px; each contributes its part away from its borders."""
         if self.down_scale != 2:
             raise InputError("frame", "tiling is for DOT-lite and the DroneCrowd DOT (2 frame px per output px)")
-        h, w = rgb.shape[:2]
+        h, w = bgr.shape[:2]
         size, step = self.tile, self.tile - 2 * TILE_OVERLAP
         H, W = h + (-h % 32), w + (-w % 32)  # noqa: N806 (padded sizes)
-        padded = np.pad(rgb, ((0, H - h), (0, W - w), (0, 0)), mode="reflect")
+        padded = np.pad(bgr, ((0, H - h), (0, W - w), (0, 0)), mode="reflect")
         logit = np.zeros((H // 2, W // 2), np.float32)
         feats = np.zeros((16, H // 2, W // 2), np.float32)
         for y0 in range(0, max(H - 2 * TILE_OVERLAP, 1), step):  # a loop over a few tiles

@@ -54,15 +54,16 @@ def peaks(logits: torch.Tensor, frame_size: tuple[int, int], threshold: float = 
     >>> peaks(z, (8, 8))[0].round(3).tolist()
     [[4.0, 2.0, 0.881]]
     """
-    prob = torch.sigmoid(logits.float())
-    local_max = F.max_pool2d(prob, 3, stride=1, padding=1)
-    keep = (prob == local_max) & (prob > threshold)
+    z = logits.float()  # sigmoid is monotonic: peaks and the threshold on logits, sigmoid only at the peaks
+    with np.errstate(divide="ignore"):  # thresholds 0 and 1 are logits -inf and +inf
+        floor = float(np.log(threshold) - np.log1p(-threshold))
+    keep = (z == F.max_pool2d(z, 3, stride=1, padding=1)) & (z > floor)
     fw, fh = frame_size
     h, w = logits.shape[-2:]
     out = []
     for b in range(logits.shape[0]):  # a loop over the images of a batch, not over people
         rows, cols = torch.nonzero(keep[b, 0], as_tuple=True)
-        conf = prob[b, 0, rows, cols]
+        conf = torch.sigmoid(z[b, 0, rows, cols])
         out.append(np.stack([cols.numpy() * (fw / w), rows.numpy() * (fh / h), conf.numpy()], axis=1)
                    .astype(np.float64) if len(rows) else np.zeros((0, 3)))
     return out

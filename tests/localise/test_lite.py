@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from crowdtrack.errors import InputError
-from crowdtrack.localise.dot_lite import DotLite, fuse_for_inference
+from crowdtrack.localise.dot_lite import DotLite, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.losses import _greedy, focal_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
-from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
+from crowdtrack.localise.train import RGB_MEAN, RGB_STD, LabelledFrames, TrainConfig, normalise, train
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
 
@@ -50,11 +50,18 @@ def test_dot_lite_outputs_and_folded_batch_norm() -> None:
         logits, feats = model(x)
         fused = fuse_for_inference(copy.deepcopy(model))
         fused_logits, fused_feats = fused(x.contiguous(memory_format=torch.channels_last))
-    assert [tuple(lg.shape) for lg in logits] == [(1, 1, 48, 64)] * 3 and tuple(feats.shape) == (1, 16, 48, 64)
+    assert [tuple(lg.shape) for lg in logits] == [(1, 1, 48, 64)] and tuple(feats.shape) == (1, 16, 48, 64)
     assert feats.min() >= 0
     torch.testing.assert_close(fused_feats, feats, atol=1e-5, rtol=1e-4)
     torch.testing.assert_close(fused_logits[0], logits[0], atol=1e-5, rtol=1e-4)
     assert 200_000 < sum(p.numel() for p in model.parameters()) < 300_000
+    folded = fold_input_normalisation(copy.deepcopy(fused), RGB_MEAN, RGB_STD)  # raw BGR 0-255 in, the same out
+    bgr = np.random.default_rng(2).integers(0, 255, (96, 128, 3), dtype=np.uint8)
+    with torch.inference_mode():
+        want = fused(normalise(bgr[..., ::-1].copy())[None].contiguous(memory_format=torch.channels_last))
+        got = folded(torch.from_numpy(bgr).permute(2, 0, 1)[None].float())
+    torch.testing.assert_close(got[1], want[1], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(got[0][0], want[0][0], atol=1e-4, rtol=1e-4)
 
 
 def test_focal_loss_and_greedy_matching() -> None:
