@@ -11,6 +11,7 @@ the tiles' borders.
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,10 @@ class Localiser:
         path = Path(path) if path is not None else SHIPPED_WEIGHTS
         if not path.is_file():
             raise InputError(path, "no such weights file")
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        try:  # ours hold only tensors and plain values: the safe loader reads them
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError):
+            state = None  # not ours (the authors' files need the restricted unpickler), or not a checkpoint
         if isinstance(state, dict) and state.get("architecture") == "dot-lite":
             config = DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v
                                       for k, v in state["model_config"].items()})

@@ -146,3 +146,12 @@ def test_localiser_runs_the_papers_dot_too() -> None:
     points, feats = loc(np.random.default_rng(1).integers(0, 255, (120, 150, 3), dtype=np.uint8))
     assert feats.shape == (16, 60, 75)
     assert len(points) and (points[:, 0] < 150).all() and (points[:, 1] < 120).all()
+
+
+def test_a_file_that_is_no_checkpoint_is_refused(tmp_path: Path) -> None:
+    from crowdtrack.localise.infer import Localiser
+
+    junk = tmp_path / "junk.pt"
+    junk.write_text("not a checkpoint")
+    with pytest.raises(InputError, match="junk.pt"):
+        Localiser.from_checkpoint(junk)
