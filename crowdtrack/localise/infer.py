@@ -101,7 +101,8 @@ class Localiser:
             else:
                 x = normalise(np.ascontiguousarray(bgr[..., ::-1]))[None].contiguous(memory_format=torch.channels_last)
             logits, feats = self.model(x)
-        return logits[0][0, 0].float().numpy(), feats[0].float().contiguous().numpy()
+        # the features stay in the network's channels-last memory: a strided (16, h, w) view, no copy
+        return logits[0][0, 0].float().numpy(), feats[0].float().numpy()
 
     def _whole(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h, w = bgr.shape[:2]
