@@ -66,8 +66,10 @@ def plan(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[Fl
 
 
 def _trajectories(config: SimConfig, base_dir: Path | None) -> Crowd:
+    """The preset's real trajectories laid on the ground (paths relative to the preset's folder)."""
     src = config.trajectories
-    assert src is not None
+    if src is None or not src.path:
+        raise ConfigError("trajectories.path", "name a MOT ground-truth file")
     path = Path(src.path)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
