@@ -155,3 +155,25 @@ def test_a_file_that_is_no_checkpoint_is_refused(tmp_path: Path) -> None:
     junk.write_text("not a checkpoint")
     with pytest.raises(InputError, match="junk.pt"):
         Localiser.from_checkpoint(junk)
+
+
+def test_training_resumes_exactly(tmp_path: Path) -> None:
+    """Two epochs in one go, or one epoch and a resume from its last.pt: the same weights."""
+    config, base = load_preset("tiny")
+    simulate_clip(replace(config, frames=8), 1, tmp_path / "data", base, images=True)
+    cfg = TrainConfig(epochs=2, steps_per_epoch=3, batch=2, crop=64, seed=5)
+    train(tmp_path / "data", tmp_path / "data", tmp_path / "whole", cfg, log=lambda _: None)
+
+
+    def crash_in_epoch_two(step: int, total: int, parts: dict[str, float]) -> None:
+        if step == cfg.steps_per_epoch + 1:
+            raise KeyboardInterrupt  # the run dies after the first epoch's checkpoint
+
+    with pytest.raises(KeyboardInterrupt):
+        train(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, log=lambda _: None,
+              progress=crash_in_epoch_two)
+    train(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, resume=tmp_path / "half" / "last.pt",
+          log=lambda _: None)
+    whole = torch.load(tmp_path / "whole" / "last.pt", weights_only=True)["model"]
+    resumed = torch.load(tmp_path / "half" / "last.pt", weights_only=True)["model"]
+    assert all(torch.equal(whole[k], resumed[k]) for k in whole)
