@@ -164,7 +164,8 @@ app.add_typer(train_app, name="train")
 def train_localiser_command(
     data: Annotated[Path, typer.Option(help="Training sequences: <seq>/img1/*.jpg with <seq>/gt/gt.txt.")],
     out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt).")],
-    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: --data).")] = None,
+    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: the last "
+                                                  "sequence of --data, held out).")] = None,
     config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
     epochs: Annotated[int, typer.Option(help="Epochs.")] = 10,
     steps: Annotated[int, typer.Option(help="Optimiser steps per epoch.")] = 100,
@@ -189,7 +190,7 @@ def train_localiser_command(
             def progress(step: int, total: int, parts: dict[str, float]) -> None:
                 bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
 
-            best = train(data, val or data, out, cfg, resume=resume, log=bar.console.print, progress=progress)
+            best = train(data, val, out, cfg, resume=resume, log=bar.console.print, progress=progress)
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"best checkpoint: {best}")

@@ -72,11 +72,16 @@ class LabelledFrames:
     points: list[np.ndarray]
 
     @classmethod
-    def from_folders(cls, root: Path) -> LabelledFrames:
-        """Every ``<seq>/img1/*.jpg`` under ``root`` with its ``gt/gt.txt`` points."""
+    def from_folders(cls, root: Path, skip_last: bool = False, only_last: bool = False) -> LabelledFrames:
+        """Every ``<seq>/img1/*.jpg`` under ``root`` with its ``gt/gt.txt`` points (or all sequences
+        but the last, or only the last: the split ``train`` makes when no validation folder is given)."""
         seqs = sorted(p.parent for p in Path(root).glob("*/img1"))
         if not seqs:
             raise InputError(root, "no <seq>/img1/ frame folders (render with `crowdtrack sim --images`)")
+        if skip_last or only_last:
+            if len(seqs) < 2:
+                raise InputError(root, "holding out a validation sequence needs two sequences; give --val")
+            seqs = seqs[-1:] if only_last else seqs[:-1]
         paths, points = [], []
         for seq in seqs:
             gt = read_mot(seq / "gt" / "gt.txt")
@@ -160,13 +165,21 @@ def evaluate(model: DotLite, data: LabelledFrames, device: torch.device) -> tupl
     return float(np.mean(result.ap)), float(result.at(10.0))
 
 
-def train(train_dir: Path, val_dir: Path, out: Path, cfg: TrainConfig = TrainConfig(),
+def train(train_dir: Path, val_dir: Path | None, out: Path, cfg: TrainConfig = TrainConfig(),
           resume: Path | None = None, log: Callable[[str], None] = print,
           progress: Callable[[int, int, dict[str, float]], None] | None = None) -> Path:
-    """Train DOT-lite; checkpoints go to ``out/last.pt`` each epoch and ``out/best.pt`` (best L-mAP)."""
+    """Train DOT-lite; checkpoints go to ``out/last.pt`` each epoch and ``out/best.pt`` (best L-mAP).
+
+    Without ``val_dir`` the last sequence of ``train_dir`` (in name order) is held out for validation.
+    """
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
-    data, val = LabelledFrames.from_folders(train_dir), LabelledFrames.from_folders(val_dir)
+    if val_dir is None:
+        data = LabelledFrames.from_folders(train_dir, skip_last=True)
+        val = LabelledFrames.from_folders(train_dir, only_last=True)
+        log(f"validating on the held-out sequence {val.paths[0].parents[1].name}")
+    else:
+        data, val = LabelledFrames.from_folders(train_dir), LabelledFrames.from_folders(val_dir)
     model = DotLite(DotLiteConfig()).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total = cfg.epochs * cfg.steps_per_epoch

@@ -95,6 +95,19 @@ def test_training_data_must_exist(tmp_path: Path) -> None:
         LabelledFrames.from_folders(tmp_path)
 
 
+def test_without_a_validation_folder_the_last_sequence_is_held_out(tmp_path: Path) -> None:
+    config, base = load_preset("tiny")
+    for name in ("a", "b"):
+        simulate_clip(replace(config, frames=3, name=name), 1, tmp_path, base, images=True)
+    train_part = LabelledFrames.from_folders(tmp_path, skip_last=True)
+    held_out = LabelledFrames.from_folders(tmp_path, only_last=True)
+    assert {p.parents[1].name for p in train_part.paths} == {"a"}
+    assert {p.parents[1].name for p in held_out.paths} == {"b"}
+    simulate_clip(replace(config, frames=2, name="c"), 1, tmp_path / "single", base, images=True)
+    with pytest.raises(InputError, match="two sequences"):
+        LabelledFrames.from_folders(tmp_path / "single", skip_last=True)
+
+
 def _checkpoint(tmp_path: Path) -> Path:
     from dataclasses import asdict
 
