@@ -85,8 +85,7 @@ def ground_truth(config: SimConfig, seed: int, base_dir: Path | None = None) -> 
     tables = []
     for f in range(config.frames):
         here = np.flatnonzero(crowd.present[f])
-        heads, visible = visible_heads(intr, flight.pose(f), scene, crowd.xy[f, here])
-        keep = _inside(heads, intr.width, intr.height)
+        heads, keep, visible = visible_heads(intr, flight.pose(f), scene, crowd.xy[f, here])
         tables.append((np.full(int(keep.sum()), f + 1), crowd.ids[f, here][keep], heads[keep],
                        visible[keep].astype(float)))
     frame, ids, xy, conf = (np.concatenate([t[k] for t in tables]) for k in range(4))
@@ -120,24 +119,19 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
             here = np.flatnonzero(crowd.present[f])
             ids = crowd.ids[f, here]
             pose = flight.pose(f)
-            image, heads, visible = renderer.render(
+            image, heads, in_image, visible = renderer.render(
                 pose, crowd.xy[f, here], crowd.heading[f, here], crowd.moving[f, here],
                 Appearance(looks.hair[ids % len(looks.hair)], looks.clothes[ids % len(looks.hair)],
                            looks.phase[ids % len(looks.hair)]), f, flight.pose(f - 1) if f else None)
             video.write(image)
             if images:
                 write_image(folder / "img1" / f"{f + 1:06d}.jpg", image)
-            in_image = _inside(heads, intr.width, intr.height)
             gt_file.write(_gt_lines(f + 1, ids[in_image], heads[in_image], visible[in_image]))
             ground_file.write(_ground_lines(f + 1, ids[in_image], crowd.xy[f, here][in_image], visible[in_image],
                                             config))
             if progress is not None:
                 progress(1)
     return folder
-
-
-def _inside(uv: np.ndarray, width: int, height: int) -> np.ndarray:
-    return np.isfinite(uv).all(axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
 
 
 def _gt_lines(frame: int, ids: np.ndarray, uv: np.ndarray, visible: np.ndarray) -> str:

@@ -111,17 +111,19 @@ class Appearance:
         return cls(np.clip(hair, 0, 255), clothes, rng.uniform(0, 2 * math.pi, n))
 
 
-def visible_heads(intr: Intrinsics, pose: Pose, scene: Scene, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 2) head pixels of people at ground ``xy``, and (N,) whether each is visible: inside the
-    image, in front of the camera, and not under a canopy along the line of sight."""
+def visible_heads(intr: Intrinsics, pose: Pose, scene: Scene, xy: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, 2) head pixels of people at ground ``xy``, (N,) whether each is in the image (and in front
+    of the camera), and (N,) whether each is visible: in the image and not under a canopy along the
+    line of sight."""
     heads, depth = project(intr, pose, np.column_stack([xy, np.full(len(xy), HEAD_HEIGHT_M)]))
     w, h = intr.width, intr.height
     inside = (depth > 0) & (heads[:, 0] >= 0) & (heads[:, 0] < w) & (heads[:, 1] >= 0) & (heads[:, 1] < h)
     if not inside.any():
-        return heads, inside
+        return heads, inside, inside
     t = (CANOPY_HEIGHT_M - HEAD_HEIGHT_M) / (pose.alt_m - HEAD_HEIGHT_M)  # share of the way up to the camera
     sight = xy + t * (pose.centre[:2] - xy)  # where the line of sight crosses the canopy plane
-    return heads, inside & ~scene.occluded(sight)
+    return heads, inside, inside & ~scene.occluded(sight)
 
 
 class Renderer:
@@ -181,8 +183,8 @@ class Renderer:
                                    (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR, borderMode=border)
 
     def render(self, pose: Pose, xy: np.ndarray, heading: np.ndarray, moving: np.ndarray, look: Appearance,
-               frame: int, previous: Pose | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One frame: (H, W, 3) uint8 RGB image, (N, 2) head pixels, (N,) visible.
+               frame: int, previous: Pose | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One frame: (H, W, 3) uint8 RGB image, (N, 2) head pixels, (N,) in the image, (N,) visible.
 
         Args:
             pose: the camera.
@@ -194,12 +196,12 @@ class Renderer:
             previous: the previous frame's pose, for motion blur.
         """
         image = self._warp(self._levels, pose, 0.0, cv2.BORDER_REFLECT)
-        heads, visible = visible_heads(self.intr, pose, self.scene, xy)
+        heads, in_image, visible = visible_heads(self.intr, pose, self.scene, xy)
         if len(xy):
             self._draw_people(image, pose, xy, heading, moving, look, frame)
         self._draw_canopy(image, pose)
         image = self._sensor(image, pose, frame, previous)
-        return image, heads, visible
+        return image, heads, in_image, visible
 
     def _canopy_corners(self) -> np.ndarray:
         """(B, 4, 2) east/north corners of the boxes around the canopy's connected parts (set-up only)."""

@@ -23,7 +23,7 @@ def tiny_frame_bgr() -> np.ndarray:
     looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(7))
     here = crowd.present[5]
     ids = crowd.ids[5][here]
-    image, _, _ = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
+    image, _, _, _ = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
                                   Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), 5, flight.pose(4))
     return np.ascontiguousarray(image[..., ::-1])
 

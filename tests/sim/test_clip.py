@@ -89,8 +89,8 @@ def test_rendered_frames_are_byte_identical_before_encoding() -> None:
         here = crowd.present[5]
         ids = crowd.ids[5][here]
         look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
-        image, _, _ = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
-                                      look, 5, flight.pose(4))
+        image = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
+                                look, 5, flight.pose(4))[0]
         frames.append(image)
     assert frames[0].tobytes() == frames[1].tobytes()
     assert frames[0].std() > 5  # a textured scene, not a blank frame
