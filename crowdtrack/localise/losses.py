@@ -18,6 +18,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from crowdtrack.localise.postprocess import peak_mask
+
 
 def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """CenterNet focal loss (alpha 2, beta 4) summed over the batch, per positive.
@@ -38,8 +40,7 @@ def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def detection_loss(logits: torch.Tensor, points: list[np.ndarray], frame_size: tuple[int, int],
                    threshold: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(obj, reg) of the head-0 peaks against each image's ground-truth points (frame pixels)."""
-    prob = torch.sigmoid(logits.detach().float())
-    keep = (prob == F.max_pool2d(prob, 3, stride=1, padding=1)) & (prob > threshold)
+    keep = peak_mask(torch.sigmoid(logits.detach().float()), threshold)
     h, w = logits.shape[-2:]
     sx, sy = frame_size[0] / w, frame_size[1] / h
     objs, regs = [], []

@@ -46,6 +46,15 @@ def heatmap_target(points: np.ndarray, frame_size: tuple[int, int], mask_size: t
     return target
 
 
+def peak_mask(prob: torch.Tensor, threshold: float) -> torch.Tensor:
+    """(B, 1, H, W) bool: pixels equal to their 3 x 3 max-pool (ties all kept) with probability above ``threshold``.
+
+    On probabilities, as the authors' code does it: where float32's sigmoid saturates at 1, neighbouring
+    pixels tie and are all kept, which a mask on logits would not reproduce.
+    """
+    return (prob == F.max_pool2d(prob, 3, stride=1, padding=1)) & (prob > threshold)
+
+
 def peaks(logits: torch.Tensor, frame_size: tuple[int, int], threshold: float = PEAK_THRESHOLD
           ) -> list[np.ndarray]:
     """Points of every image of a batch of head-0 logits (B, 1, H, W): a list of (N, 3) x, y, conf.
@@ -54,16 +63,14 @@ def peaks(logits: torch.Tensor, frame_size: tuple[int, int], threshold: float = 
     >>> peaks(z, (8, 8))[0].round(3).tolist()
     [[4.0, 2.0, 0.881]]
     """
-    z = logits.float()  # sigmoid is monotonic: peaks and the threshold on logits, sigmoid only at the peaks
-    with np.errstate(divide="ignore"):  # thresholds 0 and 1 are logits -inf and +inf
-        floor = float(np.log(threshold) - np.log1p(-threshold))
-    keep = (z == F.max_pool2d(z, 3, stride=1, padding=1)) & (z > floor)
+    prob = torch.sigmoid(logits.float())
+    keep = peak_mask(prob, threshold)
     fw, fh = frame_size
     h, w = logits.shape[-2:]
     out = []
     for b in range(logits.shape[0]):  # a loop over the images of a batch, not over people
         rows, cols = torch.nonzero(keep[b, 0], as_tuple=True)
-        conf = torch.sigmoid(z[b, 0, rows, cols])
+        conf = prob[b, 0, rows, cols]
         out.append(np.stack([cols.numpy() * (fw / w), rows.numpy() * (fh / h), conf.numpy()], axis=1)
                    .astype(np.float64) if len(rows) else np.zeros((0, 3)))
     return out

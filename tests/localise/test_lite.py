@@ -38,6 +38,12 @@ def test_peaks_keep_plateaus_and_apply_the_threshold_strictly() -> None:
     assert found[:, 2].max() == pytest.approx(1 / (1 + np.exp(-1.0)))
 
 
+def test_saturated_neighbours_are_both_peaks_as_in_the_authors_code() -> None:
+    logit = torch.full((1, 1, 4, 4), -9.0)
+    logit[0, 0, 1, 1], logit[0, 0, 1, 2] = 20.0, 18.0  # different logits, the same float32 probability 1
+    assert len(peaks(logit, (8, 8))[0]) == 2
+
+
 def test_dot_lite_outputs_and_folded_batch_norm() -> None:
     torch.manual_seed(0)
     model = DotLite()
