@@ -129,6 +129,12 @@ def project(intr: Intrinsics, pose: Pose, enu: np.ndarray) -> tuple[np.ndarray, 
     return uv, depth
 
 
+def pixel_rays(intr: Intrinsics, pose: Pose, uv: np.ndarray) -> np.ndarray:
+    """(N, 3) ENU directions of the rays through pixels ``uv`` (N, 2), unnormalised (camera z = 1)."""
+    rays = np.stack([(uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy, np.ones(len(uv))], axis=1)
+    return rays @ pose.rotation().T
+
+
 def pixel_to_ground(intr: Intrinsics, pose: Pose, uv: np.ndarray, height_m: float = 0.0) -> np.ndarray:
     """(N, 2) east/north where the rays of pixels ``uv`` meet the plane ``up = height_m``.
 
@@ -138,8 +144,7 @@ def pixel_to_ground(intr: Intrinsics, pose: Pose, uv: np.ndarray, height_m: floa
     >>> pixel_to_ground(k, Pose(alt_m=60.0), np.array([[3840.0, 1080.0]])).round(3).tolist()
     [[44.398, 0.0]]
     """
-    rays = np.stack([(uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy, np.ones(len(uv))], axis=1)
-    world = rays @ pose.rotation().T
+    world = pixel_rays(intr, pose, uv)
     drop = pose.alt_m - height_m
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where((world[:, 2] < 0) & (drop > 0), -drop / world[:, 2], np.nan)
@@ -168,8 +173,7 @@ def footprint(intr: Intrinsics, pose: Pose, max_range_m: float = 1000.0) -> np.n
     s = np.linspace(0.0, 1.0, 9)[:-1]
     border = np.concatenate([np.stack([s * w, np.zeros(8)], 1), np.stack([np.full(8, w), s * h], 1),
                              np.stack([(1 - s) * w, np.full(8, h)], 1), np.stack([np.zeros(8), (1 - s) * h], 1)])
-    rays = np.stack([(border[:, 0] - intr.cx) / intr.fx, (border[:, 1] - intr.cy) / intr.fy, np.ones(len(border))], 1)
-    world = rays @ pose.rotation().T
+    world = pixel_rays(intr, pose, border)
     horizontal = np.hypot(world[:, 0], world[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
         reach = np.where(world[:, 2] < 0, pose.alt_m * horizontal / -world[:, 2], np.inf)
