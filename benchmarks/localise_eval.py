@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from sim_difficulty import HIDDEN_RADIUS, dog_peaks, read_gt  # noqa: E402
+from sim_difficulty import dog_peaks, drop_near_hidden, read_gt  # noqa: E402
 
 from crowdtrack.io.video import read_frames  # noqa: E402
 from crowdtrack.localise.infer import Localiser  # noqa: E402
@@ -36,13 +36,6 @@ TRAINING = Path(__file__).parents[1] / "training"
 CLIPS = [("dronecrowd-like", "dronecrowd-like", 950), ("dronecrowd-like", "dronecrowd-like", 951),
          ("upcount-like", "upcount-like", 952), ("upcount-like", "upcount-like", 953),
          ("50 m", str(TRAINING / "dronecrowd-50m.yaml"), 954), ("140 m", str(TRAINING / "dronecrowd-140m.yaml"), 955)]
-
-
-def _drop_near_hidden(xy: np.ndarray, conf: np.ndarray, hidden: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if len(hidden) and len(xy):
-        keep = ((xy[:, None, :] - hidden[None, :, :]) ** 2).sum(axis=2).min(axis=1) > HIDDEN_RADIUS**2
-        return xy[keep], conf[keep]
-    return xy, conf
 
 
 def _band(alt: float) -> str:
@@ -75,7 +68,7 @@ def main() -> None:
                 px_per_m = config.camera.intrinsics.fx / alt
                 groups = [label] + ([f"upcount-like {_band(alt)}"] if moving else [])
                 for name, (xy, conf) in (("DOT-lite", (found[:, :2], found[:, 2])), ("DoG", dog_peaks(rgb, px_per_m))):
-                    xy, conf = _drop_near_hidden(xy, conf, hidden)
+                    xy, conf = drop_near_hidden(xy, conf, hidden)
                     key = seed * 10000 + f
                     keep = (gt_frame == f) & visible
                     for group in groups:

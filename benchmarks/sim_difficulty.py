@@ -75,6 +75,14 @@ def dog_peaks(rgb: np.ndarray, px_per_m: float) -> tuple[np.ndarray, np.ndarray]
     return np.column_stack([cols + 0.5, rows + 0.5]), response[rows, cols]
 
 
+def drop_near_hidden(xy: np.ndarray, conf: np.ndarray, hidden: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The detections farther than ``HIDDEN_RADIUS`` from every hidden person (neither hit nor miss)."""
+    if len(hidden) and len(xy):
+        keep = ((xy[:, None, :] - hidden[None, :, :]) ** 2).sum(axis=2).min(axis=1) > HIDDEN_RADIUS**2
+        return xy[keep], conf[keep]
+    return xy, conf
+
+
 def read_gt(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """MOT ground truth: frame (N,), person points (N, 2) and visible (N,) bool."""
     rows = np.loadtxt(path, delimiter=",", ndmin=2)
@@ -90,12 +98,7 @@ def evaluate(config: SimConfig, seed: int, out_dir: Path, knob: str, setting: st
     gt_frame, gt_xy, visible = read_gt(folder / "gt" / "gt.txt")
     det_frame, det_xy, det_conf = [], [], []
     for f, rgb in enumerate(read_frames(folder / f"{config.name}.mp4"), start=1):
-        xy, conf = dog_peaks(rgb, px_per_m)
-        hidden = gt_xy[(gt_frame == f) & ~visible]
-        if len(hidden) and len(xy):
-            d2 = ((xy[:, None, :] - hidden[None, :, :]) ** 2).sum(axis=2)
-            keep = d2.min(axis=1) > HIDDEN_RADIUS**2
-            xy, conf = xy[keep], conf[keep]
+        xy, conf = drop_near_hidden(*dog_peaks(rgb, px_per_m), gt_xy[(gt_frame == f) & ~visible])
         det_frame.append(np.full(len(xy), f))
         det_xy.append(xy)
         det_conf.append(conf)
