@@ -7,8 +7,9 @@ track on. The working resolution is half the frame (a pixel-unshuffle front), li
 mask = image / 2, so one feature pixel is two frame pixels for the filters too; frame sides must
 be multiples of 32 (the working resolution of 16).
 
-For inference, ``fuse_for_inference`` folds every batch norm into its convolution and the model
-runs channels-last (about 1.3-1.7x faster on this CPU, spec A11).
+For inference, ``fuse_for_inference`` folds every batch norm into its convolution, makes each
+convolution + ReLU one oneDNN call, and runs channels-last (about 1.3-1.7x faster on this CPU,
+spec A11); ``fold_input_normalisation`` then lets the network take raw uint8 BGR frames.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ class DotLite(nn.Module):
     def __init__(self, config: DotLiteConfig = DotLiteConfig()) -> None:
         super().__init__()
         self.config = config
+        self.space_to_depth = nn.PixelUnshuffle(2)  # Pixel Distill's front; folded away for inference
         self.stem = _conv_bn_relu(12, config.stem)
         widths = (config.stem, *config.encoder)
         self.down = nn.ModuleList(nn.Sequential(_conv_bn_relu(a, b, 2), _conv_bn_relu(b, b))
@@ -67,7 +69,7 @@ class DotLite(nn.Module):
             nn.init.constant_(head.bias, -4.0)
 
     def forward(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
-        x = self.stem(F.pixel_unshuffle(x, 2))
+        x = self.stem(self.space_to_depth(x))
         skips = [x]
         for block in self.down:
             x = block(x)
@@ -86,52 +88,98 @@ class DotLite(nn.Module):
 
 
 def fuse_for_inference(model: DotLite) -> DotLite:
-    """The model with batch norms folded into the convolutions, in eval mode and channels-last."""
+    """The model for inference: eval mode, channels-last, every batch norm folded into its
+    convolution and every convolution + ReLU one call (``_Conv2dReLU``)."""
     model = model.eval()
     for seq in model.modules():
         if isinstance(seq, nn.Sequential) and len(seq) == 3 and isinstance(seq[1], nn.BatchNorm2d):
             conv, bn = seq[0], seq[1]
-            fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding,
-                              bias=True)
+            fused = _Conv2dReLU(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding)
             scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
             with torch.no_grad():
                 fused.weight.copy_(conv.weight * scale[:, None, None, None])
                 fused.bias.copy_(bn.bias - bn.running_mean * scale)
-            seq[0], seq[1] = fused, nn.Identity()
+            seq[0], seq[1], seq[2] = fused, nn.Identity(), nn.Identity()
     return model.to(memory_format=torch.channels_last)
 
 
+def _onednn_conv_pointwise() -> object | None:
+    """oneDNN's convolution with a fused element-wise op (what ``torch.compile`` emits on CPU), or
+    None where this torch build lacks it."""
+    try:
+        return torch.ops.mkldnn._convolution_pointwise.default if torch.backends.mkldnn.is_available() else None
+    except (AttributeError, RuntimeError):
+        return None
+
+
+_CONV_POINTWISE = _onednn_conv_pointwise()
+
+
+class _Conv2dReLU(nn.Conv2d):
+    """A convolution followed by ReLU. Without gradients on a CPU it is one oneDNN call whose
+    output is written once (a separate in-place ReLU was 5 % of a DOT-lite frame); the same
+    numbers as ``relu(conv2d(x))``."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if _CONV_POINTWISE is not None and x.device.type == "cpu" and x.dtype == torch.float32 \
+                and not torch.is_grad_enabled():
+            return _CONV_POINTWISE(x, self.weight, self.bias, list(self.padding), list(self.stride),  # type: ignore[operator]
+                                   list(self.dilation), self.groups, "relu", [], "")
+        return F.relu(F.conv2d(x, self.weight, self.bias, self.stride, self.padding, self.dilation, self.groups))
+
+
 def fold_input_normalisation(model: DotLite, mean: np.ndarray, std: np.ndarray) -> DotLite:
-    """The (fused) model taking raw BGR values 0-255 instead of normalised RGB: the per-channel
-    ``(x / 255 - mean) / std`` and the colour order are folded into the first convolution, which
-    saves a pass over the frame in numpy (a fifth of the time of a 960 x 544 frame)."""
+    """The (fused) model taking raw BGR values 0-255 (any real dtype, uint8 included) instead of
+    normalised RGB.
+
+    The per-channel ``(x / 255 - mean) / std``, the colour order and the pixel-unshuffle are folded
+    into the first convolution: a 3 x 3 convolution over the 12 unshuffled channels is a 6 x 6
+    convolution of stride 2 over the 3 colours of the frame (unshuffled channel ``colour * 4 + 2i + j``
+    at half-resolution ``(Y, X)`` is frame pixel ``(2Y + i, 2X + j)``). That drops a normalising pass
+    and the unshuffle's copy, whose 3-value inner runs made it the slowest step of a 960 x 544
+    frame; the fold alone is about a quarter of the frame time on this CPU.
+    """
     conv = model.stem[0]
     colour = np.arange(12) // 4  # pixel_unshuffle: channel = colour * 4 + phase, colour in RGB order
     scale = torch.tensor(1.0 / (255.0 * std[colour]), dtype=conv.weight.dtype)
     shift = torch.tensor(-mean[colour] / std[colour], dtype=conv.weight.dtype)
     bgr_to_rgb = torch.tensor((2 - colour) * 4 + np.arange(12) % 4)  # input channel k of a BGR frame
     with torch.no_grad():
-        weight = conv.weight * scale[None, :, None, None]
+        weight = (conv.weight * scale[None, :, None, None])[:, bgr_to_rgb]  # the permutation swaps B and R
         bias = (conv.bias if conv.bias is not None else torch.zeros(conv.out_channels)) + \
             (conv.weight * shift[None, :, None, None]).sum(dim=(1, 2, 3))
-        folded = nn.Conv2d(12, conv.out_channels, conv.kernel_size, conv.stride, 0, bias=True)
-        folded.weight.copy_(weight[:, bgr_to_rgb])  # the permutation swaps the B and R blocks: its own inverse
-        folded.bias.copy_(bias)
-    fill = torch.tensor(255.0 * mean[colour][bgr_to_rgb], dtype=conv.weight.dtype)  # raw value of a normalised 0
-    model.stem[0] = _PadWith(folded, fill, conv.padding[0])
+        # (o, colour * 4 + 2i + j, ky, kx) -> (o, colour, 2ky + i, 2kx + j)
+        c_out, k = conv.out_channels, conv.kernel_size[0]
+        weight6 = weight.view(c_out, 3, 2, 2, k, k).permute(0, 1, 4, 2, 5, 3).reshape(c_out, 3, 2 * k, 2 * k)
+        fill = 255.0 * mean[::-1]  # raw BGR value of a normalised 0: the normalised zero padding, in raw values
+        stem = _RawStem(weight6, bias, 2 * conv.padding[0], fill)
+    model.space_to_depth = nn.Identity()
+    model.stem[0] = stem
     return model
 
 
-class _PadWith(nn.Module):
-    """A convolution whose zero padding is in the normalised space: the border is padded with the
-    raw values that normalise to 0, so folding the normalisation changes no output pixel."""
+class _RawStem(_Conv2dReLU):
+    """The stride-2 convolution (and its ReLU) over raw BGR frames (see ``fold_input_normalisation``).
 
-    def __init__(self, conv: nn.Conv2d, fill: torch.Tensor, padding: int) -> None:
-        super().__init__()
-        self.conv, self.padding = conv, padding
-        self.register_buffer("fill", fill[None, :, None, None])
+    The border is padded with the raw values that normalise to 0, as the unfolded network pads
+    its normalised input with zeros, so folding changes no output pixel beyond rounding. The
+    padded frame is built in one float buffer (the dtype conversion is part of the copy).
+    """
+
+    fill: torch.Tensor
+
+    def __init__(self, weight: torch.Tensor, bias: torch.Tensor, padding: int, fill: np.ndarray) -> None:
+        super().__init__(weight.shape[1], weight.shape[0], weight.shape[2], stride=2)
+        with torch.no_grad():
+            self.weight.copy_(weight)
+            self.bias.copy_(bias)  # type: ignore[union-attr]
+        self.pad_width = padding
+        self.register_buffer("fill", torch.tensor(fill.copy(), dtype=weight.dtype))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        p = self.padding
-        padded = F.pad(x - self.fill, (p, p, p, p)) + self.fill
-        return self.conv(padded.contiguous(memory_format=torch.channels_last))  # F.pad drops channels-last
+        p = self.pad_width
+        b, _, h, w = x.shape
+        padded = torch.empty(b, h + 2 * p, w + 2 * p, 3, dtype=self.weight.dtype)  # channels-last memory
+        padded[:, :p], padded[:, -p:], padded[:, :, :p], padded[:, :, -p:] = self.fill, self.fill, self.fill, self.fill
+        padded[:, p:-p, p:-p] = x.permute(0, 2, 3, 1)
+        return super().forward(padded.permute(0, 3, 1, 2))

@@ -5,8 +5,8 @@ localiser``) and the authors' DOT Lightning checkpoints (``checkpoint.py``). A c
 uint8 frame (OpenCV's order, as videos decode) and returns ``(points (N, 3) x, y, confidence in
 frame pixels, features (16, H/2, W/2) float32)``. Frames are padded to the network's multiple of
 32 and the outputs cropped back; frames larger than ``tile`` (4K) are run in overlapping tiles
-whose centres are stitched, so memory stays bounded and the result is the whole frame's up to
-the tiles' borders.
+whose centres are stitched, so memory stays bounded (a 3840 x 2160 frame is two 2304 x 2176
+tiles) and the detections are the whole frame's.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
 from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
@@ -26,18 +26,24 @@ from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
 #: The shipped DOT-lite weights (trained on crowdtrack sim frames; the README has the command).
 SHIPPED_WEIGHTS = Path(__file__).parent / "weights" / "dot-lite.pt"
 
-#: Overlap of neighbouring tiles, frame px (a multiple of 32, beyond the network's reach of a peak).
-TILE_OVERLAP = 64
+#: Overlap of neighbouring tiles, frame px (a multiple of 32): each tile keeps its part more than
+#: this far from its borders. At 192 px the detections of tiled and whole 1080p frames were the
+#: same (at 64 px 3 of 1,268 differed, at 128 px 1; 512 px tiles, dronecrowd-like and
+#: upcount-like frames); the test suite checks it.
+TILE_OVERLAP = 192
 
 
 class Localiser:
     """A DOT-lite (or DOT) network with its pre- and post-processing."""
 
-    def __init__(self, model: nn.Module, threshold: float = PEAK_THRESHOLD, tile: int = 2048,
-                 takes_raw_bgr: bool = False) -> None:
+    def __init__(self, model: nn.Module, threshold: float = PEAK_THRESHOLD, tile: int = 2304,
+                 takes_raw_bgr: bool = False, tile_overlap: int = TILE_OVERLAP) -> None:
+        if tile % 32 or tile_overlap % 32 or tile < 2 * tile_overlap + 64:
+            raise ConfigError("tile", f"tiles of {tile} px with {tile_overlap} px overlap: both must be multiples "
+                                      "of 32 and a tile at least twice the overlap + 64")
         self.model = model.eval()
         self.threshold = threshold
-        self.tile = tile
+        self.tile, self.tile_overlap = tile, tile_overlap
         self.takes_raw_bgr = takes_raw_bgr  # the normalisation is folded into the model (DOT-lite)
 
     @classmethod
@@ -96,8 +102,8 @@ class Localiser:
     def _run(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Logits (H/2, W/2) and features (16, H/2, W/2) of a BGR image whose sides are multiples of 32."""
         with torch.inference_mode():
-            if self.takes_raw_bgr:  # an (H, W, 3) array seen as NCHW is already channels-last
-                x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None].float()
+            if self.takes_raw_bgr:  # the uint8 (H, W, 3) array seen as NCHW; the stem converts it as it pads
+                x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None]
             else:
                 x = normalise(np.ascontiguousarray(bgr[..., ::-1]))[None].contiguous(memory_format=torch.channels_last)
             logits, feats = self.model(x)
@@ -115,17 +121,18 @@ class Localiser:
         if self.down_scale != 2:
             raise InputError("frame", "tiling is for DOT-lite and the DroneCrowd DOT (2 frame px per output px)")
         h, w = bgr.shape[:2]
-        size, step = self.tile, self.tile - 2 * TILE_OVERLAP
+        size, overlap = self.tile, self.tile_overlap
+        step = size - 2 * overlap
         H, W = h + (-h % 32), w + (-w % 32)  # noqa: N806 (padded sizes)
         padded = np.pad(bgr, ((0, H - h), (0, W - w), (0, 0)), mode="reflect")
         logit = np.zeros((H // 2, W // 2), np.float32)
         feats = np.zeros((16, H // 2, W // 2), np.float32)
-        for y0 in range(0, max(H - 2 * TILE_OVERLAP, 1), step):  # a loop over a few tiles
-            for x0 in range(0, max(W - 2 * TILE_OVERLAP, 1), step):
+        for y0 in range(0, max(H - 2 * overlap, 1), step):  # a loop over a few tiles
+            for x0 in range(0, max(W - 2 * overlap, 1), step):
                 ty, tx = min(y0, max(H - size, 0)), min(x0, max(W - size, 0))
                 tile_logit, tile_feats = self._run(padded[ty:ty + size, tx:tx + size])
-                keep_y0 = 0 if y0 == 0 else TILE_OVERLAP
-                keep_x0 = 0 if x0 == 0 else TILE_OVERLAP
+                keep_y0 = 0 if y0 == 0 else overlap
+                keep_x0 = 0 if x0 == 0 else overlap
                 ys, xs = slice((ty + keep_y0) // 2, (ty + size) // 2), slice((tx + keep_x0) // 2, (tx + size) // 2)
                 logit[ys, xs] = tile_logit[keep_y0 // 2:, keep_x0 // 2:]
                 feats[:, ys, xs] = tile_feats[:, keep_y0 // 2:, keep_x0 // 2:]

@@ -55,6 +55,27 @@ def peak_mask(prob: torch.Tensor, threshold: float) -> torch.Tensor:
     return (prob == F.max_pool2d(prob, 3, stride=1, padding=1)) & (prob > threshold)
 
 
+def peak_pixels(prob: torch.Tensor, threshold: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The pixels of ``peak_mask`` as (batch, row, col) index tensors in row-major order, found sparsely.
+
+    Only pixels above the threshold (a few per person) are compared with their eight neighbours,
+    so a frame costs a pass for the threshold instead of a dense max-pool (7 ms of a 960 x 544
+    frame on this CPU, against well under 1 ms). The same pixels as ``peak_mask``: a pixel equals
+    its 3 x 3 max-pool exactly when no neighbour is larger, and outside the map nothing is.
+    """
+    b, _, r, c = torch.nonzero(prob > threshold, as_tuple=True)
+    if len(b) == 0:
+        return b, r, c
+    padded = F.pad(prob[:, 0], (1, 1, 1, 1), value=-1.0)  # probabilities are >= 0: the border never wins
+    centre = prob[b, 0, r, c]
+    is_peak = torch.ones_like(centre, dtype=torch.bool)
+    for dy in (0, 1, 2):  # eight vectorised comparisons over all candidates
+        for dx in (0, 1, 2):
+            if (dy, dx) != (1, 1):
+                is_peak &= centre >= padded[b, r + dy, c + dx]
+    return b[is_peak], r[is_peak], c[is_peak]
+
+
 def peaks(logits: torch.Tensor, frame_size: tuple[int, int], threshold: float = PEAK_THRESHOLD
           ) -> list[np.ndarray]:
     """Points of every image of a batch of head-0 logits (B, 1, H, W): a list of (N, 3) x, y, conf.
@@ -64,13 +85,10 @@ def peaks(logits: torch.Tensor, frame_size: tuple[int, int], threshold: float = 
     [[4.0, 2.0, 0.881]]
     """
     prob = torch.sigmoid(logits.float())
-    keep = peak_mask(prob, threshold)
+    batch, rows, cols = peak_pixels(prob, threshold)
+    conf = prob[batch, 0, rows, cols]
     fw, fh = frame_size
     h, w = logits.shape[-2:]
-    out = []
-    for b in range(logits.shape[0]):  # a loop over the images of a batch, not over people
-        rows, cols = torch.nonzero(keep[b, 0], as_tuple=True)
-        conf = prob[b, 0, rows, cols]
-        out.append(np.stack([cols.numpy() * (fw / w), rows.numpy() * (fh / h), conf.numpy()], axis=1)
-                   .astype(np.float64) if len(rows) else np.zeros((0, 3)))
-    return out
+    points = torch.stack([cols.double() * (fw / w), rows.double() * (fh / h), conf.double()], dim=1).numpy() \
+        if len(rows) else np.zeros((0, 3))
+    return np.split(points, np.searchsorted(batch.numpy(), np.arange(1, logits.shape[0])))

@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.localise.dot_lite import DotLite, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.losses import _greedy, focal_loss
-from crowdtrack.localise.postprocess import heatmap_target, peaks
+from crowdtrack.localise.postprocess import heatmap_target, peak_mask, peak_pixels, peaks
 from crowdtrack.localise.train import RGB_MEAN, RGB_STD, LabelledFrames, TrainConfig, normalise, train
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
@@ -66,8 +68,10 @@ def test_dot_lite_outputs_and_folded_batch_norm() -> None:
     with torch.inference_mode():
         want = fused(normalise(bgr[..., ::-1].copy())[None].contiguous(memory_format=torch.channels_last))
         got = folded(torch.from_numpy(bgr).permute(2, 0, 1)[None].float())
+        got_uint8 = folded(torch.from_numpy(bgr).permute(2, 0, 1)[None])  # as the Localiser passes frames
     torch.testing.assert_close(got[1], want[1], atol=1e-4, rtol=1e-4)
     torch.testing.assert_close(got[0][0], want[0][0], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(got_uint8[0][0], got[0][0], atol=0, rtol=0)
 
 
 def test_focal_loss_and_greedy_matching() -> None:
@@ -134,9 +138,11 @@ def test_localiser_pads_tiles_and_refuses_bad_input(tmp_path: Path) -> None:
     points, feats = loc(frame)
     assert feats.shape == (16, 100, 165) and feats.dtype == np.float32
     assert ((points[:, 0] < 330) & (points[:, 1] < 200)).all() and len(points) > 0
-    tiled = Localiser(loc.model, threshold=0.0, tile=192)
+    tiled = Localiser(loc.model, threshold=0.0, tile=192, tile_overlap=64)
     t_points, t_feats = tiled(frame)
     assert t_feats.shape == feats.shape and np.abs(t_feats).sum(axis=0).min() > 0  # every pixel covered
+    with pytest.raises(ConfigError, match="overlap"):
+        Localiser(loc.model, tile=320, tile_overlap=192)
     with pytest.raises(InputError, match="uint8"):
         loc(frame.astype(np.float32))
     with pytest.raises(InputError, match="no such weights"):
@@ -196,3 +202,14 @@ def test_training_resumes_exactly(tmp_path: Path) -> None:
     whole = torch.load(tmp_path / "whole" / "last.pt", weights_only=True)["model"]
     resumed = torch.load(tmp_path / "half" / "last.pt", weights_only=True)["model"]
     assert all(torch.equal(whole[k], resumed[k]) for k in whole)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 3), st.integers(1, 12), st.integers(1, 12))
+def test_sparse_peaks_are_the_dense_max_pool_peaks(seed: int, batch: int, h: int, w: int) -> None:
+    rng = np.random.default_rng(seed)
+    prob = torch.from_numpy(rng.choice([0.0, 0.1, 0.2, 0.3, 0.5, 0.9, 1.0], size=(batch, 1, h, w))
+                            .astype(np.float32))  # few levels: plateaus and ties at the threshold
+    want = torch.nonzero(peak_mask(prob, 0.2)[:, 0], as_tuple=True)
+    got = peak_pixels(prob, 0.2)
+    assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))

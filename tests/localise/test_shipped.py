@@ -15,17 +15,23 @@ from crowdtrack.sim.render import Appearance, Renderer
 STORED = Path(__file__).parents[1] / "fixtures" / "localise" / "tiny_seed7_frame5.txt"
 
 
-def tiny_frame_bgr() -> np.ndarray:
-    """Frame 5 of the tiny preset with seed 7, as rendered (before any video codec), BGR."""
-    config, base = load_preset("tiny")
-    flight, crowd, scene = plan(config, 7, base)
-    renderer = Renderer(scene, config.camera.intrinsics, config.look, config.imaging, seed=7)
-    looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(7))
-    here = crowd.present[5]
-    ids = crowd.ids[5][here]
-    image, _, _, _ = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
-                                  Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), 5, flight.pose(4))
+def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> np.ndarray:
+    """A frame of a preset, as rendered (before any video codec), BGR."""
+    config, base = load_preset(preset)
+    flight, crowd, scene = plan(config, seed, base)
+    renderer = Renderer(scene, config.camera.intrinsics, config.look, config.imaging, seed=seed)
+    looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(seed))
+    here = crowd.present[frame]
+    ids = crowd.ids[frame][here]
+    look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
+    image, _, _, _ = renderer.render(flight.pose(frame), crowd.xy[frame][here], crowd.heading[frame][here],
+                                  crowd.moving[frame][here], look, frame, flight.pose(frame - 1))
     return np.ascontiguousarray(image[..., ::-1])
+
+
+def tiny_frame_bgr() -> np.ndarray:
+    """Frame 5 of the tiny preset with seed 7."""
+    return rendered_frame_bgr("tiny", 7, 5)
 
 
 @pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
@@ -35,6 +41,21 @@ def test_shipped_weights_reproduce_the_stored_detections() -> None:
     assert feats.shape == (16, 90, 160)
     np.testing.assert_array_equal(found[:, :2], stored[:, :2])
     np.testing.assert_allclose(found[:, 2], stored[:, 2], atol=1e-4)
+
+
+
+@pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
+def test_tiles_give_the_whole_frames_detections() -> None:
+    """A 1080p frame in 512 px tiles (eight seams) finds what the whole frame finds."""
+    frame = rendered_frame_bgr("dronecrowd-like", 31, 3)
+    whole = Localiser.from_checkpoint()
+    tiled = Localiser(whole.model, tile=512, takes_raw_bgr=True)
+    w_points, w_feats = whole(frame)
+    t_points, t_feats = tiled(frame)
+    assert len(w_points) > 100
+    np.testing.assert_array_equal(t_points[:, :2], w_points[:, :2])
+    np.testing.assert_allclose(t_points[:, 2], w_points[:, 2], atol=1e-4)
+    np.testing.assert_allclose(t_feats, w_feats, atol=1e-3 * float(w_feats.max()))
 
 
 if __name__ == "__main__":  # writes the stored detections (after training new shipped weights)
