@@ -34,6 +34,8 @@ from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
 
 DATASETS = {"dronecrowd": ("dronecrowd", "dronecrowd"), "upcount-track": ("upcount", None)}
+#: Image sizes (``../shared/data/README.md``; the seqinfo files there do not hold them).
+FRAME_SIZE = {"dronecrowd": (1920, 1080), "upcount-track": (3840, 2160)}
 #: UP-COUNT-TRACK's per-frame altitude is not in ../shared/data; its flights span 29-100 m.
 UPCOUNT_ALTITUDE_M = 60.0
 
@@ -72,36 +74,39 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
     return MotTable.from_points(a[:, 0].astype(np.int64), a[:, 1].astype(np.int64), a[:, 2:4], a[:, 4])
 
 
-def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[tuple[str, MotTable, int, np.ndarray]]:
-    """(name, ground truth, frames, per-frame altitude) of the real sequences in ``../shared/data``."""
+Sequence = tuple[str, MotTable, int, np.ndarray, tuple[int, int]]
+
+
+def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[Sequence]:
+    """(name, ground truth, frames, per-frame altitude, image size) of the real sequences in ``../shared/data``."""
     _, altitude_spec = DATASETS[dataset]
     root = data / dataset
     for name in list_gt_sequences(root)[:n_seq]:
         seq = read_gt_sequence(root, name)
         n = seq.info.length
         alt = sequence_altitude(name, altitude_spec, n) if altitude_spec else np.full(n, UPCOUNT_ALTITUDE_M)
-        yield name, seq.table, n, alt
+        yield name, seq.table, n, alt, FRAME_SIZE[dataset]
 
 
-def synthetic_sequences(sim_preset: str, count: int) -> Iterator[tuple[str, MotTable, int, np.ndarray]]:
+def synthetic_sequences(sim_preset: str, count: int, first_seed: int = 1000) -> Iterator[Sequence]:
     """Sequences no tracker setting was chosen on: ``crowdtrack sim`` crowds (seeds 1000, 1001, ...),
     their ground truth projected through the simulated flight, with its true per-frame altitude."""
     from crowdtrack.sim.clip import ground_truth
     from crowdtrack.sim.config import load_preset
 
     config, base = load_preset(sim_preset)
-    for k in range(count):
-        table, flight = ground_truth(config, 1000 + k, base)
-        yield f"{sim_preset}-{1000 + k}", table, config.frames, flight.alt_m
+    for seed in range(first_seed, first_seed + count):
+        table, flight = ground_truth(config, seed, base)
+        yield f"{sim_preset}-{seed}", table, config.frames, flight.alt_m, (config.camera.width, config.camera.height)
 
 
-def replay(label: str, sequences: Iterator[tuple[str, MotTable, int, np.ndarray]], presets: list[str],
+def replay(label: str, sequences: Iterator[Sequence], presets: list[str],
            noise_name: str, seed: int = 0) -> None:
     rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
     loc, frames, offset, names = [], 0, 0, []
-    for name, truth, n, alt in sequences:
+    for name, truth, n, alt, size in sequences:
         names.append(name)
         det = simulate_detections(truth, n, noise_preset(noise_name), rng)
         kept = truth.annotated()
@@ -115,7 +120,7 @@ def replay(label: str, sequences: Iterator[tuple[str, MotTable, int, np.ndarray]
             elif p == "norfair":
                 tracks = norfair_tracks(det, n, alt)
             else:
-                tracks = _tracks(track_sequence(det, n, preset(p), alt))
+                tracks = _tracks(track_sequence(det, n, preset(p), alt, frame_size=size))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, truth, tracks, n))
     if not names:
@@ -169,18 +174,22 @@ def main() -> None:
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
     parser.add_argument("--synthetic", type=int, default=0,
                         help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")
+    parser.add_argument("--synthetic-seed", type=int, default=1000, help="seed of the first synthetic sequence")
+    parser.add_argument("--skip-real", action="store_true", help="only the synthetic sequences")
     args = parser.parse_args()
     presets = args.presets.split(",")
     for p in presets:
         if p not in ("gog", "norfair"):
             preset(p)
-    for dataset, (noise, _) in DATASETS.items():
+    for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
         replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
                args.noise_seed)
     for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
         if args.synthetic:
-            replay(f"crowdtrack sim {sim_preset} (unseen)", synthetic_sequences(sim_preset, args.synthetic), presets,
-                   args.noise or noise, args.noise_seed)
+            last = args.synthetic_seed + args.synthetic - 1
+            replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
+                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, args.noise or noise,
+                   args.noise_seed)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in ("gog", "norfair")])
 

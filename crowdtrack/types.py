@@ -105,6 +105,8 @@ class FrameContext:
         warp: (2, 3) affine map from the previous frame's image to this one (camera motion).
         image: the frame itself (H, W, 3) uint8, for the crop classifier and correlation filters.
         features: the localiser's (C, h, w) feature map, for the correlation filters.
+        frame_size: (width, height) of the image, px, when known: tracks that coast out of it have
+            left the view.
     """
 
     index: int
@@ -114,6 +116,7 @@ class FrameContext:
     warp: np.ndarray | None = None
     image: np.ndarray | None = None
     features: np.ndarray | None = None
+    frame_size: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         _check("points", self.points, (None, 2), np.floating)
@@ -124,6 +127,9 @@ class FrameContext:
             raise ValueError(f"frame {self.index}: altitude must be a positive number of metres, got {self.altitude_m}")
         if self.warp is not None:
             _check("warp", self.warp, (2, 3), np.floating)
+        if self.frame_size is not None and not (len(self.frame_size) == 2 and min(self.frame_size) > 0):
+            raise ValueError(f"frame {self.index}: frame_size must be a positive (width, height), "
+                             f"got {self.frame_size}")
 
     @classmethod
     def of(cls, index: int, points: np.ndarray, scores: np.ndarray | None = None, **extra: object) -> FrameContext:

@@ -241,8 +241,12 @@ def track_dets_command(
     altitude: Annotated[str | None, typer.Option(
         help="Flight altitude: 'dronecrowd' (the emulated one), metres, or a folder of <seq>.txt per-frame files.")
     ] = None,
-    gt: Annotated[Path | None, typer.Option(help="Ground-truth folder, for the sequence lengths.")] = None,
+    gt: Annotated[Path | None, typer.Option(help="Ground-truth folder, for the sequence lengths (and image sizes).")
+                  ] = None,
     method: Annotated[str, typer.Option(help="online (the point tracker) or gog (the offline baseline).")] = "online",
+    frame_size: Annotated[str | None, typer.Option(
+        help="Image size WIDTHxHEIGHT, e.g. 1920x1080 (default: imWidth/imHeight of --gt's seqinfo.ini, if there).")
+    ] = None,
 ) -> None:
     """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
     from rich.progress import Progress
@@ -256,19 +260,32 @@ def track_dets_command(
         if method not in ("online", "gog"):
             raise ConfigError("method", f"unknown method {method!r}; choose online or gog")
         config = tracker_preset(preset) if method == "online" else GOGConfig()
-        lengths = None
+        lengths, sizes = None, None
         if gt is not None:
-            lengths = {n: read_seqinfo(gt / n / "seqinfo.ini", n).length for n in list_gt_sequences(gt)}
+            infos = [read_seqinfo(gt / n / "seqinfo.ini", n) for n in list_gt_sequences(gt)]
+            lengths = {i.name: i.length for i in infos}
+            sizes = {i.name: (i.width, i.height) for i in infos if i.width and i.height}
+        if frame_size is not None:
+            sizes = _frame_size(frame_size)
         with Progress(transient=True) as bar:
             task = bar.add_task("tracking", total=None)
 
             def progress(name: str, frame: int, frames: int) -> None:
                 bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
 
-            written = track_folder(dets, out, config, altitude=altitude, num_frames=lengths, progress=progress)
+            written = track_folder(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
+                                   progress=progress)
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"wrote {len(written)} track files to {out}")
+
+
+def _frame_size(text: str) -> tuple[int, int]:
+    """``1920x1080`` -> (1920, 1080)."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() and int(p) > 0 for p in parts):
+        raise ConfigError("--frame-size", f"expected WIDTHxHEIGHT in pixels like 1920x1080, got {text!r}")
+    return int(parts[0]), int(parts[1])
 
 
 def main() -> None:

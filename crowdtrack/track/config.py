@@ -23,6 +23,12 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   starts within the gate plus 0.5 px per frame of the gap from where that one was last seen
   (``relink_frames``), so a person lost and found again is counted once and keeps their id
   (measured on all sequences of both datasets: fewer ID switches and a better count on both).
+  Then (chosen on all replay sequences and the six unseen simulated ones of each kind, checked on
+  sequences and noise draws not used for it): unmatched tracks leaving the image are deleted,
+  the scene's motion is estimated from the matched tracks and carries what was not measured
+  (``scene_flow``), and tracks coast and are shown for up to 90 unmatched frames (the paper's
+  ``max_age`` is 60): under the paper's CLEAR protocol a person whose track stays in the output
+  keeps its id, which halved the ID switches.
 """
 
 from __future__ import annotations
@@ -64,6 +70,12 @@ class TrackerConfig:
         relink_frames: a newly confirmed track takes the id of a confirmed track lost up to this many
             frames before it was born, when it starts near where that one was last seen (0: off).
         relink_speed_px: ... within the gate plus this many px per frame of the gap.
+        drop_outside: delete an unmatched track whose prediction has left the image (when the frame
+            size is known): it has left the view, and shown while coasting it is a false positive.
+        scene_flow: fit the scene's image motion (an affine field of position) to the velocities of
+            the tracks matched in each frame, and move with it what was not measured: unmatched
+            tracks' velocities relax towards it, and the points relinking compares ride with it.
+        coast_velocity_decay: ... by this factor per unmatched frame (1: they keep their own velocity).
         kalman: the filter's noise levels.
     """
 
@@ -83,6 +95,9 @@ class TrackerConfig:
     adaptive_gate_sigmas: float = 0.0
     relink_frames: int = 0
     relink_speed_px: float = 1.0
+    drop_outside: bool = False
+    scene_flow: bool = False
+    coast_velocity_decay: float = 1.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
@@ -90,7 +105,7 @@ class TrackerConfig:
         require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
                        "adaptive_gate_sigmas", "relink_frames", "relink_speed_px"), lambda v: v >= 0, ">= 0")
-        require(self, ("low_score",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        require(self, ("low_score", "coast_velocity_decay"), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
 
@@ -100,9 +115,10 @@ PRESETS: dict[str, TrackerConfig] = {
     "paper-alt": TrackerConfig(altitude_gating=True),
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
-    "crowdtrack": TrackerConfig(altitude_gating=True, tentative_max_age=3, output_coasting=30,
+    "crowdtrack": TrackerConfig(altitude_gating=True, max_age=90, tentative_max_age=3, output_coasting=90,
                                 coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
-                                relink_frames=120, relink_speed_px=0.5),
+                                relink_frames=120, relink_speed_px=0.5, drop_outside=True, scene_flow=True,
+                                coast_velocity_decay=0.97),
 }
 
 

@@ -16,22 +16,24 @@ from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable, TrackedPoints
 
 
-def iter_frames(det: MotTable, num_frames: int, altitude_m: np.ndarray | None = None) -> Iterator[FrameContext]:
+def iter_frames(det: MotTable, num_frames: int, altitude_m: np.ndarray | None = None,
+                frame_size: tuple[int, int] | None = None) -> Iterator[FrameContext]:
     """Every frame 1 .. num_frames (empty ones too: tracks age in them) as a tracker input."""
     bounds = np.searchsorted(det.frame, np.arange(1, num_frames + 2))
     xy, conf = det.xy, det.conf
     for f in range(1, num_frames + 1):
         lo, hi = bounds[f - 1], bounds[f]
         alt = None if altitude_m is None else float(altitude_m[f - 1])
-        yield FrameContext(f, xy[lo:hi], conf[lo:hi], altitude_m=alt)
+        yield FrameContext(f, xy[lo:hi], conf[lo:hi], altitude_m=alt, frame_size=frame_size)
 
 
 def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitude_m: np.ndarray | None = None,
-                   sink: Callable[[TrackedPoints], None] | None = None) -> list[TrackedPoints]:
+                   sink: Callable[[TrackedPoints], None] | None = None,
+                   frame_size: tuple[int, int] | None = None) -> list[TrackedPoints]:
     """Track one sequence; every frame's output also goes to ``sink`` as soon as it exists."""
     tracker = Tracker(config)
     out = []
-    for ctx in iter_frames(det, num_frames, altitude_m):
+    for ctx in iter_frames(det, num_frames, altitude_m, frame_size):
         result = tracker.step(ctx)
         out.append(result)
         if sink is not None:
@@ -100,6 +102,7 @@ def _positive(value: float, spec: str) -> float:
 
 def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
                  altitude: str | None = None, num_frames: dict[str, int] | None = None,
+                 frame_size: tuple[int, int] | dict[str, tuple[int, int]] | None = None,
                  progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
     """Track every ``<seq>.txt`` of a detection folder into ``out_dir/<seq>.txt``.
 
@@ -107,6 +110,8 @@ def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig
         config: the online tracker's configuration, or GOG's for the offline baseline (which
             writes each sequence once it is solved, and ignores the altitude).
         num_frames: sequence lengths (default: each file's last frame).
+        frame_size: (width, height) of the images, one for all sequences or per sequence (tracks
+            coasting out of the image are then dropped, with ``drop_outside``).
         progress: called with (sequence, frame, frames) after every frame.
     """
     det_dir, out_dir = Path(det_dir), Path(out_dir)
@@ -140,6 +145,7 @@ def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig
                 if progress is not None:
                     progress(name, points.frame, n)
 
-            track_sequence(det, n, config, alt, sink)
+            size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
+            track_sequence(det, n, config, alt, sink, frame_size=size)
         written.append(target)
     return written

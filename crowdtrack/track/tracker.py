@@ -30,6 +30,8 @@ _N_FLOAT = 14
 # unmatched frames since the last match, frame of birth, frame of the last match.
 _ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
 _N_INT = 6
+#: The scene-flow fit needs this many matched tracks.
+_MIN_FLOW_TRACKS = 10
 
 
 class Tracker:
@@ -87,7 +89,7 @@ class Tracker:
         track_det = self._associate(frame)
         self._update(frame, track_det)
         self._confirm(frame)
-        self._delete(frame.index)
+        self._delete(frame)
         self._birth(frame, track_det)
         self.seen_detections = self.seen_detections or len(frame.points) > 0
         return self._output(frame)
@@ -147,10 +149,13 @@ class Tracker:
             det = track_det.take(matched)
             rows, z = self._f.take(matched, axis=0), frame.points.take(det, axis=0)
             self._track_innovation(z - rows[:, _PRED])
-            rows[:, _MEAN], rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
+            mean, rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
+            rows[:, _MEAN] = mean
             rows[:, _SCORE] = frame.scores.take(det)
             rows[:, _LAST] = rows[:, 0:2]
             self._f[matched] = rows
+            if self.config.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
+                self._follow_scene(mean, hit)
         counts, h = self._i, hit.view(np.int8)
         counts[:, _HITS] += h
         counts[:, _STREAK] += 1
@@ -158,6 +163,41 @@ class Tracker:
         counts[:, _MISSES] += 1
         counts[matched, _MISSES] = 0
         counts[matched, _LAST_HIT] = frame.index
+
+    def _follow_scene(self, measured: np.ndarray, hit: np.ndarray) -> None:
+        """Move what was not measured in this frame with the scene.
+
+        The scene's image motion is an affine field of position fitted by least squares to the
+        velocities of the tracks just matched (``measured``, their updated states: camera pan,
+        turn and climb; people walking in all directions average out, a procession adds its
+        common flow). Unmatched tracks' velocities relax towards the field at their position by
+        ``coast_velocity_decay`` per frame, so a person lost for a while is predicted to move with
+        the scene instead of extrapolating a noisy velocity for many frames, and the points
+        relinking compares (last-seen positions of lost and coasting tracks, birth points) ride
+        with the scene, so a moving camera does not carry them away from their people.
+        """
+        centre, velocity = measured[:, 0:2].mean(axis=0), measured[:, 2:4]
+        offset = measured[:, 0:2] - centre
+        (sxx, sxy), (_, syy) = (offset.T @ offset).tolist()
+        det = sxx * syy - sxy * sxy
+        if det <= 1e-9 * sxx * syy:  # the tracks lie on a line: no field
+            return
+        # Centred positions: the constant term is the mean velocity and the linear part is a 2 x 2 solve.
+        linear = np.array([[syy, -sxy], [-sxy, sxx]]) @ (offset.T @ velocity) / det
+        shift = velocity.mean(axis=0) - centre @ linear
+        f = self._f
+        coast = (~hit).nonzero()[0]
+        if len(coast):
+            rows = f.take(coast, axis=0)
+            here = rows[:, 0:2] @ linear + shift
+            rows[:, 2:4] -= here
+            rows[:, 2:4] *= self.config.coast_velocity_decay
+            rows[:, 2:4] += here
+            rows[:, _LAST] += rows[:, _LAST] @ linear + shift
+            f[coast] = rows
+        f[:, _BIRTH] += f[:, _BIRTH] @ linear + shift
+        if len(self._lost_xy):
+            self._lost_xy = self._lost_xy + (self._lost_xy @ linear + shift)
 
     def _track_innovation(self, innovation: np.ndarray) -> None:
         """Running robust estimate of the per-axis gap between predictions and their detections, px.
@@ -226,13 +266,18 @@ class Tracker:
         self._lost_xy, self._lost_id = self._lost_xy.compress(keep, axis=0), self._lost_id.compress(keep)
         self._lost_frame = self._lost_frame.compress(keep)
 
-    def _delete(self, now: int) -> None:
+    def _delete(self, frame: FrameContext) -> None:
         cfg = self.config
+        now = frame.index
         misses = self._i[:, _MISSES]
         if cfg.tentative_max_age == cfg.max_age:
             keep = misses <= cfg.max_age
         else:
             keep = misses <= np.where(self._i[:, _ID] > 0, cfg.max_age, cfg.tentative_max_age)
+        if cfg.drop_outside and frame.frame_size is not None and len(keep):
+            width, height = frame.frame_size
+            x, y = self._f[:, 0], self._f[:, 1]  # an unmatched track sits at its prediction
+            keep &= (misses == 0) | ((x >= 0) & (x < width) & (y >= 0) & (y < height))
         if cfg.relink_frames > 0:
             if len(self._lost_id):
                 self._forget(now - self._lost_frame <= cfg.relink_frames)

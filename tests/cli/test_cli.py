@@ -76,7 +76,7 @@ def test_detsim_track_eval_pipeline(tmp_path: Path) -> None:
     runner.invoke(app, ["sample", str(gt)])
     assert runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets), "--seed", "1"]).exit_code == 0
     res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--gt", str(gt),
-                              "--altitude", "60", "--preset", "paper-alt"])
+                              "--altitude", "60", "--preset", "paper-alt", "--frame-size", "1920x1080"])
     assert res.exit_code == 0, res.output
     lines = (tracks / "dronecrowd-070.txt").read_text().splitlines()
     assert lines and all(line.split(",")[4:6] == ["20.0", "20.0"] for line in lines)
@@ -102,6 +102,8 @@ def test_track_dets_refuses_bad_altitude_before_writing(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "positive number of metres" in res.output
     res = runner.invoke(app, ["track-dets", "--dets", str(tmp_path / "none"), "--out", str(tracks)])
     assert res.exit_code == 2 and "holds no detection file" in res.output
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tracks), "--frame-size", "1920"])
+    assert res.exit_code == 2 and "WIDTHxHEIGHT" in res.output
 
 
 def test_track_dets_with_gog(tmp_path: Path) -> None:

@@ -196,3 +196,48 @@ def test_relink_and_a_new_person_confirmed_in_the_same_frame() -> None:
     assert sorted(out.id.tolist()) == [1, 2]
     assert tracker.next_id == 3
     assert len(tracker.mean) == 2
+
+
+def test_a_track_coasting_out_of_the_image_is_dropped() -> None:
+    """A person walks off the right edge at 3 px per frame; the detections stop at the edge."""
+    cfg = with_overrides(preset("paper"), min_hits=3, output_coasting=60, drop_outside=True)
+    for size, expect_gone in (((200, 100), True), (None, False)):
+        tracker = Tracker(cfg)
+        for f in range(1, 80):
+            x = 100.0 + 3.0 * f
+            pts = [[x, 50.0]] if x < 200 else []
+            out = tracker.step(FrameContext.of(f, pts, frame_size=size))
+        assert (len(tracker.mean) == 0) == expect_gone  # without the image size it coasts on, out of view
+        assert (len(out) == 0) == expect_gone
+
+
+def _panning_crowd(scene_flow: bool) -> list[int]:
+    """Thirty people standing still; the camera starts panning 3 px per frame at frame 10, while
+    person 0 is missed (frames 10-25). Returns the ids shown at person 0 at the end."""
+    cfg = _relink_config(relink_frames=40, scene_flow=scene_flow, coast_velocity_decay=1.0)
+    grid = np.stack(np.meshgrid(np.arange(6) * 60.0, np.arange(5) * 60.0), -1).reshape(-1, 2) + 200.0
+    tracker = Tracker(cfg)
+    for f in range(1, 36):
+        shift = 3.0 * max(0, f - 9)
+        pts = grid - [shift, 0.0]
+        if 10 <= f <= 25:
+            pts = pts[1:]
+        out = tracker.step(FrameContext.of(f, pts))
+    person0 = grid[0] - [3.0 * (35 - 9), 0.0]
+    return out.id[np.linalg.norm(out.xy - person0, axis=1) < 5].tolist()
+
+
+def test_scene_flow_carries_a_lost_person_with_the_camera() -> None:
+    assert _panning_crowd(scene_flow=True) == [1]  # found where the scene took them: the old id
+    assert _panning_crowd(scene_flow=False) == [31]  # left behind where they were last seen: a new id
+
+
+def test_scene_flow_relaxes_a_coasting_velocity_towards_the_scene() -> None:
+    cfg = with_overrides(preset("paper"), min_hits=2, scene_flow=True, coast_velocity_decay=0.5)
+    grid = np.stack(np.meshgrid(np.arange(4) * 50.0, np.arange(4) * 50.0), -1).reshape(-1, 2) + 100.0
+    tracker = Tracker(cfg)
+    for f in range(1, 30):  # everyone drifts 2 px per frame to the right with the camera
+        tracker.step(FrameContext.of(f, grid + [2.0 * f, 0.0]))
+    tracker.mean[0, 2:] = (-4.0, 3.0)  # person 0's own velocity estimate went wrong ...
+    tracker.step(FrameContext.of(30, grid[1:] + [60.0, 0.0]))  # ... and they are missed
+    np.testing.assert_allclose(tracker.mean[0, 2:], [(-4.0 + 2.0) / 2, 1.5], atol=0.05)  # halfway to (2, 0)
