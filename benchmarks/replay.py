@@ -11,7 +11,7 @@ memory, no I/O, one process), and its cost per frame on synthetic crowds of grow
 Usage::
 
     python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
-                                [--synthetic N]
+                                [--synthetic N [--synthetic-seed 1000] [--skip-real]] [--set FIELD=VALUE ...]
 """
 
 from __future__ import annotations
@@ -22,13 +22,14 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.metrics.localisation import localisation_ap
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
-from crowdtrack.track.config import PRESETS, preset
+from crowdtrack.track.config import PRESETS, TrackerConfig, preset, with_overrides
 from crowdtrack.track.run import sequence_altitude, track_sequence
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
@@ -77,6 +78,26 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
 Sequence = tuple[str, MotTable, int, np.ndarray, tuple[int, int]]
 
 
+#: Tracker settings changed from the command line (``--set``), applied to every tracker preset.
+OVERRIDES: dict[str, object] = {}
+
+
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``["max_age=60", "drop_outside=false"]`` -> ``{"max_age": 60, "drop_outside": False}`` (YAML scalars)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def tracker_config(name: str) -> TrackerConfig:
+    """A tracker preset with the ``--set`` changes."""
+    return with_overrides(preset(name), **OVERRIDES)
+
+
 def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[Sequence]:
     """(name, ground truth, frames, per-frame altitude, image size) of the real sequences in ``../shared/data``."""
     _, altitude_spec = DATASETS[dataset]
@@ -120,7 +141,7 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str],
             elif p == "norfair":
                 tracks = norfair_tracks(det, n, alt)
             else:
-                tracks = _tracks(track_sequence(det, n, preset(p), alt, frame_size=size))
+                tracks = _tracks(track_sequence(det, n, tracker_config(p), alt, frame_size=size))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, truth, tracks, n))
     if not names:
@@ -154,7 +175,7 @@ def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 20
                 keep = rng.random(n) < 0.8
                 pts = (start + velocity * f + rng.normal(0, 1.0, (n, 2)))[keep]
                 ctx.append(FrameContext(f, pts, rng.uniform(0.3, 1.0, len(pts))))
-            tracker = Tracker(preset(p))
+            tracker = Tracker(tracker_config(p))
             t0 = time.perf_counter()
             for c in ctx:
                 tracker.step(c)
@@ -172,15 +193,19 @@ def main() -> None:
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--noise-seed", type=int, default=0)
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="change a tracker setting of every tracker preset run (repeatable), e.g. max_age=60")
     parser.add_argument("--synthetic", type=int, default=0,
                         help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")
     parser.add_argument("--synthetic-seed", type=int, default=1000, help="seed of the first synthetic sequence")
     parser.add_argument("--skip-real", action="store_true", help="only the synthetic sequences")
     args = parser.parse_args()
     presets = args.presets.split(",")
+    global OVERRIDES
+    OVERRIDES = parse_overrides(args.set)
     for p in presets:
         if p not in ("gog", "norfair"):
-            preset(p)
+            tracker_config(p)
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
         replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
                args.noise_seed)

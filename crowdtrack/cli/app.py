@@ -204,13 +204,19 @@ def localise_command(
                                                       "authors' (default: the shipped DOT-lite).")] = None,
     features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
     threshold: Annotated[float, typer.Option(help="Peak probability threshold (the paper: 0.2).")] = 0.2,
+    batch: Annotated[int, typer.Option(help="Frames per network pass (more helps on a GPU, little on a CPU).")] = 1,
 ) -> None:
     """Find the people in every frame of a video: points with confidences (and the feature maps)."""
+    from rich.progress import Progress
+
     from crowdtrack.localise.infer import Localiser, localise_video
 
     try:
         localiser = Localiser.from_checkpoint(weights, threshold=threshold)
-        path = localise_video(localiser, video, out, features=features)
+        with Progress(transient=True) as bar:
+            task = bar.add_task(f"localising {video.name}", total=None)
+            path = localise_video(localiser, video, out, features=features, batch=batch,
+                                  progress=lambda frame: bar.update(task, completed=frame))
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"wrote {path}")

@@ -12,6 +12,7 @@ tiles) and the detections are the whole frame's.
 from __future__ import annotations
 
 import pickle
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -77,17 +78,43 @@ class Localiser:
 
     def __call__(self, frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) people (x, y, confidence) in frame pixels, and the (16, H/2, W/2) feature map."""
-        if not (isinstance(frame_bgr, np.ndarray) and frame_bgr.dtype == np.uint8 and frame_bgr.ndim == 3
-                and frame_bgr.shape[2] == 3):
-            got = f"{frame_bgr.dtype} {frame_bgr.shape}" if isinstance(frame_bgr, np.ndarray) else type(frame_bgr)
-            raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
+        _check_frame(frame_bgr)
         h, w = frame_bgr.shape[:2]
-        logit, feats = self._whole(frame_bgr) if max(h, w) <= self.tile else self._tiled(frame_bgr)
+        if max(h, w) > self.tile:
+            logit, feats = self._tiled(frame_bgr)
+            return self._finish(logit[None], feats[None], h, w)[0]
+        return self.batch([frame_bgr])[0]
+
+    def batch(self, frames: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``self(frame)`` for several frames of one size in one pass of the network (what a GPU
+        wants; on a CPU it saves little). Frames larger than ``tile`` go one by one, tiled.
+
+        Raises:
+            InputError: for a frame that is not an (H, W, 3) uint8 image, or frames of different sizes.
+        """
+        if not len(frames):
+            return []
+        for frame in frames:
+            _check_frame(frame)
+        h, w = frames[0].shape[:2]
+        if any(f.shape != frames[0].shape for f in frames):
+            raise InputError("frames", f"a batch holds frames of one size; got {sorted({f.shape for f in frames})}")
+        if max(h, w) > self.tile:
+            return [self(f) for f in frames]
+        ph, pw = -h % self.multiple, -w % self.multiple
+        stack = np.stack(frames)
+        if ph or pw:
+            stack = np.pad(stack, ((0, 0), (0, ph), (0, pw), (0, 0)), mode="reflect")
+        logit, feats = self._run(stack)
+        return self._finish(logit, feats, h, w)
+
+    def _finish(self, logit: np.ndarray, feats: np.ndarray, h: int, w: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Peaks and cropped feature maps of (B, h', w') logits and (B, 16, h', w') features of frames h x w."""
         down = self.down_scale
-        found = peaks(torch.from_numpy(logit)[None, None], (down * logit.shape[1], down * logit.shape[0]),
-                      self.threshold)[0]
-        found = found[(found[:, 0] < w) & (found[:, 1] < h)]
-        return found, feats[:, : -(-h // down), : -(-w // down)]
+        found = peaks(torch.from_numpy(logit)[:, None], (down * logit.shape[2], down * logit.shape[1]),
+                      self.threshold)
+        crop = (slice(None), slice(None, -(-h // down)), slice(None, -(-w // down)))
+        return [(p[(p[:, 0] < w) & (p[:, 1] < h)], f[crop]) for p, f in zip(found, feats, strict=True)]
 
     @property
     def down_scale(self) -> int:
@@ -100,21 +127,17 @@ class Localiser:
         return 32 * self.down_scale // 2 if isinstance(self.model, DotLite) else 32 * self.down_scale
 
     def _run(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Logits (H/2, W/2) and features (16, H/2, W/2) of a BGR image whose sides are multiples of 32."""
+        """Logits (B, H/2, W/2) and features (B, 16, H/2, W/2) of (B, H, W, 3) BGR images whose sides
+        are multiples of 32."""
         with torch.inference_mode():
-            if self.takes_raw_bgr:  # the uint8 (H, W, 3) array seen as NCHW; the stem converts it as it pads
-                x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None]
+            if self.takes_raw_bgr:  # the uint8 (B, H, W, 3) array seen as NCHW; the stem converts it as it pads
+                x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(0, 3, 1, 2)
             else:
-                x = normalise(np.ascontiguousarray(bgr[..., ::-1]))[None].contiguous(memory_format=torch.channels_last)
+                x = torch.stack([normalise(np.ascontiguousarray(b[..., ::-1])) for b in bgr]) \
+                    .contiguous(memory_format=torch.channels_last)
             logits, feats = self.model(x)
         # the features stay in the network's channels-last memory: a strided (16, h, w) view, no copy
-        return logits[0][0, 0].float().numpy(), feats[0].float().numpy()
-
-    def _whole(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h, w = bgr.shape[:2]
-        ph, pw = -h % self.multiple, -w % self.multiple
-        padded = np.pad(bgr, ((0, ph), (0, pw), (0, 0)), mode="reflect") if ph or pw else bgr
-        return self._run(padded)
+        return logits[0][:, 0].float().numpy(), feats.float().numpy()
 
     def _tiled(self, bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Overlapping tiles of ``self.tile`` px; each contributes its part away from its borders."""
@@ -130,7 +153,7 @@ class Localiser:
         for y0 in range(0, max(H - 2 * overlap, 1), step):  # a loop over a few tiles
             for x0 in range(0, max(W - 2 * overlap, 1), step):
                 ty, tx = min(y0, max(H - size, 0)), min(x0, max(W - size, 0))
-                tile_logit, tile_feats = self._run(padded[ty:ty + size, tx:tx + size])
+                tile_logit, tile_feats = (a[0] for a in self._run(padded[None, ty:ty + size, tx:tx + size]))
                 keep_y0 = 0 if y0 == 0 else overlap
                 keep_x0 = 0 if x0 == 0 else overlap
                 ys, xs = slice((ty + keep_y0) // 2, (ty + size) // 2), slice((tx + keep_x0) // 2, (tx + size) // 2)
@@ -139,10 +162,17 @@ class Localiser:
         return logit, feats
 
 
+def _check_frame(frame: object) -> None:
+    if not (isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3):
+        got = f"{frame.dtype} {frame.shape}" if isinstance(frame, np.ndarray) else type(frame)
+        raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
+
+
 def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: bool = False,
-                   progress: object | None = None) -> Path:
-    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written frame
-    by frame; with ``features`` also ``<stem>_features.npz`` (one float16 array per frame, compressed)."""
+                   progress: object | None = None, batch: int = 1) -> Path:
+    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written as
+    each batch of ``batch`` frames is done; with ``features`` also ``<stem>_features.npz`` (one
+    float16 array per frame, compressed)."""
     import zipfile
 
     from crowdtrack.io.mot import format_mot_lines
@@ -152,19 +182,31 @@ def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: b
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{video.stem}.txt"
     archive = zipfile.ZipFile(out_dir / f"{video.stem}_features.npz", "w", zipfile.ZIP_DEFLATED) if features else None
+    if batch < 1:
+        raise ConfigError("batch", f"must be at least 1, got {batch}")
+
+    def write(fh: object, first: int, frames: list[np.ndarray]) -> None:
+        for f, (found, feats) in enumerate(localiser.batch(frames), start=first):
+            table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
+                                         found[:, 2])
+            fh.write("".join(format_mot_lines(table)))  # type: ignore[attr-defined]
+            if archive is not None:
+                with archive.open(f"frame_{f:06d}.npy", "w") as member:
+                    np.save(member, feats.astype(np.float16))
+        fh.flush()  # type: ignore[attr-defined]
+        if callable(progress):
+            progress(first + len(frames) - 1)
+
     try:
         with open(path, "w") as fh:
+            pending: list[np.ndarray] = []
             for f, rgb in enumerate(read_frames(video), start=1):
-                found, feats = localiser(np.ascontiguousarray(rgb[..., ::-1]))
-                table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
-                                             found[:, 2])
-                fh.write("".join(format_mot_lines(table)))
-                fh.flush()
-                if archive is not None:
-                    with archive.open(f"frame_{f:06d}.npy", "w") as member:
-                        np.save(member, feats.astype(np.float16))
-                if callable(progress):
-                    progress(f)
+                pending.append(np.ascontiguousarray(rgb[..., ::-1]))
+                if len(pending) == batch:
+                    write(fh, f - batch + 1, pending)
+                    pending = []
+            if pending:
+                write(fh, f - len(pending) + 1, pending)
     finally:
         if archive is not None:
             archive.close()

@@ -156,7 +156,7 @@ def test_localise_a_video_writes_detections_and_features(tmp_path: Path) -> None
     config, base = load_preset("tiny")
     clip = simulate_clip(replace(config, frames=3), 4, tmp_path, base)
     path = localise_video(Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0), clip / "tiny.mp4",
-                          tmp_path / "dets", features=True)
+                          tmp_path / "dets", features=True, batch=2)  # batches of 2, then 1
     dets = read_mot(path)
     assert set(dets.frame.tolist()) == {1, 2, 3}
     assert len(np.load(tmp_path / "dets" / "tiny_features.npz").files) == 3
@@ -213,3 +213,19 @@ def test_sparse_peaks_are_the_dense_max_pool_peaks(seed: int, batch: int, h: int
     want = torch.nonzero(peak_mask(prob, 0.2)[:, 0], as_tuple=True)
     got = peak_pixels(prob, 0.2)
     assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))
+
+
+def test_a_batch_gives_what_single_frames_give(tmp_path: Path) -> None:
+    from crowdtrack.localise.infer import Localiser
+
+    loc = Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0)
+    rng = np.random.default_rng(5)
+    frames = [rng.integers(0, 255, (100, 170, 3), dtype=np.uint8) for _ in range(3)]
+    together = loc.batch(frames)
+    for frame, (points, feats) in zip(frames, together, strict=True):
+        one_points, one_feats = loc(frame)
+        np.testing.assert_array_equal(points[:, :2], one_points[:, :2])
+        np.testing.assert_allclose(feats, one_feats, atol=1e-4)
+    with pytest.raises(InputError, match="one size"):
+        loc.batch([frames[0], frames[0][:50]])
+    assert loc.batch([]) == []
