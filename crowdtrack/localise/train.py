@@ -64,6 +64,10 @@ class TrainConfig:
         require(self, ("lr",), lambda v: v > 0, "> 0")
 
 
+#: Image files a training folder may hold.
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class LabelledFrames:
     """Frames on disk and their points (frame pixels), one entry per frame."""
@@ -73,8 +77,11 @@ class LabelledFrames:
 
     @classmethod
     def from_folders(cls, root: Path, skip_last: bool = False, only_last: bool = False) -> LabelledFrames:
-        """Every ``<seq>/img1/*.jpg`` under ``root`` with its ``gt/gt.txt`` points (or all sequences
-        but the last, or only the last: the split ``train`` makes when no validation folder is given)."""
+        """Every ``<seq>/img1/<frame>.jpg`` (or .jpeg, .png) under ``root`` with its ``gt/gt.txt`` points
+        (or all sequences but the last, or only the last: the split ``train`` makes when no
+        validation folder is given). This is the MOTChallenge layout in which the authors release
+        DroneCrowd and UP-COUNT-TRACK, and which ``crowdtrack sim --images`` writes; image names are
+        the 1-based frame numbers of ``gt.txt`` (``000001.jpg``)."""
         seqs = sorted(p.parent for p in Path(root).glob("*/img1"))
         if not seqs:
             raise InputError(root, "no <seq>/img1/ frame folders (render with `crowdtrack sim --images`)")
@@ -86,9 +93,11 @@ class LabelledFrames:
         for seq in seqs:
             gt = read_mot(seq / "gt" / "gt.txt")
             visible = gt.conf > 0
-            frames = sorted((seq / "img1").glob("*.jpg"))
+            frames = sorted(p for p in (seq / "img1").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
             by_frame = {int(f): gt.xy[visible & (gt.frame == f)] for f in np.unique(gt.frame)}
             for path in frames:
+                if not path.stem.isdigit():
+                    raise InputError(path, "image names must be frame numbers like 000001.jpg (gt.txt's frame column)")
                 paths.append(path)
                 points.append(by_frame.get(int(path.stem), np.zeros((0, 2))))
         return cls(paths, points)

@@ -100,8 +100,16 @@ def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
     assert best.exists() and (tmp_path / "ckpt" / "last.pt").exists()
 
 
-def test_training_data_must_exist(tmp_path: Path) -> None:
+def test_training_data_must_exist_and_be_named_by_frame(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="img1"):
+        LabelledFrames.from_folders(tmp_path)
+    (tmp_path / "seq" / "img1").mkdir(parents=True)
+    (tmp_path / "seq" / "gt").mkdir()
+    (tmp_path / "seq" / "gt" / "gt.txt").write_text("1,1,10,10,20,20,1,-1,-1,-1\n")
+    (tmp_path / "seq" / "img1" / "000001.png").write_bytes(b"")  # png is read too
+    assert len(LabelledFrames.from_folders(tmp_path)) == 1
+    (tmp_path / "seq" / "img1" / "cover.jpg").write_bytes(b"")
+    with pytest.raises(InputError, match="frame numbers"):
         LabelledFrames.from_folders(tmp_path)
 
 
