@@ -28,7 +28,8 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   the scene's motion is estimated from the matched tracks and carries what was not measured
   (``scene_flow``), and tracks coast and are shown for up to 90 unmatched frames (the paper's
   ``max_age`` is 60): under the paper's CLEAR protocol a person whose track stays in the output
-  keeps its id, which halved the ID switches.
+  keeps its id, which halved the ID switches; and the relink allowance scales with the gate
+  (``relink_gate_scaled``).
 """
 
 from __future__ import annotations
@@ -69,7 +70,9 @@ class TrackerConfig:
             between predictions and detections, when that is larger (0: off).
         relink_frames: a newly confirmed track takes the id of a confirmed track lost up to this many
             frames before it was born, when it starts near where that one was last seen (0: off).
-        relink_speed_px: ... within the gate plus this many px per frame of the gap.
+        relink_speed_px: ... within the gate plus this many px per frame of the gap ...
+        relink_gate_scaled: ... multiplied by the base gate / ``gate_px`` (scaled as the
+            altitude-aware gate is).
         drop_outside: delete an unmatched track whose prediction has left the image (when the frame
             size is known): it has left the view, and shown while coasting it is a false positive.
         scene_flow: fit the scene's image motion (an affine field of position) to the velocities of
@@ -95,6 +98,7 @@ class TrackerConfig:
     adaptive_gate_sigmas: float = 0.0
     relink_frames: int = 0
     relink_speed_px: float = 1.0
+    relink_gate_scaled: bool = False
     drop_outside: bool = False
     scene_flow: bool = False
     coast_velocity_decay: float = 1.0
@@ -117,8 +121,8 @@ PRESETS: dict[str, TrackerConfig] = {
                                output_prediction=True),
     "crowdtrack": TrackerConfig(altitude_gating=True, max_age=90, tentative_max_age=3, output_coasting=90,
                                 coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
-                                relink_frames=120, relink_speed_px=0.5, drop_outside=True, scene_flow=True,
-                                coast_velocity_decay=0.97),
+                                relink_frames=120, relink_speed_px=0.5, relink_gate_scaled=True, drop_outside=True,
+                                scene_flow=True, coast_velocity_decay=0.97),
 }
 
 

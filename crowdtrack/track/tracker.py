@@ -227,7 +227,9 @@ class Tracker:
         A candidate is a confirmed track that lost its detections before the new track was born,
         still coasting or deleted within ``relink_frames``. It continues as the new track when the
         new track started within ``gate + relink_speed_px * gap`` of where the candidate was last
-        seen, ``gap`` frames after; the closest such pairs win (the tracker's own assignment).
+        seen, ``gap`` frames after (with ``relink_gate_scaled`` the walking allowance grows with the
+        gate, so lower down a person may cover more pixels); the closest such pairs win (the
+        tracker's own assignment).
         The old track's row is dropped: its person has a new filter now.
         """
         cfg = self.config
@@ -239,9 +241,10 @@ class Tracker:
         cand_seen = np.concatenate([self._i[coasting, _LAST_HIT], self._lost_frame])
         base = self.base_gate(frame.altitude_m)
         birth_xy, born = self._f[new, _BIRTH], self._i[new, _BORN]
-        c, n, dist = gated_pairs(cand_xy, base + cfg.relink_speed_px * (frame.index - cand_seen), birth_xy)
+        speed = cfg.relink_speed_px * (base / cfg.gate_px if cfg.relink_gate_scaled else 1.0)
+        c, n, dist = gated_pairs(cand_xy, base + speed * (frame.index - cand_seen), birth_xy)
         gap = born.take(n) - cand_seen.take(c)
-        reach = gap * cfg.relink_speed_px + base
+        reach = gap * speed + base
         pairs = ((gap > 0) & (gap <= cfg.relink_frames) & (dist < reach)).nonzero()[0]
         if len(pairs) == 0:
             return new

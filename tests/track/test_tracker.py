@@ -141,14 +141,15 @@ def _relink_config(**extra: object) -> TrackerConfig:
     return with_overrides(preset("paper"), **{**settings, **extra})
 
 
-def _lost_and_found(config: TrackerConfig, gap: int, shift: float) -> list[list[int]]:
+def _lost_and_found(config: TrackerConfig, gap: int, shift: float, altitude_m: float | None = None
+                    ) -> list[list[int]]:
     """A person seen in frames 1-5, missed for ``gap`` frames, seen again ``shift`` px away."""
     tracker = Tracker(config)
     ids = []
     for f in range(1, 6 + gap + 6):
         seen = f <= 5 or f > 5 + gap
         pts = [[50.0 + (shift if f > 5 else 0.0), 50.0]] if seen else []
-        ids.append(tracker.step(FrameContext.of(f, pts)).id.tolist())
+        ids.append(tracker.step(FrameContext.of(f, pts, altitude_m=altitude_m)).id.tolist())
     return ids
 
 
@@ -157,6 +158,15 @@ def test_relink_gives_a_found_person_their_old_id() -> None:
     ids = _lost_and_found(_relink_config(), gap=12, shift=12.0)
     assert ids[-1] == [1]
     assert _lost_and_found(_relink_config(relink_frames=0), gap=12, shift=12.0)[-1] == [2]  # off: a new id
+
+
+def test_relink_reach_scales_with_the_altitude_aware_gate() -> None:
+    # At 50 m the gate is 20 px and the walking allowance 1 px per frame: 20 + 13 = 33 px > 30 px.
+    scaled = _relink_config(altitude_gating=True, relink_gate_scaled=True)
+    assert _lost_and_found(scaled, gap=12, shift=30.0, altitude_m=50.0)[-1] == [1]
+    assert _lost_and_found(scaled, gap=12, shift=36.0, altitude_m=50.0)[-1] == [2]
+    unscaled = _relink_config(altitude_gating=True)  # 20 + 6.5 px
+    assert _lost_and_found(unscaled, gap=12, shift=30.0, altitude_m=50.0)[-1] == [2]
 
 
 def test_relink_refuses_what_is_too_far_or_too_late() -> None:
