@@ -14,7 +14,7 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
 * ``crowdtrack``: ours. The altitude-aware gate, gates that widen by 1 px per unmatched frame up to
   1.5 times the base gate, tentative tracks dropped after 3 misses, confirmed tracks shown at their
-  prediction for up to 30 unmatched frames (what the correlation filters will refine), a second
+  prediction for up to 30 unmatched frames (90 since, see below; what the correlation filters will refine), a second
   pass that gives detections below confidence 0.3 to confirmed tracks only (they never start a
   track), and a gate never tighter than 5 times the measured prediction-to-detection gap (robust,
   per axis), so that a noisier detector does not break every track. Chosen on the replay
