@@ -28,8 +28,9 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   the scene's motion is estimated from the matched tracks and carries what was not measured
   (``scene_flow``), and tracks coast and are shown for up to 90 unmatched frames (the paper's
   ``max_age`` is 60): under the paper's CLEAR protocol a person whose track stays in the output
-  keeps its id, which halved the ID switches; and the relink allowance scales with the gate
-  (``relink_gate_scaled``).
+  keeps its id, which halved the ID switches; the relink allowance scales with the gate
+  (``relink_gate_scaled``); and a coasting track's shown confidence fades by 3 % a frame
+  (``coast_score_decay``), so a track that is mostly coasting ranks below one that is seen.
 """
 
 from __future__ import annotations
@@ -79,6 +80,8 @@ class TrackerConfig:
             the tracks matched in each frame, and move with it what was not measured: unmatched
             tracks' velocities relax towards it, and the points relinking compares ride with it.
         coast_velocity_decay: ... by this factor per unmatched frame (1: they keep their own velocity).
+        coast_score_decay: a coasting track is shown with its last detection's confidence times this
+            factor per unmatched frame (how sure we still are that the person is where it is shown).
         kalman: the filter's noise levels.
     """
 
@@ -102,6 +105,7 @@ class TrackerConfig:
     drop_outside: bool = False
     scene_flow: bool = False
     coast_velocity_decay: float = 1.0
+    coast_score_decay: float = 1.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
@@ -109,7 +113,8 @@ class TrackerConfig:
         require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
                        "adaptive_gate_sigmas", "relink_frames", "relink_speed_px"), lambda v: v >= 0, ">= 0")
-        require(self, ("low_score", "coast_velocity_decay"), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        require(self, ("low_score", "coast_velocity_decay", "coast_score_decay"), lambda v: 0.0 <= v <= 1.0,
+                "in [0, 1]")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
 
@@ -122,7 +127,7 @@ PRESETS: dict[str, TrackerConfig] = {
     "crowdtrack": TrackerConfig(altitude_gating=True, max_age=90, tentative_max_age=3, output_coasting=90,
                                 coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
                                 relink_frames=120, relink_speed_px=0.5, relink_gate_scaled=True, drop_outside=True,
-                                scene_flow=True, coast_velocity_decay=0.97),
+                                scene_flow=True, coast_velocity_decay=0.97, coast_score_decay=0.97),
 }
 
 

@@ -325,5 +325,8 @@ class Tracker:
         shown = shown.take(ids.argsort())
         rows = self._f.take(shown, axis=0)
         xy = rows[:, _PRED] if self.config.output_prediction else rows[:, 0:2]  # newborns: at their detection
-        return TrackedPoints(frame=frame.index, id=counts[:, _ID].take(shown), xy=xy, score=rows[:, _SCORE],
-                             coasting=counts[:, _MISSES].take(shown) > 0)
+        misses = counts[:, _MISSES].take(shown)
+        score = rows[:, _SCORE]
+        if self.config.coast_score_decay < 1.0:
+            score = score * self.config.coast_score_decay ** misses
+        return TrackedPoints(frame=frame.index, id=counts[:, _ID].take(shown), xy=xy, score=score, coasting=misses > 0)

@@ -251,3 +251,14 @@ def test_scene_flow_relaxes_a_coasting_velocity_towards_the_scene() -> None:
     tracker.mean[0, 2:] = (-4.0, 3.0)  # person 0's own velocity estimate went wrong ...
     tracker.step(FrameContext.of(30, grid[1:] + [60.0, 0.0]))  # ... and they are missed
     np.testing.assert_allclose(tracker.mean[0, 2:], [(-4.0 + 2.0) / 2, 1.5], atol=0.05)  # halfway to (2, 0)
+
+
+def test_a_coasting_tracks_confidence_fades() -> None:
+    cfg = with_overrides(preset("paper"), min_hits=2, output_coasting=10, coast_score_decay=0.5)
+    tracker = Tracker(cfg)
+    for f in (1, 2, 3):
+        out = tracker.step(FrameContext.of(f, [[50.0, 50.0]], [0.8]))
+    assert out.score.tolist() == [0.8]
+    for f in (4, 5):
+        out = tracker.step(FrameContext.of(f, []))
+    assert out.score.tolist() == [0.2]  # two frames unseen: 0.8 * 0.5 ** 2
