@@ -176,28 +176,36 @@ class Tracker:
         relinking compares (last-seen positions of lost and coasting tracks, birth points) ride
         with the scene, so a moving camera does not carry them away from their people.
         """
-        centre, velocity = measured[:, 0:2].mean(axis=0), measured[:, 2:4]
-        offset = measured[:, 0:2] - centre
-        (sxx, sxy), (_, syy) = (offset.T @ offset).tolist()
+        mean = measured.mean(axis=0)
+        centred = measured - mean
+        # Centred positions: the constant term is the mean velocity, the linear part a 2 x 2 solve of
+        # the position scatter against the position-velocity scatter (all from one small product).
+        (sxx, sxy, sxu, sxv), (_, syy, syu, syv) = (centred[:, 0:2].T @ centred).tolist()
         det = sxx * syy - sxy * sxy
         if det <= 1e-9 * sxx * syy:  # the tracks lie on a line: no field
             return
-        # Centred positions: the constant term is the mean velocity and the linear part is a 2 x 2 solve.
-        linear = np.array([[syy, -sxy], [-sxy, sxx]]) @ (offset.T @ velocity) / det
-        shift = velocity.mean(axis=0) - centre @ linear
+        # The field: velocity = p @ [[a, b], [c, d]] + (tu, tv); a point riding it moves to p @ ride + t.
+        a, b = (syy * sxu - sxy * syu) / det, (syy * sxv - sxy * syv) / det
+        c, d = (sxx * syu - sxy * sxu) / det, (sxx * syv - sxy * sxv) / det
+        px, py, u, v = mean.tolist()
+        tu, tv = u - px * a - py * c, v - px * b - py * d
+        ride = np.array([[1 + a, b], [c, 1 + d]])
         f = self._f
         coast = (~hit).nonzero()[0]
-        if len(coast):
+        if len(coast):  # one product: velocity -> k v + (1 - k) field(p), last-seen point -> it rides
+            k = self.config.coast_velocity_decay
+            step = np.zeros((_N_FLOAT, 4))
+            step[0:2, 0:2] = (1 - k) * (ride - np.eye(2))
+            step[2:4, 0:2] = k * np.eye(2)
+            step[_LAST, 2:4] = ride
             rows = f.take(coast, axis=0)
-            here = rows[:, 0:2] @ linear + shift
-            rows[:, 2:4] -= here
-            rows[:, 2:4] *= self.config.coast_velocity_decay
-            rows[:, 2:4] += here
-            rows[:, _LAST] += rows[:, _LAST] @ linear + shift
+            moved = rows @ step
+            moved += ((1 - k) * tu, (1 - k) * tv, tu, tv)
+            rows[:, 2:4], rows[:, _LAST] = moved[:, 0:2], moved[:, 2:4]
             f[coast] = rows
-        f[:, _BIRTH] += f[:, _BIRTH] @ linear + shift
+        f[:, _BIRTH] = f[:, _BIRTH] @ ride + (tu, tv)
         if len(self._lost_xy):
-            self._lost_xy = self._lost_xy + (self._lost_xy @ linear + shift)
+            self._lost_xy = self._lost_xy @ ride + (tu, tv)
 
     def _track_innovation(self, innovation: np.ndarray) -> None:
         """Running robust estimate of the per-axis gap between predictions and their detections, px.
