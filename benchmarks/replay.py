@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from crowdtrack.errors import ConfigError
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.metrics.localisation import localisation_ap
@@ -78,10 +79,6 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
 Sequence = tuple[str, MotTable, int, np.ndarray, tuple[int, int]]
 
 
-#: Tracker settings changed from the command line (``--set``), applied to every tracker preset.
-OVERRIDES: dict[str, object] = {}
-
-
 def parse_overrides(items: list[str]) -> dict[str, object]:
     """``["max_age=60", "drop_outside=false"]`` -> ``{"max_age": 60, "drop_outside": False}`` (YAML scalars)."""
     out = {}
@@ -93,9 +90,9 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
     return out
 
 
-def tracker_config(name: str) -> TrackerConfig:
+def tracker_config(name: str, overrides: dict[str, object] | None = None) -> TrackerConfig:
     """A tracker preset with the ``--set`` changes."""
-    return with_overrides(preset(name), **OVERRIDES)
+    return with_overrides(preset(name), **(overrides or {}))
 
 
 def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[Sequence]:
@@ -110,7 +107,7 @@ def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[Sequ
 
 
 def synthetic_sequences(sim_preset: str, count: int, first_seed: int = 1000) -> Iterator[Sequence]:
-    """Sequences no tracker setting was chosen on: ``crowdtrack sim`` crowds (seeds 1000, 1001, ...),
+    """Sequences no tracker setting was chosen on: ``crowdtrack sim`` crowds (seeds first_seed, first_seed + 1, ...),
     their ground truth projected through the simulated flight, with its true per-frame altitude."""
     from crowdtrack.sim.clip import ground_truth
     from crowdtrack.sim.config import load_preset
@@ -121,8 +118,8 @@ def synthetic_sequences(sim_preset: str, count: int, first_seed: int = 1000) -> 
         yield f"{sim_preset}-{seed}", table, config.frames, flight.alt_m, (config.camera.width, config.camera.height)
 
 
-def replay(label: str, sequences: Iterator[Sequence], presets: list[str],
-           noise_name: str, seed: int = 0) -> None:
+def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_name: str, seed: int = 0,
+           overrides: dict[str, object] | None = None) -> None:
     rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
@@ -141,7 +138,7 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str],
             elif p == "norfair":
                 tracks = norfair_tracks(det, n, alt)
             else:
-                tracks = _tracks(track_sequence(det, n, tracker_config(p), alt, frame_size=size))
+                tracks = _tracks(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, truth, tracks, n))
     if not names:
@@ -158,7 +155,8 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str],
               f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.2f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
 
 
-def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 2000), frames: int = 150) -> None:
+def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 2000), frames: int = 150,
+            overrides: dict[str, object] | None = None) -> None:
     """Milliseconds per frame on synthetic crowds: walkers with 80 % recall and 1 px jitter."""
     print("\n### Cost per frame against crowd size (synthetic walkers, 80 % recall)\n")
     print("| tracker | " + " | ".join(f"{n} people" for n in sizes) + " | log-log slope |")
@@ -175,7 +173,7 @@ def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 20
                 keep = rng.random(n) < 0.8
                 pts = (start + velocity * f + rng.normal(0, 1.0, (n, 2)))[keep]
                 ctx.append(FrameContext(f, pts, rng.uniform(0.3, 1.0, len(pts))))
-            tracker = Tracker(tracker_config(p))
+            tracker = Tracker(tracker_config(p, overrides))
             t0 = time.perf_counter()
             for c in ctx:
                 tracker.step(c)
@@ -201,22 +199,24 @@ def main() -> None:
     parser.add_argument("--skip-real", action="store_true", help="only the synthetic sequences")
     args = parser.parse_args()
     presets = args.presets.split(",")
-    global OVERRIDES
-    OVERRIDES = parse_overrides(args.set)
+    overrides = parse_overrides(args.set)
     for p in presets:
         if p not in ("gog", "norfair"):
-            tracker_config(p)
+            try:
+                tracker_config(p, overrides)
+            except ConfigError as err:
+                raise SystemExit(f"replay.py: {err}") from None
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
         replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
-               args.noise_seed)
+               args.noise_seed, overrides)
     for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
         if args.synthetic:
             last = args.synthetic_seed + args.synthetic - 1
             replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
                    synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, args.noise or noise,
-                   args.noise_seed)
+                   args.noise_seed, overrides)
     if not args.skip_scaling:
-        scaling([p for p in presets if p not in ("gog", "norfair")])
+        scaling([p for p in presets if p not in ("gog", "norfair")], overrides=overrides)
 
 
 if __name__ == "__main__":
