@@ -103,6 +103,10 @@ def test_bad_input_is_refused() -> None:
         FrameContext.of(3, [[np.nan, 1.0]])
     with pytest.raises(ValueError, match="altitude"):
         FrameContext.of(3, [[1.0, 1.0]], altitude_m=0.0)
+    with pytest.raises(ValueError, match="frame_size"):
+        FrameContext.of(3, [[1.0, 1.0]], frame_size=(1920, 0))
+    with pytest.raises(ConfigError, match="coast_score_decay"):
+        with_overrides(TrackerConfig(), coast_score_decay=1.5)
     with pytest.raises(ConfigError, match="preset"):
         preset("nope")
     with pytest.raises(ConfigError, match="not a tracker setting"):
