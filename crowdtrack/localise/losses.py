@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from crowdtrack.localise.postprocess import peak_mask
+from crowdtrack.localise.postprocess import peak_pixels
 
 
 def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -40,12 +40,13 @@ def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def detection_loss(logits: torch.Tensor, points: list[np.ndarray], frame_size: tuple[int, int],
                    threshold: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(obj, reg) of the head-0 peaks against each image's ground-truth points (frame pixels)."""
-    keep = peak_mask(torch.sigmoid(logits.detach().float()), threshold)
+    batch, all_rows, all_cols = peak_pixels(torch.sigmoid(logits.detach().float()), threshold)
     h, w = logits.shape[-2:]
     sx, sy = frame_size[0] / w, frame_size[1] / h
     objs, regs = [], []
     for b in range(logits.shape[0]):  # over the images of a batch
-        rows, cols = torch.nonzero(keep[b, 0], as_tuple=True)
+        mine = batch == b
+        rows, cols = all_rows[mine], all_cols[mine]
         gt = points[b]
         if len(rows) == 0 or len(gt) == 0:
             objs.append(logits.new_ones(()))

@@ -50,7 +50,8 @@ def peak_mask(prob: torch.Tensor, threshold: float) -> torch.Tensor:
     """(B, 1, H, W) bool: pixels equal to their 3 x 3 max-pool (ties all kept) with probability above ``threshold``.
 
     On probabilities, as the authors' code does it: where float32's sigmoid saturates at 1, neighbouring
-    pixels tie and are all kept, which a mask on logits would not reproduce.
+    pixels tie and are all kept, which a mask on logits would not reproduce. This is the definition;
+    inference and the detection loss find the same pixels sparsely with ``peak_pixels`` (tested equal).
     """
     return (prob == F.max_pool2d(prob, 3, stride=1, padding=1)) & (prob > threshold)
 
