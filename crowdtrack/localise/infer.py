@@ -14,6 +14,7 @@ from __future__ import annotations
 import pickle
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 import torch
@@ -179,21 +180,21 @@ def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: b
     from crowdtrack.io.video import read_frames
     from crowdtrack.types import MotTable
 
+    if batch < 1:
+        raise ConfigError("batch", f"must be at least 1, got {batch}")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{video.stem}.txt"
     archive = zipfile.ZipFile(out_dir / f"{video.stem}_features.npz", "w", zipfile.ZIP_DEFLATED) if features else None
-    if batch < 1:
-        raise ConfigError("batch", f"must be at least 1, got {batch}")
 
-    def write(fh: object, first: int, frames: list[np.ndarray]) -> None:
+    def write(fh: TextIO, first: int, frames: list[np.ndarray]) -> None:
         for f, (found, feats) in enumerate(localiser.batch(frames), start=first):
             table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
                                          found[:, 2])
-            fh.write("".join(format_mot_lines(table)))  # type: ignore[attr-defined]
+            fh.write("".join(format_mot_lines(table)))
             if archive is not None:
                 with archive.open(f"frame_{f:06d}.npy", "w") as member:
                     np.save(member, feats.astype(np.float16))
-        fh.flush()  # type: ignore[attr-defined]
+        fh.flush()
         if callable(progress):
             progress(first + len(frames) - 1)
 
