@@ -92,6 +92,19 @@ _COV_STEP = np.array([[1.0, 2.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
 _COV_NOISE = np.array([0.25, 0.5, 1.0])
 
 
+def predict_map(params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
+    """``predict`` as one affine map of the row ``(mean, cov)``: ``row @ M + c`` with M (7, 7), c (7,).
+
+    So that a tracker keeping its states in one row per track predicts them all with a single
+    matrix product (``tests/track/test_kalman.py`` checks it against ``predict``).
+    """
+    m = np.zeros((7, 7))
+    m[:4, :4], m[4:, 4:] = F.T, _COV_STEP.T
+    c = np.zeros(7)
+    c[4:] = params.accel_std**2 * _COV_NOISE
+    return m, c
+
+
 def update(mean: np.ndarray, cov: np.ndarray, z: np.ndarray, params: KalmanParams) -> tuple[np.ndarray, np.ndarray]:
     """Correct the states with measured points ``z`` (T, 2), one per row.
 

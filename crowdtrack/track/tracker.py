@@ -44,6 +44,12 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
+        # The Kalman predict of all tracks as one product with their float rows, which also writes the
+        # prediction into its own columns (it stays aligned with the tracks through deletions and births).
+        linear, offset = kalman.predict_map(config.kalman)
+        self._predict_map, self._predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
+        self._predict_map[:7, :7], self._predict_offset[:7] = linear, offset
+        self._predict_map[:, _PRED] = self._predict_map[:, 0:2]
         self.reset()
 
     def reset(self) -> None:
@@ -84,8 +90,8 @@ class Tracker:
         if len(self._f):
             if frame.warp is not None:
                 self._f[:, _MEAN], self._f[:, _COV] = kalman.warp(self.mean, self.cov, frame.warp)
-            self._f[:, _MEAN], self._f[:, _COV] = kalman.predict(self.mean, self.cov, self.config.kalman)
-            self._f[:, _PRED] = self._f[:, 0:2]  # kept aligned with the tracks through deletions and births
+            self._f = self._f @ self._predict_map
+            self._f += self._predict_offset
         track_det = self._associate(frame)
         self._update(frame, track_det)
         self._confirm(frame)
@@ -153,9 +159,9 @@ class Tracker:
             rows[:, _MEAN] = mean
             rows[:, _SCORE] = frame.scores.take(det)
             rows[:, _LAST] = rows[:, 0:2]
-            self._f[matched] = rows
             if self.config.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
-                self._follow_scene(mean, hit)
+                self._follow_scene(rows)
+            self._f[matched] = rows
         counts, h = self._i, hit.view(np.int8)
         counts[:, _HITS] += h
         counts[:, _STREAK] += 1
@@ -164,19 +170,25 @@ class Tracker:
         counts[matched, _MISSES] = 0
         counts[matched, _LAST_HIT] = frame.index
 
-    def _follow_scene(self, measured: np.ndarray, hit: np.ndarray) -> None:
+    def _follow_scene(self, matched_rows: np.ndarray) -> None:
         """Move what was not measured in this frame with the scene.
 
         The scene's image motion is an affine field of position fitted by least squares to the
-        velocities of the tracks just matched (``measured``, their updated states: camera pan,
-        turn and climb; people walking in all directions average out, a procession adds its
+        velocities of the tracks just matched (``matched_rows``, their updated float rows: camera
+        pan, turn and climb; people walking in all directions average out, a procession adds its
         common flow). Unmatched tracks' velocities relax towards the field at their position by
         ``coast_velocity_decay`` per frame, so a person lost for a while is predicted to move with
         the scene instead of extrapolating a noisy velocity for many frames, and the points
         relinking compares (last-seen positions of lost and coasting tracks, birth points) ride
         with the scene, so a moving camera does not carry them away from their people.
+
+        The caller writes ``matched_rows`` back over their tracks' rows afterwards, so the map of
+        the unmatched tracks is applied to every row in one product (cheaper than selecting rows)
+        and only the birth points of ``matched_rows`` are moved here.
         """
-        mean = measured.mean(axis=0)
+        measured = matched_rows[:, _MEAN]
+        mean = np.ones(len(measured)) @ measured  # a product: faster than .mean(axis=0) at this size
+        mean /= len(measured)
         centred = measured - mean
         # Centred positions: the constant term is the mean velocity, the linear part a 2 x 2 solve of
         # the position scatter against the position-velocity scatter (all from one small product).
@@ -190,20 +202,18 @@ class Tracker:
         px, py, u, v = mean.tolist()
         tu, tv = u - px * a - py * c, v - px * b - py * d
         ride = np.array([[1 + a, b], [c, 1 + d]])
-        f = self._f
-        coast = (~hit).nonzero()[0]
-        if len(coast):  # one product: velocity -> k v + (1 - k) field(p), last-seen point -> it rides
-            k = self.config.coast_velocity_decay
-            step = np.zeros((_N_FLOAT, 4))
-            step[0:2, 0:2] = (1 - k) * (ride - np.eye(2))
-            step[2:4, 0:2] = k * np.eye(2)
-            step[_LAST, 2:4] = ride
-            rows = f.take(coast, axis=0)
-            moved = rows @ step
-            moved += ((1 - k) * tu, (1 - k) * tv, tu, tv)
-            rows[:, 2:4], rows[:, _LAST] = moved[:, 0:2], moved[:, 2:4]
-            f[coast] = rows
-        f[:, _BIRTH] = f[:, _BIRTH] @ ride + (tu, tv)
+        k = self.config.coast_velocity_decay
+        # One affine map of a float row: velocity -> k v + (1 - k) field(p); last-seen and birth
+        # points ride the field.
+        step = np.eye(_N_FLOAT)
+        step[0:2, 2:4] = (1 - k) * (ride - step[0:2, 0:2])
+        step[2:4, 2:4] *= k
+        step[_LAST, _LAST] = step[_BIRTH, _BIRTH] = ride
+        shift = np.zeros(_N_FLOAT)
+        shift[2:4], shift[_LAST], shift[_BIRTH] = ((1 - k) * tu, (1 - k) * tv), (tu, tv), (tu, tv)
+        self._f = self._f @ step
+        self._f += shift
+        matched_rows[:, _BIRTH] = matched_rows[:, _BIRTH] @ ride + (tu, tv)
         if len(self._lost_xy):
             self._lost_xy = self._lost_xy @ ride + (tu, tv)
 

@@ -51,6 +51,18 @@ def test_batched_filter_equals_per_track_filter_over_1000_steps() -> None:
     np.testing.assert_allclose(kalman.full_covariance(cov), [s.P for s in singles], rtol=0, atol=1e-9)
 
 
+def test_predict_map_is_predict_as_one_product() -> None:
+    """The tracker predicts its rows with ``predict_map``; it must be ``predict`` exactly."""
+    rng = np.random.default_rng(2)
+    p = KalmanParams(accel_std=0.7)
+    mean, cov = rng.normal(0, 50, (20, 4)), rng.uniform(0, 9, (20, 3))
+    linear, offset = kalman.predict_map(p)
+    row = np.hstack([mean, cov]) @ linear + offset
+    want_mean, want_cov = kalman.predict(mean, cov, p)
+    np.testing.assert_allclose(row[:, :4], want_mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(row[:, 4:], want_cov, rtol=0, atol=1e-12)
+
+
 def test_warp_moves_position_fully_and_velocity_linearly() -> None:
     rng = np.random.default_rng(1)
     theta, scale = 0.3, 1.1
