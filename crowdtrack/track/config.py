@@ -31,6 +31,10 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   keeps its id, which halved the ID switches; the relink allowance scales with the gate
   (``relink_gate_scaled``); and a coasting track's shown confidence fades by 3 % a frame
   (``coast_score_decay``), so a track that is mostly coasting ranks below one that is seen.
+  Last, the confidence shown also carries the evidence gathered, ``hits / (hits + 30)``
+  (``score_evidence_hits``; 30 is ``min_hits``, so a track just confirmed shows half its detection's
+  confidence): trajectory AP ranks whole tracks by their mean confidence, and the fragments
+  confirmed just before they are lost or the sequence ends had ranked among the best.
 """
 
 from __future__ import annotations
@@ -82,6 +86,9 @@ class TrackerConfig:
         coast_velocity_decay: ... by this factor per unmatched frame (1: they keep their own velocity).
         coast_score_decay: a coasting track is shown with its last detection's confidence times this
             factor per unmatched frame (how sure we still are that the person is where it is shown).
+        score_evidence_hits: the shown confidence is also multiplied by ``hits / (hits + this)``, the
+            evidence the track has gathered so far, so that a track seen for long ranks above a
+            fragment just confirmed (0: off).
         kalman: the filter's noise levels.
     """
 
@@ -106,13 +113,15 @@ class TrackerConfig:
     scene_flow: bool = False
     coast_velocity_decay: float = 1.0
     coast_score_decay: float = 1.0
+    score_evidence_hits: float = 0.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
         require(self, ("gate_px", "altitude_ref_m"), lambda v: v > 0, "> 0")
         require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
-                       "adaptive_gate_sigmas", "relink_frames", "relink_speed_px"), lambda v: v >= 0, ">= 0")
+                       "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits"),
+                lambda v: v >= 0, ">= 0")
         require(self, ("low_score", "coast_velocity_decay", "coast_score_decay"), lambda v: 0.0 <= v <= 1.0,
                 "in [0, 1]")
         if self.output_coasting > self.max_age:
@@ -127,7 +136,8 @@ PRESETS: dict[str, TrackerConfig] = {
     "crowdtrack": TrackerConfig(altitude_gating=True, max_age=90, tentative_max_age=3, output_coasting=90,
                                 coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
                                 relink_frames=120, relink_speed_px=0.5, relink_gate_scaled=True, drop_outside=True,
-                                scene_flow=True, coast_velocity_decay=0.97, coast_score_decay=0.97),
+                                scene_flow=True, coast_velocity_decay=0.97, coast_score_decay=0.97,
+                                score_evidence_hits=30.0),
 }
 
 

@@ -347,4 +347,7 @@ class Tracker:
         score = rows[:, _SCORE]
         if self.config.coast_score_decay < 1.0:
             score = score * self.config.coast_score_decay ** misses
+        if self.config.score_evidence_hits > 0:
+            hits = counts[:, _HITS].take(shown)
+            score = score * (hits / (hits + self.config.score_evidence_hits))
         return TrackedPoints(frame=frame.index, id=counts[:, _ID].take(shown), xy=xy, score=score, coasting=misses > 0)

@@ -266,3 +266,12 @@ def test_a_coasting_tracks_confidence_fades() -> None:
     for f in (4, 5):
         out = tracker.step(FrameContext.of(f, []))
     assert out.score.tolist() == [0.2]  # two frames unseen: 0.8 * 0.5 ** 2
+
+
+def test_the_confidence_shown_grows_with_the_evidence_gathered() -> None:
+    cfg = with_overrides(preset("paper"), min_hits=2, output_coasting=10, score_evidence_hits=2.0)
+    tracker = Tracker(cfg)
+    assert len(tracker.step(FrameContext.of(1, [[50.0, 50.0]], [0.8]))) == 0
+    shown = [tracker.step(FrameContext.of(f, [[50.0, 50.0]], [0.8])).score[0] for f in (2, 3, 4, 5, 6)]
+    np.testing.assert_allclose(shown, [0.8 * h / (h + 2) for h in (2, 3, 4, 5, 6)], rtol=1e-12)
+    np.testing.assert_allclose(tracker.step(FrameContext.of(7, [])).score, [0.8 * 6 / 8], rtol=1e-12)  # no new evidence
