@@ -151,7 +151,7 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
     print("|---|---|---|---|---|---|---|---|---|")
     for p in presets:
         s = combine(results[p]).summary()
-        print(f"| {p} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW'] / len(names):.0f} | "
+        print(f"| {p} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW'] / len(names):.1f} | "
               f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.2f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
 
 

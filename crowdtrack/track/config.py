@@ -12,29 +12,28 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   twice the radius), 30 *consecutive* hits, every detection of the first non-empty frame confirmed
   at once, the Kalman prediction written instead of the corrected position. Its other quirks
   (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
-* ``crowdtrack``: ours. The altitude-aware gate, gates that widen by 1 px per unmatched frame up to
-  1.5 times the base gate, tentative tracks dropped after 3 misses, confirmed tracks shown at their
-  prediction for up to 30 unmatched frames (90 since, see below; what the correlation filters will refine), a second
-  pass that gives detections below confidence 0.3 to confirmed tracks only (they never start a
-  track), and a gate never tighter than 5 times the measured prediction-to-detection gap (robust,
-  per axis), so that a noisier detector does not break every track. Chosen on the replay
-  benchmark's first 4 DroneCrowd and 5 UP-COUNT-TRACK sequences. Since then: a newly confirmed
-  track takes over the id of a confirmed track lost up to 120 frames before its birth when it
-  starts within the gate plus 0.5 px per frame of the gap from where that one was last seen
-  (``relink_frames``), so a person lost and found again is counted once and keeps their id
-  (measured on all sequences of both datasets: fewer ID switches and a better count on both).
-  Then (chosen on all replay sequences and the six unseen simulated ones of each kind, checked on
-  sequences and noise draws not used for it): unmatched tracks leaving the image are deleted,
-  the scene's motion is estimated from the matched tracks and carries what was not measured
-  (``scene_flow``), and tracks coast and are shown for up to 90 unmatched frames (the paper's
-  ``max_age`` is 60): under the paper's CLEAR protocol a person whose track stays in the output
-  keeps its id, which halved the ID switches; the relink allowance scales with the gate
-  (``relink_gate_scaled``); and a coasting track's shown confidence fades by 3 % a frame
-  (``coast_score_decay``), so a track that is mostly coasting ranks below one that is seen.
-  Last, the confidence shown also carries the evidence gathered, ``hits / (hits + 30)``
-  (``score_evidence_hits``; 30 is ``min_hits``, so a track just confirmed shows half its detection's
-  confidence): trajectory AP ranks whole tracks by their mean confidence, and the fragments
-  confirmed just before they are lost or the sequence ends had ranked among the best.
+* ``crowdtrack``: ours (README, "The point tracker", gives how each part came about and what it
+  changed on the replay benchmark):
+  - association: the altitude-aware gate, never tighter than 5 times the measured
+    prediction-to-detection gap (robust, per axis: a noisier detector does not break every
+    track), widening by 1 px per unmatched frame up to 1.5 times; a second pass gives detections
+    below confidence 0.3 to confirmed tracks only (they never start a track);
+  - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
+    frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks are dropped after 3 misses; confirmed ones coast, and are shown at
+    their prediction, for up to 200 unmatched frames (the paper deletes after 60; under its CLEAR
+    protocol a person whose track stays in the output keeps their id, so this cuts ID switches at
+    a small cost in HOTA), unless their prediction leaves the image (``drop_outside``);
+  - the scene's motion, an affine field fitted to the matched tracks each frame, carries what was
+    not measured (``scene_flow``): coasting velocities relax towards it by 3 % a frame;
+  - relinking: a newly confirmed track takes over the id of a confirmed track lost up to 200
+    frames before its birth when it starts within the gate plus 0.5 px per frame of the gap (in
+    the gate's scale) from where that one was last seen, so a person lost and found again is
+    counted once and keeps their id;
+  - the confidence shown: the last detection's, fading by 3 % per coasting frame
+    (``coast_score_decay``) and times ``hits / (hits + 30)``, the evidence gathered
+    (``score_evidence_hits``): trajectory AP ranks whole tracks by mean
+    confidence, and fragments confirmed just before they were lost or the sequence ended had
+    ranked among the best.
 """
 
 from __future__ import annotations
@@ -133,11 +132,11 @@ PRESETS: dict[str, TrackerConfig] = {
     "paper-alt": TrackerConfig(altitude_gating=True),
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
-    "crowdtrack": TrackerConfig(altitude_gating=True, max_age=90, tentative_max_age=3, output_coasting=90,
-                                coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3, adaptive_gate_sigmas=5.0,
-                                relink_frames=120, relink_speed_px=0.5, relink_gate_scaled=True, drop_outside=True,
-                                scene_flow=True, coast_velocity_decay=0.97, coast_score_decay=0.97,
-                                score_evidence_hits=30.0),
+    "crowdtrack": TrackerConfig(altitude_gating=True, min_hits=25, max_age=200, tentative_max_age=3,
+                                output_coasting=200, coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3,
+                                adaptive_gate_sigmas=5.0, relink_frames=200, relink_speed_px=0.5,
+                                relink_gate_scaled=True, drop_outside=True, scene_flow=True,
+                                coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0),
 }
 
 
