@@ -152,13 +152,13 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
     for p in presets:
         s = combine(results[p]).summary()
         print(f"| {p} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW'] / len(names):.1f} | "
-              f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.2f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
+              f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.3f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
 
 
 def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 2000), frames: int = 150,
-            overrides: dict[str, object] | None = None) -> None:
-    """Milliseconds per frame on synthetic crowds: walkers with 80 % recall and 1 px jitter."""
-    print("\n### Cost per frame against crowd size (synthetic walkers, 80 % recall)\n")
+            overrides: dict[str, object] | None = None, repeats: int = 3) -> None:
+    """Milliseconds per frame on synthetic crowds: walkers with 80 % recall and 1 px jitter (best of ``repeats``)."""
+    print("\n### Cost per frame against crowd size (synthetic walkers, 80 % recall, fastest of 3 runs)\n")
     print("| tracker | " + " | ".join(f"{n} people" for n in sizes) + " | log-log slope |")
     print("|---|" + "---|" * (len(sizes) + 1))
     for p in presets:
@@ -173,11 +173,14 @@ def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 20
                 keep = rng.random(n) < 0.8
                 pts = (start + velocity * f + rng.normal(0, 1.0, (n, 2)))[keep]
                 ctx.append(FrameContext(f, pts, rng.uniform(0.3, 1.0, len(pts))))
-            tracker = Tracker(tracker_config(p, overrides))
-            t0 = time.perf_counter()
-            for c in ctx:
-                tracker.step(c)
-            ms.append((time.perf_counter() - t0) / frames * 1e3)
+            runs = []
+            for _ in range(repeats):  # the fastest of a few runs: this machine's speed swings between runs
+                tracker = Tracker(tracker_config(p, overrides))
+                t0 = time.perf_counter()
+                for c in ctx:
+                    tracker.step(c)
+                runs.append(time.perf_counter() - t0)
+            ms.append(min(runs) / frames * 1e3)
         slope = np.polyfit(np.log(sizes), np.log(ms), 1)[0]
         print(f"| {p} | " + " | ".join(f"{m:.2f} ms" for m in ms) + f" | {slope:.2f} |")
 

@@ -19,10 +19,11 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
     track), widening by 1 px per unmatched frame up to 1.5 times; a second pass gives detections
     below confidence 0.3 to confirmed tracks only (they never start a track);
   - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
-    frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks are dropped after 3 misses; confirmed ones coast, and are shown at
-    their prediction, for up to 200 unmatched frames (the paper deletes after 60; under its CLEAR
-    protocol a person whose track stays in the output keeps their id, so this cuts ID switches at
-    a small cost in HOTA), unless their prediction leaves the image (``drop_outside``);
+    frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks
+    are dropped after 3 misses; confirmed ones coast, and are shown at their prediction, for up
+    to 200 unmatched frames (the paper deletes after 60; under its CLEAR protocol a person whose
+    track stays in the output keeps their id, so this cuts ID switches at a small cost in HOTA),
+    unless their prediction leaves the image (``drop_outside``);
   - the scene's motion, an affine field fitted to the matched tracks each frame, carries what was
     not measured (``scene_flow``): coasting velocities relax towards it by 3 % a frame;
   - relinking: a newly confirmed track takes over the id of a confirmed track lost up to 200

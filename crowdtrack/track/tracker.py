@@ -50,6 +50,8 @@ class Tracker:
         self._predict_map, self._predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
         self._predict_map[:7, :7], self._predict_offset[:7] = linear, offset
         self._predict_map[:, _PRED] = self._predict_map[:, 0:2]
+        self._scene_step = np.eye(_N_FLOAT)
+        self._scene_step[2:4, 2:4] *= config.coast_velocity_decay
         self.reset()
 
     def reset(self) -> None:
@@ -186,36 +188,35 @@ class Tracker:
         the unmatched tracks is applied to every row in one product (cheaper than selecting rows)
         and only the birth points of ``matched_rows`` are moved here.
         """
-        measured = matched_rows[:, _MEAN]
-        mean = np.ones(len(measured)) @ measured  # a product: faster than .mean(axis=0) at this size
-        mean /= len(measured)
-        centred = measured - mean
-        # Centred positions: the constant term is the mean velocity, the linear part a 2 x 2 solve of
-        # the position scatter against the position-velocity scatter (all from one small product).
-        (sxx, sxy, sxu, sxv), (_, syy, syu, syv) = (centred[:, 0:2].T @ centred).tolist()
+        n = len(matched_rows)
+        # Position-position and position-velocity scatter, centred, from one product and one sum
+        # (positions are at most a few thousand px: the float64 cancellation costs nothing here).
+        total = matched_rows[:, 0:4].sum(axis=0).tolist()
+        raw = (matched_rows[:, 0:2].T @ matched_rows[:, 0:4]).tolist()
+        (sxx, sxy, sxu, sxv), (_, syy, syu, syv) = ([m - p * q / n for m, q in zip(row, total, strict=True)]
+                                                    for row, p in zip(raw, total[:2], strict=True))
         det = sxx * syy - sxy * sxy
         if det <= 1e-9 * sxx * syy:  # the tracks lie on a line: no field
             return
         # The field: velocity = p @ [[a, b], [c, d]] + (tu, tv); a point riding it moves to p @ ride + t.
         a, b = (syy * sxu - sxy * syu) / det, (syy * sxv - sxy * syv) / det
         c, d = (sxx * syu - sxy * sxu) / det, (sxx * syv - sxy * sxv) / det
-        px, py, u, v = mean.tolist()
+        px, py, u, v = (x / n for x in total)
         tu, tv = u - px * a - py * c, v - px * b - py * d
-        ride = np.array([[1 + a, b], [c, 1 + d]])
+        ride = ((1 + a, b), (c, 1 + d))
         k = self.config.coast_velocity_decay
         # One affine map of a float row: velocity -> k v + (1 - k) field(p); last-seen and birth
         # points ride the field.
-        step = np.eye(_N_FLOAT)
-        step[0:2, 2:4] = (1 - k) * (ride - step[0:2, 0:2])
-        step[2:4, 2:4] *= k
+        step = self._scene_step.copy()  # the identity, k on the velocity
+        step[0:2, 2:4] = ((1 - k) * a, (1 - k) * b), ((1 - k) * c, (1 - k) * d)
         step[_LAST, _LAST] = step[_BIRTH, _BIRTH] = ride
         shift = np.zeros(_N_FLOAT)
         shift[2:4], shift[_LAST], shift[_BIRTH] = ((1 - k) * tu, (1 - k) * tv), (tu, tv), (tu, tv)
         self._f = self._f @ step
         self._f += shift
-        matched_rows[:, _BIRTH] = matched_rows[:, _BIRTH] @ ride + (tu, tv)
+        matched_rows[:, _BIRTH] = matched_rows[:, _BIRTH] @ step[_BIRTH, _BIRTH] + (tu, tv)
         if len(self._lost_xy):
-            self._lost_xy = self._lost_xy @ ride + (tu, tv)
+            self._lost_xy = self._lost_xy @ step[_BIRTH, _BIRTH] + (tu, tv)
 
     def _track_innovation(self, innovation: np.ndarray) -> None:
         """Running robust estimate of the per-axis gap between predictions and their detections, px.
