@@ -151,7 +151,8 @@ class TrackedPoints:
         frame: the frame number.
         id: (K,) int64 track ids, 1, 2, ... in order of confirmation.
         xy: (K, 2) float64 positions, px.
-        score: (K,) float64 confidence (the last matched detection's).
+        score: (K,) float64 confidence: the last matched detection's, times the fading of a
+            coasting track and the evidence factor where the configuration asks for them.
         coasting: (K,) bool, True for a track shown without a detection in this frame.
     """
 
