@@ -44,8 +44,9 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
-        # The Kalman predict of all tracks as one product with their float rows, which also writes the
-        # prediction into its own columns (it stays aligned with the tracks through deletions and births).
+        # The Kalman predict of all tracks as one product with their float rows (columns 0-6 hold the
+        # (mean, cov) row that predict_map maps), which also writes the prediction into its own
+        # columns (it stays aligned with the tracks through deletions and births).
         linear, offset = kalman.predict_map(config.kalman)
         self._predict_map, self._predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
         self._predict_map[:7, :7], self._predict_offset[:7] = linear, offset

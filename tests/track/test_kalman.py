@@ -52,7 +52,7 @@ def test_batched_filter_equals_per_track_filter_over_1000_steps() -> None:
 
 
 def test_predict_map_is_predict_as_one_product() -> None:
-    """The tracker predicts its rows with ``predict_map``; it must be ``predict`` exactly."""
+    """The tracker predicts its rows with ``predict_map``; it must be ``predict`` (to rounding)."""
     rng = np.random.default_rng(2)
     p = KalmanParams(accel_std=0.7)
     mean, cov = rng.normal(0, 50, (20, 4)), rng.uniform(0, 9, (20, 3))

@@ -7,6 +7,7 @@ import pytest
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.metrics.evaluate import evaluate_sequence
+from crowdtrack.track import kalman
 from crowdtrack.track.config import PRESETS, TrackerConfig, preset, with_overrides
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
@@ -275,3 +276,15 @@ def test_the_confidence_shown_grows_with_the_evidence_gathered() -> None:
     shown = [tracker.step(FrameContext.of(f, [[50.0, 50.0]], [0.8])).score[0] for f in (2, 3, 4, 5, 6)]
     np.testing.assert_allclose(shown, [0.8 * h / (h + 2) for h in (2, 3, 4, 5, 6)], rtol=1e-12)
     np.testing.assert_allclose(tracker.step(FrameContext.of(7, [])).score, [0.8 * 6 / 8], rtol=1e-12)  # no new evidence
+
+
+def test_the_tracker_predicts_as_the_kalman_filter_does() -> None:
+    tracker = Tracker(TrackerConfig(min_hits=1))
+    for f in (1, 2, 3):
+        tracker.step(FrameContext.of(f, [[10.0 + 2 * f, 5.0], [80.0, 40.0 - f]]))
+    mean, cov = tracker.mean.copy(), tracker.cov.copy()
+    tracker.step(FrameContext.of(4, []))
+    want_mean, want_cov = kalman.predict(mean, cov, tracker.config.kalman)
+    np.testing.assert_allclose(tracker.mean, want_mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tracker.cov, want_cov, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tracker.predicted, want_mean[:, :2], rtol=0, atol=1e-12)
