@@ -22,7 +22,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
@@ -30,7 +29,7 @@ from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.metrics.localisation import localisation_ap
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
-from crowdtrack.track.config import PRESETS, TrackerConfig, preset, with_overrides
+from crowdtrack.track.config import PRESETS, TrackerConfig, parse_settings, preset, with_overrides
 from crowdtrack.track.run import sequence_altitude, track_sequence
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
@@ -77,17 +76,6 @@ def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> Mo
 
 
 Sequence = tuple[str, MotTable, int, np.ndarray, tuple[int, int]]
-
-
-def parse_overrides(items: list[str]) -> dict[str, object]:
-    """``["max_age=60", "drop_outside=false"]`` -> ``{"max_age": 60, "drop_outside": False}`` (YAML scalars)."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
 
 
 def tracker_config(name: str, overrides: dict[str, object] | None = None) -> TrackerConfig:
@@ -202,13 +190,13 @@ def main() -> None:
     parser.add_argument("--skip-real", action="store_true", help="only the synthetic sequences")
     args = parser.parse_args()
     presets = args.presets.split(",")
-    overrides = parse_overrides(args.set)
-    for p in presets:
-        if p not in ("gog", "norfair"):
-            try:
+    try:
+        overrides = parse_settings(args.set)
+        for p in presets:
+            if p not in ("gog", "norfair"):
                 tracker_config(p, overrides)
-            except ConfigError as err:
-                raise SystemExit(f"replay.py: {err}") from None
+    except ConfigError as err:
+        raise SystemExit(f"replay.py: {err}") from None
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
         replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
                args.noise_seed, overrides)

@@ -253,19 +253,28 @@ def track_dets_command(
     frame_size: Annotated[str | None, typer.Option(
         help="Image size WIDTHxHEIGHT, e.g. 1920x1080 (default: imWidth/imHeight of --gt's seqinfo.ini, if there).")
     ] = None,
+    settings: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="FIELD=VALUE",
+        help="Change one setting of the tracker preset (repeatable), e.g. --set output_coasting=30 "
+             "(the fields of crowdtrack.track.config.TrackerConfig).")
+    ] = None,
 ) -> None:
     """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
     from rich.progress import Progress
 
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
     from crowdtrack.offline.gog import GOGConfig
+    from crowdtrack.track.config import parse_settings, with_overrides
     from crowdtrack.track.config import preset as tracker_preset
     from crowdtrack.track.run import track_folder
 
     try:
         if method not in ("online", "gog"):
             raise ConfigError("method", f"unknown method {method!r}; choose online or gog")
-        config = tracker_preset(preset) if method == "online" else GOGConfig()
+        if method == "gog" and settings:
+            raise ConfigError("--set", "changes settings of the online tracker, not of gog")
+        config = (with_overrides(tracker_preset(preset), **parse_settings(settings or [])) if method == "online"
+                  else GOGConfig())
         lengths, sizes = None, None
         if gt is not None:
             infos = [read_seqinfo(gt / n / "seqinfo.ini", n) for n in list_gt_sequences(gt)]

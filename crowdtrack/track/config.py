@@ -41,6 +41,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 
+import yaml
+
 from crowdtrack.errors import ConfigError, require
 from crowdtrack.track.kalman import KalmanParams
 
@@ -149,9 +151,38 @@ def preset(name: str) -> TrackerConfig:
 
 
 def with_overrides(config: TrackerConfig, **values: object) -> TrackerConfig:
-    """``dataclasses.replace`` that names an unknown field instead of a TypeError."""
-    known = {f.name for f in fields(TrackerConfig)}
-    for key in values:
+    """``dataclasses.replace`` that names an unknown field or a value of the wrong type instead of a
+    TypeError (an int is accepted for a float field)."""
+    defaults = TrackerConfig()
+    known = {f.name for f in fields(TrackerConfig) if f.name != "kalman"}
+    for key, value in values.items():
         if key not in known:
             raise ConfigError(key, f"not a tracker setting; known: {', '.join(sorted(known))}")
+        want = type(getattr(defaults, key))
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = isinstance(value, bool) if want is bool else number and (want is float or isinstance(value, int))
+        if not ok:
+            kind = {bool: "true or false", int: "a whole number"}.get(want, "a number")
+            raise ConfigError(key, f"must be {kind}, got {value!r}")
     return replace(config, **values)  # type: ignore[arg-type]
+
+
+def parse_settings(items: list[str]) -> dict[str, object]:
+    """``["max_age=60", "drop_outside=false"]`` -> ``{"max_age": 60, "drop_outside": False}``.
+
+    The command lines' ``--set FIELD=VALUE``; values are read as YAML scalars, and ``with_overrides``
+    checks the names and types.
+
+    >>> parse_settings(["max_age=60", "drop_outside=false", "low_score=0.25"])
+    {'max_age': 60, 'drop_outside': False, 'low_score': 0.25}
+    """
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", f"expected FIELD=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(key.strip(), f"cannot read the value {value!r}") from None
+    return out

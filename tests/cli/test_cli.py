@@ -106,6 +106,29 @@ def test_track_dets_refuses_bad_altitude_before_writing(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "WIDTHxHEIGHT" in res.output
 
 
+def test_track_dets_set_changes_one_setting(tmp_path: Path) -> None:
+    gt, dets = tmp_path / "gt", tmp_path / "dets"
+    runner.invoke(app, ["sample", str(gt)])
+    runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets)])
+    rows = {}
+    for label, extra in (("preset", []), ("no coasting", ["--set", "output_coasting=0"])):
+        out = tmp_path / label
+        res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(out), "--gt", str(gt), *extra])
+        assert res.exit_code == 0, res.output
+        rows[label] = len((out / "upcount-0035.txt").read_text().splitlines())
+    assert 0 < rows["no coasting"] < rows["preset"]  # coasting tracks are no longer written
+    for bad, message in (("max_age", "expected FIELD=VALUE"), ("gate=3", "not a tracker setting"),
+                         ("max_age=soon", "max_age: must be a whole number"),
+                         ("drop_outside=1", "must be true or false"), ("low_score=high", "low_score: must be a number"),
+                         ("max_age=-1", "max_age: must be >= 0")):
+        res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tmp_path / "x"), "--set", bad])
+        assert res.exit_code == 2 and message in res.output, (bad, res.output)
+    assert not (tmp_path / "x").exists()
+    res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tmp_path / "x"), "--method", "gog",
+                              "--set", "max_age=3"])
+    assert res.exit_code == 2 and "not of gog" in res.output
+
+
 def test_track_dets_with_gog(tmp_path: Path) -> None:
     gt, dets, tracks = tmp_path / "gt", tmp_path / "dets", tmp_path / "tracks"
     runner.invoke(app, ["sample", str(gt)])
