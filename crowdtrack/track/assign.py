@@ -5,7 +5,8 @@ than the circle's radius"). Among those pairs the matching maximises ``sum(r - d
 is worth how far inside the gate it lies, and leaving a track unmatched costs nothing. That is
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 
-The pairs inside the gates come from a sweep over x (``gated_pairs``). Pairs whose track and
+The pairs inside the gates come from a sweep over x (``gated_pairs``; when there are at most
+``DENSE_PAIRS`` track-detection pairs in all, every distance is measured instead). Pairs whose track and
 detection have no other candidate (most of them) are matched at once. The contested rest, a few
 dozen to a hundred tracks at DroneCrowd densities, is solved by scipy on one matrix of just its
 own rows and columns (one call costs less than splitting it into its connected components in
@@ -21,6 +22,11 @@ from scipy.optimize import linear_sum_assignment
 
 #: Gate search columns per (largest) gate radius: finer columns read fewer needless candidates.
 COLUMNS_PER_RADIUS = 4
+
+#: Up to this many track-detection pairs in all, the gate search measures every distance (a few
+#: calls) instead of sweeping columns: the sweep pays off for whole frames, not for relinking's
+#: candidates against a handful of new tracks.
+DENSE_PAIRS = 2048
 
 #: Contested parts with more tracks than this are split into blocks of whole components (256 was
 #: the fastest of 96 / 160 / 256 on the densest simulated DroneCrowd sequences).
@@ -45,6 +51,11 @@ def gated_pairs(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray
     if n == 0 or len(det_xy) == 0:
         empty = np.zeros(0, np.int64)
         return empty, empty, np.zeros(0)
+    if n * len(det_xy) <= DENSE_PAIRS:  # few pairs in all (relinking's handful of new tracks): fewer calls
+        diff = track_xy[:, None, :] - det_xy[None, :, :]
+        dist = np.sqrt((diff * diff).sum(axis=2))
+        t, d = (dist < radius[:, None]).nonzero()
+        return t, d, dist[t, d]
     x0 = float(det_xy[:, 0].min())
     per_px = COLUMNS_PER_RADIUS / float(radius.max())
     span = (float(det_xy[:, 0].max()) - x0) * per_px

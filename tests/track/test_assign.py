@@ -19,7 +19,10 @@ def _dense(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tupl
 
 
 @pytest.mark.parametrize("seed", range(200))
-def test_component_matching_equals_dense_hungarian(seed: int) -> None:
+@pytest.mark.parametrize("dense_pairs", [0, 10**9])  # the column sweep always, the plain distances always
+def test_component_matching_equals_dense_hungarian(seed: int, dense_pairs: int, monkeypatch: pytest.MonkeyPatch
+                                                   ) -> None:
+    monkeypatch.setattr(assign, "DENSE_PAIRS", dense_pairs)
     rng = np.random.default_rng(seed)
     n_t, n_d = rng.integers(0, 60, 2)
     side = rng.choice([30.0, 100.0, 400.0])  # from very crowded to sparse
@@ -41,8 +44,9 @@ def test_blocks_of_components_equal_dense_hungarian(seed: int, monkeypatch: pyte
     assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
 
 
-def test_points_spread_over_a_huge_range() -> None:
+def test_points_spread_over_a_huge_range(monkeypatch: pytest.MonkeyPatch) -> None:
     """More gate columns than int16 holds: the columns widen, the pairs stay exact."""
+    monkeypatch.setattr(assign, "DENSE_PAIRS", 0)
     rng = np.random.default_rng(5)
     tracks = np.concatenate([rng.uniform(0, 50, (30, 2)), [[1e7, 0.0], [-3e6, 5.0]]])
     dets = np.concatenate([tracks[:-1] + rng.normal(0, 3, (31, 2)), rng.uniform(0, 50, (10, 2))])
