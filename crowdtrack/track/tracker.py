@@ -14,6 +14,8 @@ is the number of people counted so far (unconfirmed tracks never consume one).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from crowdtrack.track import kalman
@@ -34,6 +36,35 @@ _N_INT = 6
 _MIN_FLOW_TRACKS = 10
 
 
+class _RowMaps(NamedTuple):
+    """Constant maps that let one matrix product do a whole step on the tracks' float rows."""
+
+    predict: np.ndarray  #: (F, F) Kalman predict (columns 0-6 hold the (mean, cov) of predict_map), prediction too
+    predict_offset: np.ndarray  #: (F,) its process noise
+    birth_spread: np.ndarray  #: (2, F) a new track's point into its position, prediction, last-seen and birth
+    birth_row: np.ndarray  #: (F,) the rest of a new track's row (kalman.initiate's covariance)
+    birth_counts: np.ndarray  #: (I,) a new track's counters: one match, no id yet
+    scene_step: np.ndarray  #: (F, F) identity with the coasting velocity decay, completed by the scene flow
+
+    @classmethod
+    def of(cls, config: TrackerConfig) -> _RowMaps:
+        linear, offset = kalman.predict_map(config.kalman)
+        predict, predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
+        predict[:7, :7], predict_offset[:7] = linear, offset
+        predict[:, _PRED] = predict[:, 0:2]
+        mean0, cov0 = kalman.initiate(np.zeros((1, 2)), config.kalman)
+        birth_row = np.zeros(_N_FLOAT)
+        birth_row[_MEAN], birth_row[_COV] = mean0[0], cov0[0]
+        birth_spread = np.zeros((2, _N_FLOAT))
+        for columns in (slice(0, 2), _PRED, _LAST, _BIRTH):
+            birth_spread[:, columns] = np.eye(2)
+        birth_counts = np.zeros(_N_INT, np.int64)
+        birth_counts[[_HITS, _STREAK]] = 1
+        scene_step = np.eye(_N_FLOAT)
+        scene_step[2:4, 2:4] *= config.coast_velocity_decay
+        return cls(predict, predict_offset, birth_spread, birth_row, birth_counts, scene_step)
+
+
 class Tracker:
     """Online multi-point tracker.
 
@@ -44,15 +75,7 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
-        # The Kalman predict of all tracks as one product with their float rows (columns 0-6 hold the
-        # (mean, cov) row that predict_map maps), which also writes the prediction into its own
-        # columns (it stays aligned with the tracks through deletions and births).
-        linear, offset = kalman.predict_map(config.kalman)
-        self._predict_map, self._predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
-        self._predict_map[:7, :7], self._predict_offset[:7] = linear, offset
-        self._predict_map[:, _PRED] = self._predict_map[:, 0:2]
-        self._scene_step = np.eye(_N_FLOAT)
-        self._scene_step[2:4, 2:4] *= config.coast_velocity_decay
+        self._maps = _RowMaps.of(config)
         self.reset()
 
     def reset(self) -> None:
@@ -93,8 +116,8 @@ class Tracker:
         if len(self._f):
             if frame.warp is not None:
                 self._f[:, _MEAN], self._f[:, _COV] = kalman.warp(self.mean, self.cov, frame.warp)
-            self._f = self._f @ self._predict_map
-            self._f += self._predict_offset
+            self._f = self._f @ self._maps.predict
+            self._f += self._maps.predict_offset
         track_det = self._associate(frame)
         self._update(frame, track_det)
         self._confirm(frame)
@@ -208,7 +231,7 @@ class Tracker:
         k = self.config.coast_velocity_decay
         # One affine map of a float row: velocity -> k v + (1 - k) field(p); last-seen and birth
         # points ride the field.
-        step = self._scene_step.copy()  # the identity, k on the velocity
+        step = self._maps.scene_step.copy()  # the identity, k on the velocity
         step[0:2, 2:4] = ((1 - k) * a, (1 - k) * b), ((1 - k) * c, (1 - k) * d)
         step[_LAST, _LAST] = step[_BIRTH, _BIRTH] = ride
         shift = np.zeros(_N_FLOAT)
@@ -324,12 +347,12 @@ class Tracker:
         n = len(new)
         if n == 0:
             return
-        rows = np.zeros((n, _N_FLOAT))
-        rows[:, _MEAN], rows[:, _COV] = kalman.initiate(frame.points.take(new, axis=0), cfg.kalman)
-        rows[:, _PRED] = rows[:, _LAST] = rows[:, _BIRTH] = rows[:, 0:2]
+        # kalman.initiate's states, the point also as prediction, last-seen and birth point: one product.
+        rows = frame.points.take(new, axis=0) @ self._maps.birth_spread
+        rows += self._maps.birth_row
         rows[:, _SCORE] = frame.scores.take(new)
-        counts = np.zeros((n, _N_INT), np.int64)
-        counts[:, _HITS:_STREAK + 1] = 1
+        counts = np.empty((n, _N_INT), np.int64)
+        counts[:] = self._maps.birth_counts
         counts[:, _BORN] = counts[:, _LAST_HIT] = frame.index
         if cfg.confirm_first_frame and not self.seen_detections:
             counts[:, _ID] = np.arange(self.next_id, self.next_id + n)
@@ -339,17 +362,14 @@ class Tracker:
             self._confirm(frame)
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
-        counts = self._i
-        shown = ((counts[:, _ID] > 0) & (counts[:, _MISSES] <= self.config.output_coasting)).nonzero()[0]
-        ids = counts[:, _ID].take(shown)
-        shown = shown.take(ids.argsort())
-        rows = self._f.take(shown, axis=0)
-        xy = rows[:, _PRED] if self.config.output_prediction else rows[:, 0:2]  # newborns: at their detection
-        misses = counts[:, _MISSES].take(shown)
-        score = rows[:, _SCORE]
-        if self.config.coast_score_decay < 1.0:
-            score = score * self.config.coast_score_decay ** misses
-        if self.config.score_evidence_hits > 0:
-            hits = counts[:, _HITS].take(shown)
-            score = score * (hits / (hits + self.config.score_evidence_hits))
-        return TrackedPoints(frame=frame.index, id=counts[:, _ID].take(shown), xy=xy, score=score, coasting=misses > 0)
+        cfg = self.config
+        shown = ((self._i[:, _ID] > 0) & (self._i[:, _MISSES] <= cfg.output_coasting)).nonzero()[0]
+        shown = shown.take(self._i[:, _ID].take(shown).argsort())
+        counts, rows = self._i.take(shown, axis=0), self._f.take(shown, axis=0)
+        xy = rows[:, _PRED] if cfg.output_prediction else rows[:, 0:2]  # newborns: at their detection
+        misses, score = counts[:, _MISSES], rows[:, _SCORE]
+        if cfg.coast_score_decay < 1.0:
+            score = score * cfg.coast_score_decay ** misses
+        if cfg.score_evidence_hits > 0:
+            score = score * (counts[:, _HITS] / (counts[:, _HITS] + cfg.score_evidence_hits))
+        return TrackedPoints(frame=frame.index, id=counts[:, _ID], xy=xy, score=score, coasting=misses > 0)
