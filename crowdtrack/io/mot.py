@@ -173,16 +173,18 @@ def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None, unique_ids
     return table
 
 
-def format_mot_lines(table: MotTable) -> Iterable[str]:
-    """MOT lines for a table: ``frame,id,x,y,w,h,conf,-1,-1,-1``, floats at full precision.
+def format_mot_lines(table: MotTable, visibility: np.ndarray | None = None) -> Iterable[str]:
+    """MOT lines for a table: ``frame,id,x,y,w,h,conf,-1,visibility,-1``, floats at full precision.
 
     Floats are written with Python's shortest round-trip repr (as the authors' writer does), so a
-    file read back gives bit-identical boxes.
+    file read back gives bit-identical boxes. ``visibility`` (one integer per row) fills MOT's
+    visibility column, which the evaluation does not read for predictions; -1 without it.
     """
     cols = [table.frame.tolist(), table.id.tolist()] + [table.box[:, k].tolist() for k in range(4)]
     cols.append(table.conf.tolist())
-    for f, i, x, y, w, h, c in zip(*cols, strict=True):
-        yield f"{f},{i},{x!r},{y!r},{w!r},{h!r},{c!r},-1,-1,-1\n"
+    cols.append([-1] * len(table) if visibility is None else np.asarray(visibility, np.int64).tolist())
+    for f, i, x, y, w, h, c, v in zip(*cols, strict=True):
+        yield f"{f},{i},{x!r},{y!r},{w!r},{h!r},{c!r},-1,{v},-1\n"
 
 
 def write_mot(path: str | Path, table: MotTable) -> None:

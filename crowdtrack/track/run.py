@@ -42,9 +42,13 @@ def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitu
 
 
 def mot_lines(points: TrackedPoints) -> str:
-    """MOT rows (20 x 20 boxes around the points) for one frame's output."""
+    """MOT rows (20 x 20 boxes around the points) for one frame's output.
+
+    The visibility column carries the track's state: 1 where a detection was matched in this
+    frame, 0 where the track is shown coasting at its prediction (the evaluation ignores it).
+    """
     table = MotTable.from_points(np.full(len(points), points.frame), points.id, points.xy, points.score)
-    return "".join(format_mot_lines(table))
+    return "".join(format_mot_lines(table, visibility=~points.coasting))
 
 
 def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarray | None:

@@ -117,6 +117,10 @@ def test_track_dets_set_changes_one_setting(tmp_path: Path) -> None:
         assert res.exit_code == 0, res.output
         rows[label] = len((out / "upcount-0035.txt").read_text().splitlines())
     assert 0 < rows["no coasting"] < rows["preset"]  # coasting tracks are no longer written
+    states = {line.split(",")[8] for line in (tmp_path / "preset" / "upcount-0035.txt").read_text().splitlines()}
+    assert states == {"0", "1"}  # the visibility column: 1 matched in the frame, 0 shown coasting
+    states = {line.split(",")[8] for line in (tmp_path / "no coasting" / "upcount-0035.txt").read_text().splitlines()}
+    assert states == {"1"}
     for bad, message in (("max_age", "expected FIELD=VALUE"), ("gate=3", "not a tracker setting"),
                          ("max_age=soon", "max_age: must be a whole number"),
                          ("drop_outside=1", "must be true or false"), ("low_score=high", "low_score: must be a number"),
