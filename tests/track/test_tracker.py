@@ -280,7 +280,13 @@ def test_the_confidence_shown_grows_with_the_evidence_gathered() -> None:
 
 def test_the_tracker_predicts_as_the_kalman_filter_does() -> None:
     tracker = Tracker(TrackerConfig(min_hits=1))
-    for f in (1, 2, 3):
+    first = np.array([[12.0, 5.0], [80.0, 39.0]])
+    tracker.step(FrameContext.of(1, first))
+    born_mean, born_cov = kalman.initiate(first, tracker.config.kalman)
+    np.testing.assert_array_equal(tracker.mean, born_mean)  # a new track's row is kalman.initiate's state
+    np.testing.assert_array_equal(tracker.cov, born_cov)
+    np.testing.assert_array_equal(tracker.predicted, first)
+    for f in (2, 3):
         tracker.step(FrameContext.of(f, [[10.0 + 2 * f, 5.0], [80.0, 40.0 - f]]))
     mean, cov = tracker.mean.copy(), tracker.cov.copy()
     tracker.step(FrameContext.of(4, []))
