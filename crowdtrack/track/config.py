@@ -21,12 +21,12 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
     frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks
     are dropped after 3 misses; confirmed ones coast, and are shown at their prediction, for up
-    to 200 unmatched frames (the paper deletes after 60; under its CLEAR protocol a person whose
+    to 300 unmatched frames (the paper deletes after 60; under its CLEAR protocol a person whose
     track stays in the output keeps their id, so this cuts ID switches at a small cost in HOTA),
     unless their prediction leaves the image (``drop_outside``);
   - the scene's motion, an affine field fitted to the matched tracks each frame, carries what was
     not measured (``scene_flow``): coasting velocities relax towards it by 3 % a frame;
-  - relinking: a newly confirmed track takes over the id of a confirmed track lost up to 200
+  - relinking: a newly confirmed track takes over the id of a confirmed track lost up to 300
     frames before its birth when it starts within the gate plus 0.5 px per frame of the gap (in
     the gate's scale) from where that one was last seen, so a person lost and found again is
     counted once and keeps their id;
@@ -135,9 +135,9 @@ PRESETS: dict[str, TrackerConfig] = {
     "paper-alt": TrackerConfig(altitude_gating=True),
     "reference": TrackerConfig(gate_px=20.0, max_gate_px=20.0, consecutive_hits=True, confirm_first_frame=True,
                                output_prediction=True),
-    "crowdtrack": TrackerConfig(altitude_gating=True, min_hits=25, max_age=200, tentative_max_age=3,
-                                output_coasting=200, coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3,
-                                adaptive_gate_sigmas=5.0, relink_frames=200, relink_speed_px=0.5,
+    "crowdtrack": TrackerConfig(altitude_gating=True, min_hits=25, max_age=300, tentative_max_age=3,
+                                output_coasting=300, coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3,
+                                adaptive_gate_sigmas=5.0, relink_frames=300, relink_speed_px=0.5,
                                 relink_gate_scaled=True, drop_outside=True, scene_flow=True,
                                 coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0),
 }
