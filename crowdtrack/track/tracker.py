@@ -39,7 +39,7 @@ _MIN_FLOW_TRACKS = 10
 class _RowMaps(NamedTuple):
     """Constant maps that let one matrix product do a whole step on the tracks' float rows."""
 
-    predict: np.ndarray  #: (F, F) Kalman predict (columns 0-6 hold the (mean, cov) of predict_map), prediction too
+    predict: np.ndarray  #: (F, F) Kalman predict of the (mean, cov) columns (predict_map), prediction too
     predict_offset: np.ndarray  #: (F,) its process noise
     birth_spread: np.ndarray  #: (2, F) a new track's point into its position, prediction, last-seen and birth
     birth_row: np.ndarray  #: (F,) the rest of a new track's row (kalman.initiate's covariance)
@@ -50,7 +50,8 @@ class _RowMaps(NamedTuple):
     def of(cls, config: TrackerConfig) -> _RowMaps:
         linear, offset = kalman.predict_map(config.kalman)
         predict, predict_offset = np.eye(_N_FLOAT), np.zeros(_N_FLOAT)
-        predict[:7, :7], predict_offset[:7] = linear, offset
+        state = slice(_MEAN.start, _COV.stop)  # the (mean, cov) row predict_map maps
+        predict[state, state], predict_offset[state] = linear, offset
         predict[:, _PRED] = predict[:, 0:2]
         mean0, cov0 = kalman.initiate(np.zeros((1, 2)), config.kalman)
         birth_row = np.zeros(_N_FLOAT)
@@ -181,8 +182,7 @@ class Tracker:
             det = track_det.take(matched)
             rows, z = self._f.take(matched, axis=0), frame.points.take(det, axis=0)
             self._track_innovation(z - rows[:, _PRED])
-            mean, rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
-            rows[:, _MEAN] = mean
+            rows[:, _MEAN], rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
             rows[:, _SCORE] = frame.scores.take(det)
             rows[:, _LAST] = rows[:, 0:2]
             if self.config.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
