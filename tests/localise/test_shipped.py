@@ -16,7 +16,8 @@ STORED = Path(__file__).parents[1] / "fixtures" / "localise" / "tiny_seed7_frame
 
 
 def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> np.ndarray:
-    """A frame of a preset, as rendered (before any video codec), BGR."""
+    """A frame of a preset, as rendered (before any video codec), BGR; by default the one whose
+    detections are stored (``STORED``)."""
     config, base = load_preset(preset)
     flight, crowd, scene = plan(config, seed, base)
     renderer = Renderer(scene, config.camera.intrinsics, config.look, config.imaging, seed=seed)
@@ -25,18 +26,13 @@ def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> n
     ids = crowd.ids[frame][here]
     look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
     image, _, _, _ = renderer.render(flight.pose(frame), crowd.xy[frame][here], crowd.heading[frame][here],
-                                  crowd.moving[frame][here], look, frame, flight.pose(frame - 1))
+                                     crowd.moving[frame][here], look, frame, flight.pose(frame - 1))
     return np.ascontiguousarray(image[..., ::-1])
-
-
-def tiny_frame_bgr() -> np.ndarray:
-    """Frame 5 of the tiny preset with seed 7."""
-    return rendered_frame_bgr("tiny", 7, 5)
 
 
 @pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
 def test_shipped_weights_reproduce_the_stored_detections() -> None:
-    found, feats = Localiser.from_checkpoint()(tiny_frame_bgr())
+    found, feats = Localiser.from_checkpoint()(rendered_frame_bgr())
     stored = np.loadtxt(STORED, ndmin=2)
     assert feats.shape == (16, 90, 160)
     np.testing.assert_array_equal(found[:, :2], stored[:, :2])
@@ -59,6 +55,6 @@ def test_tiles_give_the_whole_frames_detections() -> None:
 
 
 if __name__ == "__main__":  # writes the stored detections (after training new shipped weights)
-    points, _ = Localiser.from_checkpoint()(tiny_frame_bgr())
+    points, _ = Localiser.from_checkpoint()(rendered_frame_bgr())
     np.savetxt(STORED, points, fmt="%.17g", header="x y confidence of the shipped DOT-lite on tiny seed 7 frame 5")
     print(f"wrote {len(points)} detections to {STORED}")
