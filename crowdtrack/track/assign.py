@@ -4,6 +4,8 @@ A detection can match a track only strictly inside the track's gate radius r (th
 than the circle's radius"). Among those pairs the matching maximises ``sum(r - d)``: each match
 is worth how far inside the gate it lies, and leaving a track unmatched costs nothing. That is
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
+``best_matching`` takes any positive worth per pair: the ``crowdtrack`` tracker preset's is
+``1 - (d / r)^2`` (``TrackerConfig.gate_relative_gain``).
 
 The pairs inside the gates come from a sweep over x (``gated_pairs``; when there are at most
 ``DENSE_PAIRS`` track-detection pairs in all, every distance is measured instead). Pairs whose track and

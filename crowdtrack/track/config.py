@@ -16,8 +16,13 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   changed on the replay benchmark):
   - association: the altitude-aware gate, never tighter than 5 times the measured
     prediction-to-detection gap (robust, per axis: a noisier detector does not break every
-    track), widening by 1 px per unmatched frame up to 1.5 times; a second pass gives detections
-    below confidence 0.3 to confirmed tracks only (they never start a track);
+    track), widening by 1 px per unmatched frame up to 1.5 times; the matching maximises the sum
+    of ``1 - (distance / radius)^2``, each pair's depth inside its own gate as a share of that
+    gate, in squared distances (``gate_relative_gain``, ``gate_gain_power``: the paper's
+    ``radius - distance`` lets a coasting track's grown gate outbid a track matched in the last
+    frame, and ties the straight and crossed pairings of two people walking in single file); a
+    second pass gives detections below confidence 0.3 to confirmed tracks only (they never start
+    a track);
   - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
     frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks
     are dropped after 3 misses; confirmed ones coast, and are shown at their prediction, for up
@@ -27,7 +32,7 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   - the scene's motion, an affine field fitted to the matched tracks each frame, carries what was
     not measured (``scene_flow``): coasting velocities relax towards it by 3 % a frame;
   - relinking: a newly confirmed track takes over the id of a confirmed track lost up to 300
-    frames before its birth when it starts within the gate plus 0.5 px per frame of the gap (in
+    frames before its birth when it starts within 1.5 gates plus 0.5 px per frame of the gap (in
     the gate's scale) from where that one was last seen, so a person lost and found again is
     counted once and keeps their id;
   - the confidence shown: the last detection's, fading by 3 % per coasting frame
@@ -91,6 +96,13 @@ class TrackerConfig:
         score_evidence_hits: the shown confidence is also multiplied by ``hits / (hits + this)``, the
             evidence the track has gathered so far, so that a track seen for long ranks above a
             fragment just confirmed (0: off).
+        gate_relative_gain: the assignment maximises the sum of ``1 - distance / radius`` (how far inside
+            its own gate each pair lies, as a share of the gate) instead of ``radius - distance``, so a
+            coasting track's grown gate does not outbid a track matched in the last frame.
+        gate_gain_power: the assignment's gains are ``radius ** p - distance ** p`` (2: squared distances,
+            as a Gaussian likelihood ranks them; with 1 the straight and crossed pairings of two people
+            walking in single file, each step longer than their spacing, tie).
+        relink_base_scale: relinking's reach starts at this many base gates (plus the walking allowance).
         kalman: the filter's noise levels.
     """
 
@@ -116,10 +128,13 @@ class TrackerConfig:
     coast_velocity_decay: float = 1.0
     coast_score_decay: float = 1.0
     score_evidence_hits: float = 0.0
+    gate_relative_gain: bool = False
+    gate_gain_power: float = 1.0
+    relink_base_scale: float = 1.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
-        require(self, ("gate_px", "altitude_ref_m"), lambda v: v > 0, "> 0")
+        require(self, ("gate_px", "altitude_ref_m", "gate_gain_power", "relink_base_scale"), lambda v: v > 0, "> 0")
         require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
                        "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits"),
@@ -139,7 +154,8 @@ PRESETS: dict[str, TrackerConfig] = {
                                 output_coasting=300, coast_gate_growth_px=1.0, max_gate_px=15.0, low_score=0.3,
                                 adaptive_gate_sigmas=5.0, relink_frames=300, relink_speed_px=0.5,
                                 relink_gate_scaled=True, drop_outside=True, scene_flow=True,
-                                coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0),
+                                coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0,
+                                gate_relative_gain=True, gate_gain_power=2.0, relink_base_scale=1.5),
 }
 
 

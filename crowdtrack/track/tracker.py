@@ -159,7 +159,12 @@ class Tracker:
         predicted = self.predicted
         radius = self.gate_radius(frame.altitude_m)
         t, d, dist = gated_pairs(predicted, radius, frame.points)
-        gain = radius.take(t) - dist
+        r = radius.take(t)
+        if cfg.gate_gain_power != 1.0:  # squared: the Gaussian likelihood's ranking, no ties between crossing pairs
+            r, dist = r ** cfg.gate_gain_power, dist ** cfg.gate_gain_power
+        gain = r - dist
+        if cfg.gate_relative_gain:  # how far inside its own gate, as a share of the gate
+            gain /= r
         track_x, det_x = predicted[:, 0], frame.points[:, 0]
 
         def match(pairs: np.ndarray) -> None:
@@ -285,9 +290,10 @@ class Tracker:
         base = self.base_gate(frame.altitude_m)
         birth_xy, born = self._f[new, _BIRTH], self._i[new, _BORN]
         speed = cfg.relink_speed_px * (base / cfg.gate_px if cfg.relink_gate_scaled else 1.0)
-        c, n, dist = gated_pairs(cand_xy, base + speed * (frame.index - cand_seen), birth_xy)
+        near = base * cfg.relink_base_scale
+        c, n, dist = gated_pairs(cand_xy, near + speed * (frame.index - cand_seen), birth_xy)
         gap = born.take(n) - cand_seen.take(c)
-        reach = gap * speed + base
+        reach = gap * speed + near
         pairs = ((gap > 0) & (gap <= cfg.relink_frames) & (dist < reach)).nonzero()[0]
         if len(pairs) == 0:
             return new

@@ -294,3 +294,39 @@ def test_the_tracker_predicts_as_the_kalman_filter_does() -> None:
     np.testing.assert_allclose(tracker.mean, want_mean, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tracker.cov, want_cov, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tracker.predicted, want_mean[:, :2], rtol=0, atol=1e-12)
+
+
+def _contest(**extra: object) -> list[int]:
+    """Unmatched frames of two tracks after a contest: A at x = 50 is seen every frame, B at x = 62
+    is missed for 5 frames (its gate grows to 15 px), then one detection lies 4 px from A, 8 px from B."""
+    tracker = Tracker(with_overrides(preset("paper"), coast_gate_growth_px=1.0, max_gate_px=20.0, **extra))
+    frames = [[[50.0, 50.0], [62.0, 50.0]]] * 5 + [[[50.0, 50.0]]] * 5 + [[[54.0, 50.0]]]
+    for f, pts in enumerate(frames, 1):
+        tracker.step(FrameContext.of(f, pts))
+    return tracker.misses.tolist()
+
+
+def test_a_grown_gate_outbids_a_fresh_track_only_under_the_papers_gain() -> None:
+    assert _contest() == [1, 0]  # radius - distance: B's 15 - 8 beats A's 10 - 4
+    assert _contest(gate_relative_gain=True) == [0, 6]  # 1 - 8 / 15 < 1 - 4 / 10
+    assert _contest(gate_relative_gain=True, gate_gain_power=2.0) == [0, 6]
+
+
+def test_squared_gains_keep_people_in_single_file_on_their_own_tracks() -> None:
+    # Two people 2 px apart in single file step 3 px forward: with distances the straight pairing
+    # (3 + 3) ties the crossed one (5 + 1) and the solver happens to cross them; with squared
+    # distances the straight one wins (18 against 26).
+    def front_to_back(**extra: object) -> list[int]:
+        tracker = Tracker(with_overrides(preset("paper"), **extra))
+        tracker.step(FrameContext.of(1, [[52.0, 50.0], [50.0, 50.0]]))  # row 0 is the one in front
+        tracker.step(FrameContext.of(2, [[55.0, 50.0], [53.0, 50.0]]))
+        return (-tracker.mean[:, 0]).argsort().tolist()
+
+    assert front_to_back(gate_gain_power=2.0) == [0, 1]
+    assert front_to_back() == [1, 0]  # swapped
+
+
+def test_relink_reach_starts_at_a_multiple_of_the_gate() -> None:
+    # 20 px after 12 frames lost: beyond 10 + 0.5 * 13 px, within 1.5 * 10 + 0.5 * 13.
+    assert _lost_and_found(_relink_config(), gap=12, shift=20.0)[-1] == [2]
+    assert _lost_and_found(_relink_config(relink_base_scale=1.5), gap=12, shift=20.0)[-1] == [1]
