@@ -44,6 +44,22 @@ def test_blocks_of_components_equal_dense_hungarian(seed: int, monkeypatch: pyte
     assert (t.tolist(), d.tolist()) == _dense(tracks, radius, dets)
 
 
+@pytest.mark.parametrize("seed", range(50))
+def test_relative_squared_gains_equal_dense_hungarian(seed: int) -> None:
+    """The crowdtrack preset's gains, ``1 - (d / r)^2``, through best_matching as through a dense solve."""
+    rng = np.random.default_rng(2000 + seed)
+    n_t, n_d = rng.integers(1, 80, 2)
+    tracks, dets = rng.uniform(0, 100, (n_t, 2)), rng.uniform(0, 100, (n_d, 2))
+    radius = rng.choice([10.0, 12.5, 15.0], size=n_t)
+    t, d, dist = assign.gated_pairs(tracks, radius, dets)
+    chosen = assign.best_matching(t, d, 1 - (dist / radius.take(t)) ** 2, tracks[:, 0], dets[:, 0])
+    full = np.linalg.norm(tracks[:, None, :] - dets[None, :, :], axis=2)
+    cost = np.minimum(0.0, (full / radius[:, None]) ** 2 - 1)
+    r, c = linear_sum_assignment(cost)
+    keep = cost[r, c] < 0
+    assert (t.take(chosen).tolist(), d.take(chosen).tolist()) == (r[keep].tolist(), c[keep].tolist())
+
+
 def test_points_spread_over_a_huge_range(monkeypatch: pytest.MonkeyPatch) -> None:
     """More gate columns than int16 holds: the columns widen, the pairs stay exact."""
     monkeypatch.setattr(assign, "DENSE_PAIRS", 0)
