@@ -99,7 +99,9 @@ class FrameContext:
 
     Attributes:
         index: frame number (1-based, increasing).
-        points: (N, 2) float64 detected points, px.
+        points: (N, 2) float64 detected points, px. Points outside the image are kept and tracked like
+            any other (a head cut by the border is localised a little outside it, and detections of a
+            padded or cropped image are in its own coordinates); only NaN and infinity are refused.
         scores: (N,) float64 detection confidences in [0, 1].
         altitude_m: flight altitude above ground for the altitude-aware gate, if known.
         warp: (2, 3) affine map from the previous frame's image to this one (camera motion).

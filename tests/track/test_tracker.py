@@ -330,3 +330,18 @@ def test_relink_reach_starts_at_a_multiple_of_the_gate() -> None:
     # 20 px after 12 frames lost: beyond 10 + 0.5 * 13 px, within 1.5 * 10 + 0.5 * 13.
     assert _lost_and_found(_relink_config(), gap=12, shift=20.0)[-1] == [2]
     assert _lost_and_found(_relink_config(relink_base_scale=1.5), gap=12, shift=20.0)[-1] == [1]
+
+
+def test_points_outside_the_image_are_tracked_and_empty_frames_are_frames() -> None:
+    # A head cut by the left border, localised 3 px outside it; an empty frame between. Unmatched
+    # there, its track is outside the image, so drop_outside deletes it; found again, relinking
+    # gives it back its id.
+    tracker = Tracker(with_overrides(preset("crowdtrack"), min_hits=3))
+    p = [[-3.0, 50.0]]
+    frames = [p, p, p, [], p, p, p]
+    shown = [tracker.step(FrameContext.of(f, pts, frame_size=(100, 100))) for f, pts in enumerate(frames, 1)]
+    assert [s.id.tolist() for s in shown] == [[], [], [1], [], [], [], [1]]
+    assert shown[2].xy[0, 0] < 0
+    kept = Tracker(with_overrides(preset("crowdtrack"), min_hits=3, drop_outside=False))
+    shown = [kept.step(FrameContext.of(f, pts, frame_size=(100, 100))) for f, pts in enumerate(frames, 1)]
+    assert [s.id.tolist() for s in shown] == [[], [], [1], [1], [1], [1], [1]]  # coasting through the gap
