@@ -9,11 +9,12 @@ tracking hard, each with a knob (``DetectionNoise``):
 * **hard people**: a fraction ``hard_fraction`` is missed far more often (``hard_miss_rate``),
   the rest at ``miss_rate``;
 * **jitter**: Gaussian localisation noise, ``jitter_px`` per axis;
-* **persistent false positives**: ``static_fp_ratio`` head-like scene points per person, at fixed
-  places drawn over the annotated area, each firing in a frame with ``static_fp_rate``. The
-  points stay fixed in the image: the annotations carry no camera motion to move them with (for
-  the moving UP-COUNT drone this makes them easier to reject than real clutter, a known
-  limitation);
+* **persistent false positives**: head-like points at fixed places of the scene, drawn over the
+  whole area the flight saw, ``static_fp_ratio`` per person in view, each firing with
+  ``static_fp_rate`` in a frame that sees it. They move with the camera: its motion is estimated
+  from the annotated people themselves (``scene_motion``), since the annotations carry nothing
+  else about it (``static_fp_follow_scene=False``: fixed in the image instead, ``static_fp_ratio``
+  per person of the sequence, the model of earlier versions: the presets then had 0.3 and 0.1);
 * **transient false positives**: Poisson(``transient_fp_ratio`` x people in the frame) per frame;
 * **confidences**: Beta(``true_conf``) for people and Beta(``false_conf``) for false positives,
   overlapping, as a real detector's are.
@@ -46,6 +47,7 @@ class DetectionNoise:
     transient_fp_ratio: float = 0.1
     true_conf: tuple[float, float] = (5.0, 2.0)
     false_conf: tuple[float, float] = (2.0, 3.0)
+    static_fp_follow_scene: bool = True
 
     def __post_init__(self) -> None:
         require(self, ("miss_rate", "hard_fraction", "hard_miss_rate", "static_fp_rate"), lambda v: 0.0 <= v < 1.0,
@@ -58,9 +60,9 @@ class DetectionNoise:
 
 
 NOISE_PRESETS = {
-    "dronecrowd": DetectionNoise(miss_rate=0.3, jitter_px=1.2, static_fp_ratio=0.3, static_fp_rate=0.6),
+    "dronecrowd": DetectionNoise(miss_rate=0.3, jitter_px=1.2, static_fp_ratio=0.34, static_fp_rate=0.6),
     "upcount": DetectionNoise(miss_rate=0.15, hard_fraction=0.1, hard_miss_rate=0.6, jitter_px=3.0,
-                              static_fp_ratio=0.1, transient_fp_ratio=0.06),
+                              static_fp_ratio=0.35, transient_fp_ratio=0.06),
 }
 
 
@@ -69,6 +71,12 @@ def noise_preset(name: str) -> DetectionNoise:
     if name not in NOISE_PRESETS:
         raise ConfigError("preset", f"unknown noise preset {name!r}; choose one of {', '.join(NOISE_PRESETS)}")
     return NOISE_PRESETS[name]
+
+
+def _transform(maps: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Points ``xy`` (..., 2) through homogeneous 3 x 3 ``maps`` broadcast against them."""
+    out = (maps[..., :2, :2] @ xy[..., None])[..., 0] + maps[..., :2, 2]
+    return out / ((maps[..., 2:, :2] @ xy[..., None])[..., 0, 0] + maps[..., 2, 2])[..., None]
 
 
 def _hidden_states(person: np.ndarray, frame: np.ndarray, miss: np.ndarray, burst: float,
@@ -92,6 +100,62 @@ def _hidden_states(person: np.ndarray, frame: np.ndarray, miss: np.ndarray, burs
     return hidden
 
 
+#: Consecutive sightings a frame needs for its scene-motion fit (fewer: the scene is taken as still).
+_MIN_MOTION_PAIRS = 5
+
+
+def scene_motion(gt: MotTable, num_frames: int) -> np.ndarray:
+    """(num_frames + 1, 3, 3) maps from frame 1's image to each frame's, estimated from the people.
+
+    Entry ``f`` maps a point of the scene as frame 1 saw it to where frame ``f`` sees it (entry 0 is
+    unused). Each frame's step is the similarity (rotation, scale, shift) fitted by least squares
+    to the annotated people seen in it and in the frame before, refitted once without the sightings
+    beyond twice the first fit's RMS residual: people walking every way average out, and what is
+    left is the camera's motion. A crowd walking one way biases it by part of their walk (a known
+    limitation; the annotations carry nothing else about the camera).
+    """
+    order = np.lexsort((gt.frame, gt.id))
+    frame, person, xy = gt.frame[order], gt.id[order], gt.xy[order]
+    pair = (person[1:] == person[:-1]) & (frame[1:] == frame[:-1] + 1)
+    at, a, b = frame[1:][pair], xy[:-1][pair], xy[1:][pair]
+    keep = np.ones(len(at), dtype=bool)
+    for _ in range(2):  # fit, then refit without the outliers of the first fit
+        z, t, count = _similarity_per_frame(at, a, b, keep, num_frames)
+        za = a[:, 0] + 1j * a[:, 1]
+        residual = np.abs(z[at] * za + t[at] - (b[:, 0] + 1j * b[:, 1]))
+        rms = np.sqrt(np.bincount(at, weights=residual**2 * keep, minlength=num_frames + 1) / np.maximum(count, 1))
+        keep = residual <= 2.0 * rms[at] + 1e-9
+    step = np.tile(np.eye(3), (num_frames + 1, 1, 1))
+    fitted = count >= _MIN_MOTION_PAIRS
+    step[fitted, 0, 0], step[fitted, 0, 1], step[fitted, 0, 2] = z[fitted].real, -z[fitted].imag, t[fitted].real
+    step[fitted, 1, 0], step[fitted, 1, 1], step[fitted, 1, 2] = z[fitted].imag, z[fitted].real, t[fitted].imag
+    maps = step.copy()
+    for f in range(2, num_frames + 1):  # a loop over frames, not people: 3 x 3 products
+        maps[f] = step[f] @ maps[f - 1]
+    maps[1] = np.eye(3)
+    return maps
+
+
+def _similarity_per_frame(at: np.ndarray, a: np.ndarray, b: np.ndarray, keep: np.ndarray, num_frames: int
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame, ``b = z a + t`` in complex numbers (z: rotation and scale) over the kept pairs, and their count."""
+    n = num_frames + 1
+    w = keep.astype(float)
+    count = np.bincount(at, weights=w, minlength=n)
+    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
+
+    def mean(v: np.ndarray) -> np.ndarray:
+        total = np.bincount(at, weights=v.real * w, minlength=n) + 1j * np.bincount(at, weights=v.imag * w, minlength=n)
+        return total / np.maximum(count, 1)
+
+    ma, mb = mean(za), mean(zb)
+    da, db = za - ma[at], zb - mb[at]
+    num = mean(np.conj(da) * db)
+    den = np.bincount(at, weights=np.abs(da) ** 2 * w, minlength=n) / np.maximum(count, 1)
+    z = np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), 1.0)
+    return z, mb - z * ma, count
+
+
 def simulate_detections(gt: MotTable, num_frames: int, noise: DetectionNoise, rng: np.random.Generator) -> MotTable:
     """Detections (id 0, 20 x 20 boxes) for one sequence's ground truth.
 
@@ -113,12 +177,22 @@ def simulate_detections(gt: MotTable, num_frames: int, noise: DetectionNoise, rn
     conf = [rng.beta(*noise.true_conf, int(seen.sum()))]
     if len(gt):
         lo, hi = gt.xy.min(axis=0), gt.xy.max(axis=0)
-        n_static = int(round(noise.static_fp_ratio * len(ids)))
-        spots = rng.uniform(lo, hi, (n_static, 2))
-        fire = rng.random((num_frames, n_static)) < noise.static_fp_rate
+        if noise.static_fp_follow_scene:  # fixed in the scene: drawn where frame 1 saw the annotated area
+            maps = scene_motion(gt, num_frames)
+            back = _transform(np.linalg.inv(maps)[gt.frame], gt.xy)
+            s_lo, s_hi = back.min(axis=0), back.max(axis=0)
+            # static_fp_ratio per person in view, over the whole area the flight saw
+            cover = float(np.prod(s_hi - s_lo)) / max(float(np.prod(hi - lo)), 1e-9)
+            n_static = int(round(noise.static_fp_ratio * len(gt) / max(num_frames, 1) * max(cover, 1.0)))
+            spot_at = _transform(maps[1:, None], rng.uniform(s_lo, s_hi, (n_static, 2)))
+        else:  # fixed in the image, static_fp_ratio per person of the sequence
+            n_static = int(round(noise.static_fp_ratio * len(ids)))
+            spot_at = np.broadcast_to(rng.uniform(lo, hi, (n_static, 2)), (num_frames, n_static, 2))
+        in_view = ((spot_at >= lo) & (spot_at <= hi)).all(axis=2)
+        fire = (rng.random((num_frames, n_static)) < noise.static_fp_rate) & in_view
         f, s = np.nonzero(fire)
         frames.append(f + 1)
-        xy.append(spots[s] + rng.normal(0.0, noise.jitter_px, (len(s), 2)))
+        xy.append(spot_at[f, s] + rng.normal(0.0, noise.jitter_px, (len(s), 2)))
         conf.append(rng.beta(*noise.false_conf, len(s)))
         per_frame = np.bincount(gt.frame, minlength=num_frames + 1)[1:]
         n_transient = rng.poisson(noise.transient_fp_ratio * per_frame)
