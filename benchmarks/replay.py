@@ -182,6 +182,8 @@ def main() -> None:
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--noise-seed", type=int, default=0)
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
+    parser.add_argument("--image-fixed-fp", action="store_true",
+                        help="the earlier noise model, false positives fixed in the image (presets *-image-fp)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="change a tracker setting of every tracker preset run (repeatable), e.g. max_age=60")
     parser.add_argument("--synthetic", type=int, default=0,
@@ -198,14 +200,14 @@ def main() -> None:
     except ConfigError as err:
         raise SystemExit(f"replay.py: {err}") from None
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
-        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, args.noise or noise,
-               args.noise_seed, overrides)
+        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets,
+               (args.noise or noise) + ("-image-fp" if args.image_fixed_fp else ""), args.noise_seed, overrides)
     for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
         if args.synthetic:
             last = args.synthetic_seed + args.synthetic - 1
             replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
-                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, args.noise or noise,
-                   args.noise_seed, overrides)
+                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets,
+                   (args.noise or noise) + ("-image-fp" if args.image_fixed_fp else ""), args.noise_seed, overrides)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in ("gog", "norfair")], overrides=overrides)
 

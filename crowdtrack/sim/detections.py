@@ -25,7 +25,7 @@ replay benchmark in the README for the L-AP and baseline-tracker figures they gi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -64,10 +64,15 @@ NOISE_PRESETS = {
     "upcount": DetectionNoise(miss_rate=0.15, hard_fraction=0.1, hard_miss_rate=0.6, jitter_px=3.0,
                               static_fp_ratio=0.35, transient_fp_ratio=0.06),
 }
+# The presets of earlier versions, whose persistent false positives were fixed in the image (to
+# reproduce numbers measured with them).
+NOISE_PRESETS["dronecrowd-image-fp"] = replace(NOISE_PRESETS["dronecrowd"], static_fp_ratio=0.3,
+                                               static_fp_follow_scene=False)
+NOISE_PRESETS["upcount-image-fp"] = replace(NOISE_PRESETS["upcount"], static_fp_ratio=0.1, static_fp_follow_scene=False)
 
 
 def noise_preset(name: str) -> DetectionNoise:
-    """A named noise model (``dronecrowd`` or ``upcount``)."""
+    """A named noise model (``dronecrowd``, ``upcount``, or either with ``-image-fp``: the earlier model)."""
     if name not in NOISE_PRESETS:
         raise ConfigError("preset", f"unknown noise preset {name!r}; choose one of {', '.join(NOISE_PRESETS)}")
     return NOISE_PRESETS[name]
