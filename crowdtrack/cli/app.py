@@ -226,7 +226,8 @@ def localise_command(
 def detsim_command(
     gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],
     out: Annotated[Path, typer.Option(help="Folder for the <seq>.txt detection files.")],
-    preset: Annotated[str, typer.Option(help="Noise model: dronecrowd or upcount.")] = "dronecrowd",
+    preset: Annotated[str, typer.Option(help="Noise model: dronecrowd or upcount (-image-fp: the earlier model, "
+                                             "false positives fixed in the image).")] = "dronecrowd",
     seed: Annotated[int, typer.Option(help="Random seed: the same seed gives the same files.")] = 0,
 ) -> None:
     """Simulate an imperfect point detector on real trajectories (the detection-noise model)."""
