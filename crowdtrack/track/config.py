@@ -97,8 +97,9 @@ class TrackerConfig:
             evidence the track has gathered so far, so that a track seen for long ranks above a
             fragment just confirmed (0: off).
         gate_relative_gain: the assignment maximises the sum of ``1 - distance / radius`` (how far inside
-            its own gate each pair lies, as a share of the gate) instead of ``radius - distance``, so a
-            coasting track's grown gate does not outbid a track matched in the last frame.
+            its own gate each pair lies, as a share of the gate; ``1 - (distance / radius) ** p`` with
+            ``gate_gain_power``) instead of ``radius - distance``, so a coasting track's grown gate does
+            not outbid a track matched in the last frame.
         gate_gain_power: the assignment's gains are ``radius ** p - distance ** p`` (2: squared distances,
             as a Gaussian likelihood ranks them; with 1 the straight and crossed pairings of two people
             walking in single file, each step longer than their spacing, tie).
