@@ -24,7 +24,8 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
     second pass gives detections below confidence 0.3 to confirmed tracks only (they never start
     a track);
   - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
-    frames sooner, which the short sequences of the benchmarks show in HOTA); tentative tracks
+    frames sooner, which the short sequences of the benchmarks show in HOTA) whose detections'
+    mean confidence is at least 0.5 (``confirm_min_mean_score``); tentative tracks
     are dropped after 3 misses; confirmed ones coast, and are shown at their prediction, for up
     to 300 unmatched frames (the paper deletes after 60; under its CLEAR protocol a person whose
     track stays in the output keeps their id, so this cuts ID switches at a small cost in HOTA),
@@ -104,6 +105,9 @@ class TrackerConfig:
             as a Gaussian likelihood ranks them; with 1 the straight and crossed pairings of two people
             walking in single file, each step longer than their spacing, tie).
         relink_base_scale: relinking's reach starts at this many base gates (plus the walking allowance).
+        confirm_min_mean_score: a track is confirmed only once the mean confidence of its matched
+            detections is at least this (0: off): head-like clutter is detected often but weakly, and
+            over ``min_hits`` detections its mean confidence falls below a person's.
         kalman: the filter's noise levels.
     """
 
@@ -132,6 +136,7 @@ class TrackerConfig:
     gate_relative_gain: bool = False
     gate_gain_power: float = 1.0
     relink_base_scale: float = 1.0
+    confirm_min_mean_score: float = 0.0
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
@@ -140,7 +145,8 @@ class TrackerConfig:
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
                        "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits"),
                 lambda v: v >= 0, ">= 0")
-        require(self, ("low_score", "coast_velocity_decay", "coast_score_decay"), lambda v: 0.0 <= v <= 1.0,
+        require(self, ("low_score", "coast_velocity_decay", "coast_score_decay", "confirm_min_mean_score"),
+                lambda v: 0.0 <= v <= 1.0,
                 "in [0, 1]")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
@@ -156,7 +162,8 @@ PRESETS: dict[str, TrackerConfig] = {
                                 adaptive_gate_sigmas=5.0, relink_frames=300, relink_speed_px=0.5,
                                 relink_gate_scaled=True, drop_outside=True, scene_flow=True,
                                 coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0,
-                                gate_relative_gain=True, gate_gain_power=2.0, relink_base_scale=1.5),
+                                gate_relative_gain=True, gate_gain_power=2.0, relink_base_scale=1.5,
+                                confirm_min_mean_score=0.5),
 }
 
 

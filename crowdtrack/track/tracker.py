@@ -25,9 +25,10 @@ from crowdtrack.types import FrameContext, TrackedPoints
 
 # Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
 # kalman.py), this frame's prediction (x, y), score of the last matched detection, position at
-# the last match, the detection that started the track.
+# the last match, the detection that started the track, the sum of its matched detections' scores.
 _MEAN, _COV, _PRED, _SCORE, _LAST, _BIRTH = slice(0, 4), slice(4, 7), slice(7, 9), 9, slice(10, 12), slice(12, 14)
-_N_FLOAT = 14
+_SCORE_SUM = 14
+_N_FLOAT = 15
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
 # unmatched frames since the last match, frame of birth, frame of the last match.
 _ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
@@ -189,6 +190,7 @@ class Tracker:
             self._track_innovation(z - rows[:, _PRED])
             rows[:, _MEAN], rows[:, _COV] = kalman.update(rows[:, _MEAN], rows[:, _COV], z, self.config.kalman)
             rows[:, _SCORE] = frame.scores.take(det)
+            rows[:, _SCORE_SUM] += rows[:, _SCORE]
             rows[:, _LAST] = rows[:, 0:2]
             if self.config.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
                 self._follow_scene(rows)
@@ -260,8 +262,11 @@ class Tracker:
 
     def _confirm(self, frame: FrameContext) -> None:
         counts = self._i
-        new = ((counts[:, _STREAK if self.config.consecutive_hits else _HITS] >= self.config.min_hits)
-               & (counts[:, _ID] == 0)).nonzero()[0]
+        cfg = self.config
+        ready = (counts[:, _STREAK if cfg.consecutive_hits else _HITS] >= cfg.min_hits) & (counts[:, _ID] == 0)
+        if cfg.confirm_min_mean_score > 0:  # seen often enough and, on average, confidently enough
+            ready &= self._f[:, _SCORE_SUM] >= cfg.confirm_min_mean_score * counts[:, _HITS]
+        new = ready.nonzero()[0]
         if len(new) == 0:
             return
         if self.config.relink_frames > 0:
@@ -356,7 +361,7 @@ class Tracker:
         # kalman.initiate's states, the point also as prediction, last-seen and birth point: one product.
         rows = frame.points.take(new, axis=0) @ self._maps.birth_spread
         rows += self._maps.birth_row
-        rows[:, _SCORE] = frame.scores.take(new)
+        rows[:, _SCORE] = rows[:, _SCORE_SUM] = frame.scores.take(new)
         counts = np.empty((n, _N_INT), np.int64)
         counts[:] = self._maps.birth_counts
         counts[:, _BORN] = counts[:, _LAST_HIT] = frame.index

@@ -345,3 +345,15 @@ def test_points_outside_the_image_are_tracked_and_empty_frames_are_frames() -> N
     kept = Tracker(with_overrides(preset("crowdtrack"), min_hits=3, drop_outside=False))
     shown = [kept.step(FrameContext.of(f, pts, frame_size=(100, 100))) for f, pts in enumerate(frames, 1)]
     assert [s.id.tolist() for s in shown] == [[], [], [1], [1], [1], [1], [1]]  # coasting through the gap
+
+
+def test_confirmation_can_ask_for_a_mean_confidence() -> None:
+    # A person detected at 0.8 and head-like clutter detected at 0.4, both in every frame.
+    def ids(**extra: object) -> list[list[int]]:
+        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        frames = [FrameContext.of(f, [[50.0, 50.0], [200.0, 50.0]], np.array([0.8, 0.4])) for f in range(1, 6)]
+        return [sorted(tracker.step(frame).id.tolist()) for frame in frames]
+
+    assert ids() == [[], [], [1, 2], [1, 2], [1, 2]]
+    assert ids(confirm_min_mean_score=0.5) == [[], [], [1], [1], [1]]
+    assert ids(confirm_min_mean_score=0.9) == [[]] * 5
