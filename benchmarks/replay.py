@@ -135,12 +135,15 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
     lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
     print(f"\n### {label}: {len(names)} sequences, {frames} frames, noise {noise_name} seed {seed}, "
           f"detections L-AP@10 {lap:.1f}\n")
-    print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | Tr-MAE | Tr-nMAE | IDs (GT) | fps |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | ID-SW / 10k matches | Tr-MAE | Tr-nMAE | IDs (GT) "
+          "| fps |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for p in presets:
         s = combine(results[p]).summary()
+        matches = sum(r.clear.TP for r in results[p])  # CLEAR's matched ground-truth points: what was followed
         print(f"| {p} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW'] / len(names):.1f} | "
-              f"{s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.3f} | {s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
+              f"{s['IDSW'] / max(matches, 1) * 1e4:.1f} | {s['Tr-MAE']:.1f} | {s['Tr-nMAE']:.3f} | "
+              f"{s['IDs']} ({s['GT_IDs']}) | {frames / seconds[p]:.0f} |")
 
 
 def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 2000), frames: int = 150,
