@@ -8,13 +8,15 @@ what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside
 ``1 - (d / r)^2`` (``TrackerConfig.gate_relative_gain``).
 
 The pairs inside the gates come from a sweep over x (``gated_pairs``; when there are at most
-``DENSE_PAIRS`` track-detection pairs in all, every distance is measured instead). Pairs whose track and
-detection have no other candidate (most of them) are matched at once. The contested rest, a few
-dozen to a hundred tracks at DroneCrowd densities, is solved by scipy on one matrix of just its
-own rows and columns (one call costs less than splitting it into its connected components in
-numpy or Python); beyond ``BLOCK_ROWS`` tracks it is cut, between components, into strips along x,
-so the solve stays near linear in the crowd size. With distinct gains the optimum is unique, so
-this gives exactly the dense solve's matching.
+``DENSE_PAIRS`` track-detection pairs in all, every distance is measured instead). Pairs whose
+track and detection have no other candidate (most of them) are matched at once; in larger
+contested sets, pairs that a private pair of their track or detection beats are dropped first
+(they are in no best matching). The contested rest, a few dozen tracks at DroneCrowd densities,
+is solved by scipy on one matrix of just its own rows and columns (one call costs less than
+splitting it into its connected components in numpy or Python); beyond ``BLOCK_ROWS`` tracks it
+is cut, between components, into strips along x, so the solve stays near linear in the crowd
+size. With distinct gains the optimum is unique, so this gives exactly the dense solve's
+matching.
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ COLUMNS_PER_RADIUS = 4
 #: calls) instead of sweeping columns: the sweep pays off for whole frames, not for relinking's
 #: candidates against a handful of new tracks.
 DENSE_PAIRS = 2048
+
+#: With more contested pairs than this, pairs beaten by a private pair of their track or detection
+#: are dropped before the solve (below it the few extra calls cost more than they save).
+PRUNE_CONTESTED = 48
 
 #: Contested parts with more tracks than this are split into blocks of whole components (256 was
 #: the fastest of 96 / 160 / 256 on the densest simulated DroneCrowd sequences).
@@ -99,14 +105,27 @@ def best_matching(t: np.ndarray, d: np.ndarray, gain: np.ndarray, track_x: np.nd
     """
     if len(t) == 0:
         return np.zeros(0, np.int64)
-    alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
+    deg_t, deg_d = np.bincount(t), np.bincount(d)
+    private_t, private_d = deg_t.take(t) == 1, deg_d.take(d) == 1  # the pair is its track's / detection's only one
+    alone = private_t & private_d
+    kept = None
+    if len(t) - np.count_nonzero(alone) > PRUNE_CONTESTED:
+        # A pair worth less than a pair its track has to itself (a detection no other track can take)
+        # is in no best matching: swapping to the private detection gains and frees the other one.
+        # The same for detections. This halves the contested tracks of DroneCrowd frames.
+        best_t, best_d = np.zeros(len(deg_t)), np.zeros(len(deg_d))
+        np.maximum.at(best_t, t.compress(private_d), gain.compress(private_d))
+        np.maximum.at(best_d, d.compress(private_t), gain.compress(private_t))
+        kept = np.flatnonzero((gain >= best_t.take(t)) & (gain >= best_d.take(d)))
+        t, d, gain = t.take(kept), d.take(kept), gain.take(kept)
+        alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
     if alone.all():
-        return np.arange(len(t))
+        return np.arange(len(t)) if kept is None else kept
     rest = np.flatnonzero(~alone)
     chosen = np.concatenate([np.flatnonzero(alone), rest.take(_solve_contested(
         t.take(rest), d.take(rest), gain.take(rest), track_x, det_x))])
     chosen.sort()
-    return chosen
+    return chosen if kept is None else kept.take(chosen)
 
 
 def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

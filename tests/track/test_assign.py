@@ -20,9 +20,11 @@ def _dense(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tupl
 
 @pytest.mark.parametrize("seed", range(200))
 @pytest.mark.parametrize("dense_pairs", [0, 10**9])  # the column sweep always, the plain distances always
-def test_component_matching_equals_dense_hungarian(seed: int, dense_pairs: int, monkeypatch: pytest.MonkeyPatch
-                                                   ) -> None:
+@pytest.mark.parametrize("prune", [0, 10**9])  # pairs beaten by a private pair dropped always, never
+def test_component_matching_equals_dense_hungarian(seed: int, dense_pairs: int, prune: int,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(assign, "DENSE_PAIRS", dense_pairs)
+    monkeypatch.setattr(assign, "PRUNE_CONTESTED", prune)
     rng = np.random.default_rng(seed)
     n_t, n_d = rng.integers(0, 60, 2)
     side = rng.choice([30.0, 100.0, 400.0])  # from very crowded to sparse
@@ -45,7 +47,7 @@ def test_blocks_of_components_equal_dense_hungarian(seed: int, monkeypatch: pyte
 
 
 @pytest.mark.parametrize("seed", range(50))
-def test_relative_squared_gains_equal_dense_hungarian(seed: int) -> None:
+def test_relative_squared_gains_equal_dense_hungarian(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """The crowdtrack preset's gains, ``1 - (d / r)^2``, through best_matching as through a dense solve."""
     rng = np.random.default_rng(2000 + seed)
     n_t, n_d = rng.integers(1, 80, 2)
@@ -53,6 +55,9 @@ def test_relative_squared_gains_equal_dense_hungarian(seed: int) -> None:
     radius = rng.choice([10.0, 12.5, 15.0], size=n_t)
     t, d, dist = assign.gated_pairs(tracks, radius, dets)
     chosen = assign.best_matching(t, d, 1 - (dist / radius.take(t)) ** 2, tracks[:, 0], dets[:, 0])
+    monkeypatch.setattr(assign, "PRUNE_CONTESTED", 0)
+    assert chosen.tolist() == assign.best_matching(t, d, 1 - (dist / radius.take(t)) ** 2, tracks[:, 0],
+                                                   dets[:, 0]).tolist()
     full = np.linalg.norm(tracks[:, None, :] - dets[None, :, :], axis=2)
     cost = np.minimum(0.0, (full / radius[:, None]) ** 2 - 1)
     r, c = linear_sum_assignment(cost)
