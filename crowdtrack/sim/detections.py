@@ -123,11 +123,11 @@ def scene_motion(gt: MotTable, num_frames: int) -> np.ndarray:
     frame, person, xy = gt.frame[order], gt.id[order], gt.xy[order]
     pair = (person[1:] == person[:-1]) & (frame[1:] == frame[:-1] + 1)
     at, a, b = frame[1:][pair], xy[:-1][pair], xy[1:][pair]
+    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]  # points as complex numbers
     keep = np.ones(len(at), dtype=bool)
     for _ in range(2):  # fit, then refit without the outliers of the first fit
-        z, t, count = _similarity_per_frame(at, a, b, keep, num_frames)
-        za = a[:, 0] + 1j * a[:, 1]
-        residual = np.abs(z[at] * za + t[at] - (b[:, 0] + 1j * b[:, 1]))
+        z, t, count = _similarity_per_frame(at, za, zb, keep, num_frames)
+        residual = np.abs(z[at] * za + t[at] - zb)
         rms = np.sqrt(np.bincount(at, weights=residual**2 * keep, minlength=num_frames + 1) / np.maximum(count, 1))
         keep = residual <= 2.0 * rms[at] + 1e-9
     step = np.tile(np.eye(3), (num_frames + 1, 1, 1))
@@ -141,13 +141,12 @@ def scene_motion(gt: MotTable, num_frames: int) -> np.ndarray:
     return maps
 
 
-def _similarity_per_frame(at: np.ndarray, a: np.ndarray, b: np.ndarray, keep: np.ndarray, num_frames: int
+def _similarity_per_frame(at: np.ndarray, za: np.ndarray, zb: np.ndarray, keep: np.ndarray, num_frames: int
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per frame, ``b = z a + t`` in complex numbers (z: rotation and scale) over the kept pairs, and their count."""
+    """Per frame, ``zb = z za + t`` for complex points (z: rotation and scale) over the kept pairs, and their count."""
     n = num_frames + 1
     w = keep.astype(float)
     count = np.bincount(at, weights=w, minlength=n)
-    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
 
     def mean(v: np.ndarray) -> np.ndarray:
         total = np.bincount(at, weights=v.real * w, minlength=n) + 1j * np.bincount(at, weights=v.imag * w, minlength=n)
