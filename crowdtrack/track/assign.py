@@ -108,24 +108,30 @@ def best_matching(t: np.ndarray, d: np.ndarray, gain: np.ndarray, track_x: np.nd
     deg_t, deg_d = np.bincount(t), np.bincount(d)
     private_t, private_d = deg_t.take(t) == 1, deg_d.take(d) == 1  # the pair is its track's / detection's only one
     alone = private_t & private_d
-    kept = None
-    if len(t) - np.count_nonzero(alone) > PRUNE_CONTESTED:
-        # A pair worth less than a pair its track has to itself (a detection no other track can take)
-        # is in no best matching: swapping to the private detection gains and frees the other one.
-        # The same for detections. This halves the contested tracks of DroneCrowd frames.
-        best_t, best_d = np.zeros(len(deg_t)), np.zeros(len(deg_d))
-        np.maximum.at(best_t, t.compress(private_d), gain.compress(private_d))
-        np.maximum.at(best_d, d.compress(private_t), gain.compress(private_t))
-        kept = np.flatnonzero((gain >= best_t.take(t)) & (gain >= best_d.take(d)))
-        t, d, gain = t.take(kept), d.take(kept), gain.take(kept)
-        alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
+    if len(t) - np.count_nonzero(alone) <= PRUNE_CONTESTED:
+        return _alone_then_contested(t, d, gain, alone, track_x, det_x)
+    # A pair worth less than a pair its track has to itself (a detection no other track can take) is
+    # in no best matching: swapping to the private detection gains and frees the other one. The same
+    # for detections. This halves the contested tracks of DroneCrowd frames.
+    best_t, best_d = np.zeros(len(deg_t)), np.zeros(len(deg_d))
+    np.maximum.at(best_t, t.compress(private_d), gain.compress(private_d))
+    np.maximum.at(best_d, d.compress(private_t), gain.compress(private_t))
+    kept = np.flatnonzero((gain >= best_t.take(t)) & (gain >= best_d.take(d)))
+    t, d, gain = t.take(kept), d.take(kept), gain.take(kept)
+    alone = (np.bincount(t).take(t) == 1) & (np.bincount(d).take(d) == 1)
+    return kept.take(_alone_then_contested(t, d, gain, alone, track_x, det_x))
+
+
+def _alone_then_contested(t: np.ndarray, d: np.ndarray, gain: np.ndarray, alone: np.ndarray, track_x: np.ndarray,
+                          det_x: np.ndarray) -> np.ndarray:
+    """``best_matching`` once it is known which pairs are ``alone`` (no rival on either side)."""
     if alone.all():
-        return np.arange(len(t)) if kept is None else kept
+        return np.arange(len(t))
     rest = np.flatnonzero(~alone)
     chosen = np.concatenate([np.flatnonzero(alone), rest.take(_solve_contested(
         t.take(rest), d.take(rest), gain.take(rest), track_x, det_x))])
     chosen.sort()
-    return chosen if kept is None else kept.take(chosen)
+    return chosen
 
 
 def gated_matching(track_xy: np.ndarray, radius: np.ndarray, det_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
