@@ -202,15 +202,18 @@ def main() -> None:
                 tracker_config(p, overrides)
     except ConfigError as err:
         raise SystemExit(f"replay.py: {err}") from None
+    def noise_of(default: str) -> str:
+        return (args.noise or default) + ("-image-fp" if args.image_fixed_fp else "")
+
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
-        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets,
-               (args.noise or noise) + ("-image-fp" if args.image_fixed_fp else ""), args.noise_seed, overrides)
+        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, noise_of(noise),
+               args.noise_seed, overrides)
     for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
         if args.synthetic:
             last = args.synthetic_seed + args.synthetic - 1
             replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
-                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets,
-                   (args.noise or noise) + ("-image-fp" if args.image_fixed_fp else ""), args.noise_seed, overrides)
+                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, noise_of(noise),
+                   args.noise_seed, overrides)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in ("gog", "norfair")], overrides=overrides)
 
