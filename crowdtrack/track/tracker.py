@@ -269,7 +269,7 @@ class Tracker:
         new = ready.nonzero()[0]
         if len(new) == 0:
             return
-        if self.config.relink_frames > 0:
+        if cfg.relink_frames > 0:
             new = self._relink(new, frame)  # may drop rows: self._i is a new array then
         self._i[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
         self.next_id += len(new)
