@@ -12,7 +12,7 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
   twice the radius), 30 *consecutive* hits, every detection of the first non-empty frame confirmed
   at once, the Kalman prediction written instead of the corrected position. Its other quirks
   (skipped predict steps, truncation to integers, border kills) are bugs and not reproduced.
-* ``crowdtrack``: ours (README, "The point tracker", gives how each part came about and what it
+* ``crowdtrack``: ours (``docs/tracker-notes.md`` gives how each part came about and what it
   changed on the replay benchmark):
   - association: the altitude-aware gate, never tighter than 5 times the measured
     prediction-to-detection gap (robust, per axis: a noisier detector does not break every
