@@ -12,6 +12,11 @@ Usage::
 
     python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
                                 [--synthetic N [--synthetic-seed 1000] [--skip-real]] [--set FIELD=VALUE ...]
+                                [--authors-code DIR]
+
+Peers run on the same detections besides the presets: ``gog`` (crowdtrack's offline baseline),
+``norfair`` (when installed) and ``authors``, the authors' own tracker from a checkout of
+up-count/uav-dot-track (``authors_tracker.py``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+from authors_tracker import authors_tracks
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
@@ -37,6 +43,8 @@ from crowdtrack.types import FrameContext, MotTable
 DATASETS = {"dronecrowd": ("dronecrowd", "dronecrowd"), "upcount-track": ("upcount", None)}
 #: Image sizes (``../shared/data/README.md``; the seqinfo files there do not hold them).
 FRAME_SIZE = {"dronecrowd": (1920, 1080), "upcount-track": (3840, 2160)}
+#: Trackers that are not presets of crowdtrack's: run on the same detections for comparison.
+PEERS = ("gog", "norfair", "authors")
 #: UP-COUNT-TRACK's per-frame altitude is not in ../shared/data; its flights span 29-100 m.
 UPCOUNT_ALTITUDE_M = 60.0
 
@@ -107,7 +115,7 @@ def synthetic_sequences(sim_preset: str, count: int, first_seed: int = 1000) -> 
 
 
 def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_name: str, seed: int = 0,
-           overrides: dict[str, object] | None = None) -> None:
+           overrides: dict[str, object] | None = None, authors_code: Path | None = None) -> None:
     rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
@@ -125,6 +133,8 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
                 tracks = gog_tracks(det)
             elif p == "norfair":
                 tracks = norfair_tracks(det, n, alt)
+            elif p == "authors":
+                tracks = authors_tracks(det, n, size, authors_code)
             else:
                 tracks = _tracks(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size))
             seconds[p] += time.perf_counter() - t0
@@ -181,7 +191,9 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt")
     parser.add_argument("--sequences", type=int, default=None, help="first N sequences of each dataset")
     parser.add_argument("--presets", default=",".join([*PRESETS, "gog"]),
-                        help="tracker presets, gog, and norfair (when installed)")
+                        help="tracker presets, gog, norfair (when installed) and authors (with --authors-code)")
+    parser.add_argument("--authors-code", type=Path, default=None, metavar="DIR",
+                        help="a checkout of up-count/uav-dot-track: run the authors' own tracker as preset 'authors'")
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--noise-seed", type=int, default=0)
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
@@ -198,24 +210,26 @@ def main() -> None:
     try:
         overrides = parse_settings(args.set)
         for p in presets:
-            if p not in ("gog", "norfair"):
+            if p not in PEERS:
                 tracker_config(p, overrides)
     except ConfigError as err:
         raise SystemExit(f"replay.py: {err}") from None
+    if "authors" in presets and args.authors_code is None:
+        raise SystemExit("replay.py: preset 'authors' needs --authors-code DIR (a checkout of up-count/uav-dot-track)")
     def noise_of(default: str) -> str:
         return (args.noise or default) + ("-image-fp" if args.image_fixed_fp else "")
 
     for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
         replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, noise_of(noise),
-               args.noise_seed, overrides)
+               args.noise_seed, overrides, args.authors_code)
     for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
         if args.synthetic:
             last = args.synthetic_seed + args.synthetic - 1
             replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
                    synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, noise_of(noise),
-                   args.noise_seed, overrides)
+                   args.noise_seed, overrides, args.authors_code)
     if not args.skip_scaling:
-        scaling([p for p in presets if p not in ("gog", "norfair")], overrides=overrides)
+        scaling([p for p in presets if p not in PEERS], overrides=overrides)
 
 
 if __name__ == "__main__":
