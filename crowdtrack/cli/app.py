@@ -196,6 +196,38 @@ def train_localiser_command(
     typer.echo(f"best checkpoint: {best}")
 
 
+@train_app.command("classifier")
+def train_classifier_command(
+    data: Annotated[Path, typer.Option(help="Training sequences: <seq>/img1/*.jpg with <seq>/gt/gt.txt.")],
+    out: Annotated[Path, typer.Option(help="Weights file to write (load it with --weights).")],
+    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: the last "
+                                                  "sequence of --data, held out).")] = None,
+    epochs: Annotated[int, typer.Option(help="Epochs.")] = 10,
+    every: Annotated[int, typer.Option(help="Use every N-th frame.")] = 5,
+    batch: Annotated[int, typer.Option(help="Crops per optimiser step.")] = 128,
+    lr: Annotated[float, typer.Option(help="Adam's learning rate (the paper's 5e-4).")] = 5e-4,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    hard_negatives: Annotated[bool, typer.Option(help="Also train against the clutter listed in "
+                                                      "<seq>/gt/clutter.txt (crowdtrack sim writes it); "
+                                                      "--no-hard-negatives: the paper's random background "
+                                                      "only.")] = True,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the validation accuracy here.")] = None,
+) -> None:
+    """Train the crop classifier that validates trajectories (people against spread-out background)."""
+    from crowdtrack.track.classify_train import ClassifierTrainConfig, train_classifier
+
+    try:
+        cfg = ClassifierTrainConfig(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
+                                    hard_negatives=hard_negatives)
+        report = train_classifier(data, val, out, cfg, log=typer.echo)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"validation accuracy: background {report['background']:.3f}, person {report['person']:.3f}, "
+               f"total {report['total']:.3f} ({report['crops']} crops); weights: {out}")
+    if json_out is not None:
+        _write_json(json_out, report)
+
+
 @app.command("localise")
 def localise_command(
     video: Annotated[Path, typer.Argument(help="A video file (e.g. a crowdtrack sim <seq>.mp4).")],

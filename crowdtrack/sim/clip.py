@@ -2,7 +2,9 @@
 
 ``simulate_clip`` writes, in ``OUT/<name>/``: the video ``<name>.mp4`` (H.264), the visible
 people's image ground truth as a MOT sequence (``gt/gt.txt``, ``seqinfo.ini``; rows of people in
-the image but hidden under a canopy carry confidence 0, so the evaluation ignores them), the same
+the image but hidden under a canopy carry confidence 0, so the evaluation ignores them), the
+head-like clutter painted on the ground where it is in the image (``gt/clutter.txt``, the same MOT
+rows, ids numbering the clutter: hard negatives for ``crowdtrack train classifier``), the same
 people on the ground (``ground.csv``: metres and WGS84), ``telemetry.csv``, ``camera.json`` and
 ``sim.yaml`` (the configuration and seed that made it). Ground truth and video are written frame
 by frame, so an interrupted run keeps what it made.
@@ -25,7 +27,7 @@ import yaml
 
 from crowdtrack.config import dump
 from crowdtrack.errors import ConfigError
-from crowdtrack.geo.camera import footprint
+from crowdtrack.geo.camera import footprint, project
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.video import VideoWriter, write_image
 from crowdtrack.sim.config import SimConfig
@@ -112,8 +114,10 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
     renderer = Renderer(scene, intr, config.look, config.imaging, seed=int(streams[4].generate_state(1)[0] % 2**20))
     _write_metadata(folder, config, seed, flight)
     video_path = folder / f"{config.name}.mp4"
+    clutter_enu = np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))])
     with VideoWriter(video_path, intr.width, intr.height, config.fps, crf=config.video_crf) as video, \
-            open(folder / "gt" / "gt.txt", "w") as gt_file, open(folder / "ground.csv", "w") as ground_file:
+            open(folder / "gt" / "gt.txt", "w") as gt_file, open(folder / "ground.csv", "w") as ground_file, \
+            open(folder / "gt" / "clutter.txt", "w") as clutter_file:
         ground_file.write("frame,id,east_m,north_m,lat,lon,visible\n")
         for f in range(config.frames):
             here = np.flatnonzero(crowd.present[f])
@@ -129,6 +133,9 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
             gt_file.write(_gt_lines(f + 1, ids[in_image], heads[in_image], visible[in_image]))
             ground_file.write(_ground_lines(f + 1, ids[in_image], crowd.xy[f, here][in_image], visible[in_image],
                                             config))
+            uv, depth = project(intr, pose, clutter_enu)
+            seen = (depth > 0) & (uv >= 0).all(axis=1) & (uv[:, 0] < intr.width) & (uv[:, 1] < intr.height)
+            clutter_file.write(_gt_lines(f + 1, seen.nonzero()[0] + 1, uv[seen], np.ones(int(seen.sum()))))
             if progress is not None:
                 progress(1)
     return folder

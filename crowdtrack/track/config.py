@@ -105,6 +105,13 @@ class TrackerConfig:
             as a Gaussian likelihood ranks them; with 1 the straight and crossed pairings of two people
             walking in single file, each step longer than their spacing, tie).
         relink_base_scale: relinking's reach starts at this many base gates (plus the walking allowance).
+        classify: validate a trajectory by the crop classifier before confirming it (the paper's CLS;
+            the tracker then needs a ``CropClassifier`` and the frames' images): from
+            ``classify_frames`` matches before ``min_hits`` the crop at each match is classified, and at
+            ``min_hits`` the track is confirmed if the mean probability exceeds ``classify_min_prob``,
+            dropped otherwise.
+        classify_frames: ... (the paper's 3) ...
+        classify_min_prob: ... (the paper's 0.8).
         confirm_min_mean_score: a track is confirmed only once the mean confidence of its matched
             detections is at least this (0: off): head-like clutter is detected often but weakly, and
             over ``min_hits`` detections its mean confidence falls below a person's.
@@ -137,17 +144,23 @@ class TrackerConfig:
     gate_gain_power: float = 1.0
     relink_base_scale: float = 1.0
     confirm_min_mean_score: float = 0.0
+    classify: bool = False
+    classify_frames: int = 3
+    classify_min_prob: float = 0.8
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
         require(self, ("gate_px", "altitude_ref_m", "gate_gain_power", "relink_base_scale"), lambda v: v > 0, "> 0")
-        require(self, ("min_hits",), lambda v: v >= 1, ">= 1")
+        require(self, ("min_hits", "classify_frames"), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
                        "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits"),
                 lambda v: v >= 0, ">= 0")
-        require(self, ("low_score", "coast_velocity_decay", "coast_score_decay", "confirm_min_mean_score"),
+        require(self, ("low_score", "coast_velocity_decay", "coast_score_decay", "confirm_min_mean_score",
+                       "classify_min_prob"),
                 lambda v: 0.0 <= v <= 1.0,
                 "in [0, 1]")
+        if self.classify and self.min_hits < 2:
+            raise ConfigError("classify", "needs min_hits >= 2 (a track is classified at its matches after birth)")
         if self.output_coasting > self.max_age:
             raise ConfigError("output_coasting", "cannot exceed max_age (the track is gone by then)")
 

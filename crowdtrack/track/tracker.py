@@ -8,6 +8,11 @@ of people: at crowd sizes numpy's cost per call, not per element, is what a fram
 step keeps the calls few. See ``config.py`` for the decisions where the paper's text and the
 authors' code differ.
 
+With ``TrackerConfig.classify`` (the paper's CLS) the tracker holds a ``CropClassifier`` and the
+frames carry their images: the last matches of a tentative track before it is due are classified
+(``_classify``, one batch per frame) and ``_confirm`` drops those whose mean probability is not
+above ``classify_min_prob``.
+
 Ids: a track gets its id when it is confirmed, so ids are 1, 2, ... without gaps and the largest id
 is the number of people counted so far (unconfirmed tracks never consume one).
 """
@@ -18,17 +23,20 @@ from typing import NamedTuple
 
 import numpy as np
 
+from crowdtrack.errors import ConfigError
 from crowdtrack.track import kalman
 from crowdtrack.track.assign import best_matching, gated_pairs
+from crowdtrack.track.classify import CropClassifier, object_radius
 from crowdtrack.track.config import TrackerConfig
 from crowdtrack.types import FrameContext, TrackedPoints
 
 # Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
 # kalman.py), this frame's prediction (x, y), score of the last matched detection, position at
-# the last match, the detection that started the track, the sum of its matched detections' scores.
+# the last match, the detection that started the track, the sum of its matched detections' scores,
+# the sum and count of its crop classifier's probabilities.
 _MEAN, _COV, _PRED, _SCORE, _LAST, _BIRTH = slice(0, 4), slice(4, 7), slice(7, 9), 9, slice(10, 12), slice(12, 14)
-_SCORE_SUM = 14
-_N_FLOAT = 15
+_SCORE_SUM, _CLS_SUM, _CLS_N = 14, 15, 16
+_N_FLOAT = 17
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
 # unmatched frames since the last match, frame of birth, frame of the last match.
 _ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
@@ -75,8 +83,11 @@ class Tracker:
     [0, 1, 1]
     """
 
-    def __init__(self, config: TrackerConfig = TrackerConfig()) -> None:
+    def __init__(self, config: TrackerConfig = TrackerConfig(), classifier: CropClassifier | None = None) -> None:
+        if config.classify and classifier is None:
+            raise ConfigError("classify", "the crop classifier's validation needs a classifier (weights)")
         self.config = config
+        self.classifier = classifier if config.classify else None
         self._maps = _RowMaps.of(config)
         self.reset()
 
@@ -202,6 +213,30 @@ class Tracker:
         counts[:, _MISSES] += 1
         counts[matched, _MISSES] = 0
         counts[matched, _LAST_HIT] = frame.index
+        if self.classifier is not None and len(matched):
+            self._classify(frame, matched, track_det.take(matched))
+
+    def _classify(self, frame: FrameContext, matched: np.ndarray, det: np.ndarray) -> None:
+        """The crop classifier on the tentative tracks about to be confirmed, at their detections.
+
+        A tentative track whose match count has passed ``min_hits - classify_frames`` (the paper's
+        ``N_active >= N_thresh - 3`` before the match is counted: the last 3 matches before it is
+        due) gets its crop classified; ``_confirm`` reads the mean. All such crops of the frame go
+        through the network in one batch.
+        """
+        cfg = self.config
+        counts = self._i.take(matched, axis=0)
+        counter = counts[:, _STREAK if cfg.consecutive_hits else _HITS]
+        due = ((counts[:, _ID] == 0) & (counter > cfg.min_hits - cfg.classify_frames)).nonzero()[0]
+        if len(due) == 0:
+            return
+        if frame.image is None:
+            raise ValueError(f"frame {frame.index}: the crop classifier needs the frame's image")
+        rows = matched.take(due)
+        prob = self.classifier.probabilities(frame.image, frame.points.take(det.take(due), axis=0),
+                                             object_radius(frame.altitude_m))
+        self._f[rows, _CLS_SUM] += prob
+        self._f[rows, _CLS_N] += 1.0
 
     def _follow_scene(self, matched_rows: np.ndarray) -> None:
         """Move what was not measured in this frame with the scene.
@@ -267,6 +302,15 @@ class Tracker:
         if cfg.confirm_min_mean_score > 0:  # seen often enough and, on average, confidently enough
             ready &= self._f[:, _SCORE_SUM] >= cfg.confirm_min_mean_score * counts[:, _HITS]
         new = ready.nonzero()[0]
+        if len(new) and self.classifier is not None:  # validated by the crop classifier, or dropped
+            cls_sum, cls_n = self._f[new, _CLS_SUM], self._f[new, _CLS_N]
+            valid = (cls_n > 0) & (cls_sum > cfg.classify_min_prob * cls_n)
+            if not valid.all():
+                keep = np.ones(len(self._i), dtype=bool)
+                keep[new.compress(~valid)] = False
+                self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
+                new = new.compress(valid)
+                new = new - (~keep).cumsum().take(new)  # rows after removed ones move up
         if len(new) == 0:
             return
         if cfg.relink_frames > 0:

@@ -57,6 +57,19 @@ def test_ground_truth_is_exact(tiny: Path) -> None:
     assert worst < 1e-6
 
 
+def test_the_clutter_is_listed_where_it_is_in_the_image(tiny: Path) -> None:
+    """``gt/clutter.txt``: the scene's clutter centres projected into every frame, inside the image only."""
+    config, base = load_preset("tiny")
+    flight, _, scene = plan(config, 7, base)
+    listed = read_mot(tiny / "gt" / "clutter.txt")
+    assert len(listed) and ((listed.xy >= 0) & (listed.xy < [320, 180])).all()
+    frame = int(listed.frame[0])
+    uv, _ = project(config.camera.intrinsics, flight.pose(frame - 1),
+                    np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))]))
+    here = listed.frame == frame
+    assert np.allclose(listed.xy[here], uv[listed.id[here] - 1], atol=1e-9)
+
+
 def test_ground_truth_without_rendering_is_the_clip_s(tiny: Path) -> None:
     config, base = load_preset("tiny")
     table, flight = ground_truth(config, 7, base)

@@ -1,0 +1,188 @@
+"""Training the crop classifier (``crowdtrack train classifier``), the paper's way.
+
+Samples (section "Additional classification steps" of the paper): positives are crops at the
+annotated points, negatives the same number of background points per frame chosen to be spread
+out over the image (one jittered candidate per cell of a grid, those too close to a person
+dropped, a random subset kept: far apart by construction, without an iterative farthest-point
+search). Beyond the paper, with ``hard_negatives`` the head-like clutter a sequence lists in
+``gt/clutter.txt`` (``crowdtrack sim`` writes it) is added to the negatives: random background
+seldom falls on the clutter a detector fires on, which is what the classifier must reject.
+Crops are cut exactly as the tracker cuts them (``classify.crops``: half-side 1.5 object radii,
+the radius from the altitude, 48 x 48). Binary cross-entropy, Adam with learning rate
+5e-4 (the paper's). Reported as the paper reports it: accuracy per class (background, person)
+and overall, on held-out sequences.
+
+The altitude of a frame comes from the sequence's ``telemetry.csv`` (``crowdtrack sim`` writes
+one; column ``alt_m``) when there is one, else the radius is 10 px (DroneCrowd's 100 m).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from crowdtrack.errors import InputError, require
+from crowdtrack.io.mot import read_mot
+from crowdtrack.localise.train import LabelledFrames, read_rgb
+from crowdtrack.track.assign import gated_pairs
+from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius, save_classifier
+from crowdtrack.types import MotTable
+
+
+@dataclass(frozen=True, slots=True)
+class ClassifierTrainConfig:
+    """Knobs of ``train_classifier``.
+
+    Attributes:
+        epochs: passes over the training crops.
+        batch: crops per optimiser step.
+        lr: Adam's learning rate (the paper's 5e-4).
+        every: use every this-th frame of each sequence (consecutive frames repeat the same people).
+        per_frame: at most this many people per frame (and as many negatives).
+        clearance_radii: a negative lies at least this many object radii from every person.
+        hard_negatives: also take the points of ``<seq>/gt/clutter.txt`` as negatives (up to
+            ``per_frame``), when the sequence has one.
+        seed: random seed (sampling, initial weights, batch order).
+    """
+
+    epochs: int = 10
+    batch: int = 128
+    lr: float = 5e-4
+    every: int = 5
+    per_frame: int = 200
+    clearance_radii: float = 2.0
+    hard_negatives: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        require(self, ("epochs", "batch", "every", "per_frame"), lambda v: v >= 1, ">= 1")
+        require(self, ("lr", "clearance_radii"), lambda v: v > 0, "> 0")
+
+
+def spread_negatives(people: np.ndarray, width: int, height: int, count: int, clearance: float,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Up to ``count`` background points spread over the image, at least ``clearance`` px from ``people``.
+
+    >>> pts = spread_negatives(np.array([[50.0, 50.0]]), 100, 100, 20, 10.0, np.random.default_rng(0))
+    >>> len(pts), bool((np.hypot(*(pts - 50.0).T) >= 10.0).all())
+    (20, True)
+    """
+    if count <= 0:
+        return np.zeros((0, 2))
+    cell = math.sqrt(width * height / (4.0 * count))  # about four candidates per wanted point
+    nx, ny = max(1, math.ceil(width / cell)), max(1, math.ceil(height / cell))
+    gx, gy = np.meshgrid(np.arange(nx), np.arange(ny))
+    candidates = (np.column_stack([gx.ravel(), gy.ravel()]) + rng.random((nx * ny, 2))) * cell
+    candidates = candidates[(candidates[:, 0] < width) & (candidates[:, 1] < height)]
+    if len(people):
+        near, _, _ = gated_pairs(candidates, np.full(len(candidates), clearance), people)
+        keep = np.ones(len(candidates), dtype=bool)
+        keep[near] = False
+        candidates = candidates[keep]
+    if len(candidates) > count:
+        candidates = candidates[rng.choice(len(candidates), count, replace=False)]
+    return candidates
+
+
+def _altitudes(seq: Path) -> np.ndarray | None:
+    """Per-frame altitude (index 0 = frame 1) from ``<seq>/telemetry.csv``, or None when there is none."""
+    path = seq / "telemetry.csv"
+    if not path.is_file():
+        return None
+    try:
+        table = np.genfromtxt(path, delimiter=",", names=True)
+        alt = np.atleast_1d(table["alt_m"]).astype(float)
+    except (ValueError, KeyError) as err:
+        raise InputError(path, f"cannot read its alt_m column ({err})") from None
+    if not np.isfinite(alt).all() or (alt <= 0).any():
+        raise InputError(path, "alt_m must be positive numbers")
+    return alt
+
+
+def collect(frames: LabelledFrames, cfg: ClassifierTrainConfig, rng: np.random.Generator
+            ) -> tuple[torch.Tensor, torch.Tensor]:
+    """uint8 crops (N, 3, 48, 48) and labels (N,) of every ``cfg.every``-th frame: people, then background."""
+    images, labels = [], []
+    altitude_of: dict[Path, np.ndarray | None] = {}
+    clutter_of: dict[Path, MotTable | None] = {}
+    for index in range(0, len(frames), cfg.every):
+        path, people = frames.paths[index], frames.points[index]
+        seq = path.parent.parent
+        if seq not in altitude_of:
+            altitude_of[seq] = _altitudes(seq)
+            listed = seq / "gt" / "clutter.txt"
+            clutter_of[seq] = read_mot(listed) if cfg.hard_negatives and listed.is_file() else None
+        alt, clutter = altitude_of[seq], clutter_of[seq]
+        frame_no = int(path.stem)
+        radius = object_radius(float(alt[min(frame_no, len(alt)) - 1]) if alt is not None else None)
+        image = read_rgb(path)
+        if len(people) > cfg.per_frame:
+            people = people[rng.choice(len(people), cfg.per_frame, replace=False)]
+        background = spread_negatives(frames.points[index], image.shape[1], image.shape[0], len(people),
+                                      cfg.clearance_radii * radius, rng)
+        if clutter is not None:
+            hard = clutter.xy[clutter.frame == frame_no]
+            if len(hard) > cfg.per_frame:
+                hard = hard[rng.choice(len(hard), cfg.per_frame, replace=False)]
+            background = np.concatenate([background, hard])
+        points = np.concatenate([people, background])
+        if len(points) == 0:
+            continue
+        images.append((crops(image, points, radius) * 255.0).round().to(torch.uint8))
+        labels.append(torch.cat([torch.ones(len(people)), torch.zeros(len(background))]))
+    if not images:
+        raise InputError(frames.paths[0].parent.parent if frames.paths else "data", "no points to train on")
+    return torch.cat(images), torch.cat(labels)
+
+
+def accuracy(classifier: CropClassifier, images: torch.Tensor, labels: torch.Tensor) -> dict[str, float]:
+    """Accuracy per class at probability 0.5, as the paper reports it."""
+    with torch.inference_mode():
+        prob = torch.cat([torch.sigmoid(classifier.net(images[i:i + 4096].float() / 255.0))
+                          for i in range(0, len(images), 4096)])
+    right = (prob > 0.5) == (labels > 0.5)
+    person, background = labels > 0.5, labels < 0.5
+    return {"background": float(right[background].float().mean()) if background.any() else float("nan"),
+            "person": float(right[person].float().mean()) if person.any() else float("nan"),
+            "total": float(right.float().mean()), "crops": int(len(labels))}
+
+
+def train_classifier(data: Path, val: Path | None, out: Path, cfg: ClassifierTrainConfig = ClassifierTrainConfig(),
+                     log: Callable[[str], None] = print) -> dict[str, float]:
+    """Train on the sequences under ``data`` (MOT layout), validate on ``val`` (default: the last sequence
+    of ``data``, held out), write the weights to ``out`` and return the validation accuracy."""
+    rng = np.random.default_rng(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    train_frames = LabelledFrames.from_folders(data, skip_last=val is None)
+    val_frames = LabelledFrames.from_folders(val) if val is not None else LabelledFrames.from_folders(data,
+                                                                                                      only_last=True)
+    x, y = collect(train_frames, cfg, rng)
+    vx, vy = collect(val_frames, cfg, rng)
+    log(f"training crops: {len(y)} ({int(y.sum())} people), validation crops: {len(vy)}")
+    classifier = CropClassifier(CropNet(), "rgb", str(out))
+    optimiser = torch.optim.Adam(classifier.net.parameters(), lr=cfg.lr)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    for epoch in range(cfg.epochs):
+        classifier.net.train()
+        order = torch.randperm(len(y), generator=generator)
+        total = 0.0
+        for start in range(0, len(y), cfg.batch):
+            pick = order[start:start + cfg.batch]
+            loss = F.binary_cross_entropy_with_logits(classifier.net(x[pick].float() / 255.0), y[pick])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(pick)
+        classifier.net.eval()
+        report = accuracy(classifier, vx, vy)
+        log(f"epoch {epoch + 1}: loss {total / len(y):.4f}, validation accuracy background "
+            f"{report['background']:.3f} person {report['person']:.3f} total {report['total']:.3f}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_classifier(classifier, out)
+    return accuracy(classifier, vx, vy)
