@@ -50,6 +50,7 @@ from dataclasses import dataclass, field, fields, replace
 import yaml
 
 from crowdtrack.errors import ConfigError, require
+from crowdtrack.track.dcf import DcfConfig
 from crowdtrack.track.kalman import KalmanParams
 
 #: DroneCrowd's emulated altitude per sequence number (``../shared/data/README.md``): "small
@@ -115,6 +116,11 @@ class TrackerConfig:
         confirm_min_mean_score: a track is confirmed only once the mean confidence of its matched
             detections is at least this (0: off): head-like clutter is detected often but weakly, and
             over ``min_hits`` detections its mean confidence falls below a person's.
+        ddcf: carry confirmed tracks that find no detection by correlation filters on the localiser's
+            feature map (the paper's DDCF; the frames then carry their features): the filter's
+            estimate takes a leftover detection in the gate or, within an object's diameter of the
+            track's prediction, is itself the track's detection (``dcf.carry``).
+        dcf: the correlation filters' settings.
         kalman: the filter's noise levels.
     """
 
@@ -147,6 +153,8 @@ class TrackerConfig:
     classify: bool = False
     classify_frames: int = 3
     classify_min_prob: float = 0.8
+    ddcf: bool = False
+    dcf: DcfConfig = field(default_factory=DcfConfig)
     kalman: KalmanParams = field(default_factory=KalmanParams)
 
     def __post_init__(self) -> None:
@@ -191,7 +199,7 @@ def with_overrides(config: TrackerConfig, **values: object) -> TrackerConfig:
     """``dataclasses.replace`` that names an unknown field or a value of the wrong type instead of a
     TypeError (an int is accepted for a float field)."""
     defaults = TrackerConfig()
-    known = {f.name for f in fields(TrackerConfig) if f.name != "kalman"}
+    known = {f.name for f in fields(TrackerConfig) if f.name not in ("kalman", "dcf")}
     for key, value in values.items():
         if key not in known:
             raise ConfigError(key, f"not a tracker setting; known: {', '.join(sorted(known))}")

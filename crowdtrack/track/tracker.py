@@ -19,6 +19,7 @@ is the number of people counted so far (unconfirmed tracks never consume one).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -28,6 +29,7 @@ from crowdtrack.track import kalman
 from crowdtrack.track.assign import best_matching, gated_pairs
 from crowdtrack.track.classify import CropClassifier, object_radius
 from crowdtrack.track.config import TrackerConfig
+from crowdtrack.track.dcf import FilterBank, carry
 from crowdtrack.types import FrameContext, TrackedPoints
 
 # Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
@@ -88,6 +90,7 @@ class Tracker:
             raise ConfigError("classify", "the crop classifier's validation needs a classifier (weights)")
         self.config = config
         self.classifier = classifier if config.classify else None
+        self.filters = FilterBank(config.dcf) if config.ddcf else None
         self._maps = _RowMaps.of(config)
         self.reset()
 
@@ -101,6 +104,9 @@ class Tracker:
         self.innovation_std = self.config.kalman.measurement_std
         self.seen_detections = False
         self.last_index: int | None = None
+        self._previous_features: np.ndarray | None = None
+        if self.filters is not None:
+            self.filters.clear()
 
     # Views of the state, one row per track.
     mean = property(lambda self: self._f[:, _MEAN], doc="(T, 4) Kalman state (px, py, vx, vy).")
@@ -132,7 +138,10 @@ class Tracker:
             self._f = self._f @ self._maps.predict
             self._f += self._maps.predict_offset
         track_det = self._associate(frame)
-        self._update(frame, track_det)
+        measured = frame
+        if self.filters is not None:
+            measured, track_det = self._carry(frame, track_det)
+        self._update(measured, track_det)
         self._confirm(frame)
         self._delete(frame)
         self._birth(frame, track_det)
@@ -191,6 +200,43 @@ class Tracker:
         match((~weak).nonzero()[0])
         match((weak & (track_det.take(t) < 0) & (self._i[:, _ID].take(t) > 0)).nonzero()[0])
         return track_det
+
+    def _carry(self, frame: FrameContext, track_det: np.ndarray) -> tuple[FrameContext, np.ndarray]:
+        """The correlation filters' step (DDCF) for the confirmed tracks left without a detection.
+
+        Returns the frame to update the tracks with (its detections followed by the filters'
+        pseudo-detections, at the tracks' last confidences) and ``track_det`` completed with them.
+        """
+        if frame.features is None:
+            raise ValueError(f"frame {frame.index}: the correlation filters need the localiser's features")
+        previous, self._previous_features = self._previous_features, frame.features
+        if previous is None or previous.shape != frame.features.shape:
+            return frame, track_det
+        width = frame.frame_size[0] if frame.frame_size is not None else (
+            frame.image.shape[1] if frame.image is not None else None)
+        if width is None:
+            raise ValueError(f"frame {frame.index}: the correlation filters need the frame size (or the image)")
+        lost = ((track_det < 0) & (self._i[:, _ID] > 0)).nonzero()[0]
+        taken = np.zeros(len(frame.points) + 1, dtype=bool)
+        taken[track_det] = True
+        free = (~taken[:-1]).nonzero()[0]
+        if len(lost) == 0:
+            self.filters.clear()
+            return frame, track_det
+        got = carry(self.filters, self._i[lost, _ID], self._f[lost, _PRED], self.gate_radius(frame.altitude_m)[lost],
+                    previous, frame.features, frame.features.shape[2] / width, object_radius(frame.altitude_m),
+                    frame.points.take(free, axis=0))
+        track_det = track_det.copy()
+        hit = got.detection >= 0
+        track_det[lost[hit]] = free.take(got.detection[hit])
+        carried = np.isfinite(got.pseudo[:, 0]).nonzero()[0]
+        if len(carried) == 0:
+            return frame, track_det
+        n = len(frame.points)
+        track_det[lost[carried]] = n + np.arange(len(carried))
+        measured = replace(frame, points=np.concatenate([frame.points, got.pseudo[carried]]),
+                           scores=np.concatenate([frame.scores, self._f[lost[carried], _SCORE]]))
+        return measured, track_det
 
     def _update(self, frame: FrameContext, track_det: np.ndarray) -> None:
         hit = track_det >= 0
@@ -393,9 +439,11 @@ class Tracker:
     def _birth(self, frame: FrameContext, track_det: np.ndarray) -> None:
         """New tracks at the confident detections no track took."""
         cfg = self.config
-        taken = np.zeros(len(frame.points) + 1, dtype=bool)
-        taken[track_det] = True  # -1, no detection, marks the spare last slot
-        free = ~taken[:-1]
+        n = len(frame.points)
+        # -1, no detection, marks the spare last slot; the filters' pseudo-detections follow the frame's
+        taken = np.zeros(max(n, int(track_det.max(initial=-1)) + 1) + 1, dtype=bool)
+        taken[track_det] = True
+        free = ~taken[:n]
         if cfg.low_score > 0:
             free &= frame.scores >= cfg.low_score
         new = free.nonzero()[0]
