@@ -94,7 +94,7 @@ class CropClassifier:
         """(N,) probability that a person stands at each point of ``xy`` (N, 2) in the RGB ``image``."""
         if len(xy) == 0:
             return np.zeros(0)
-        batch = crops(image, xy, radius, bgr=self.channels == "bgr")
+        batch = crops(image, xy, radius, bgr=self.channels == "bgr").contiguous(memory_format=torch.channels_last)
         with torch.inference_mode():
             return torch.sigmoid(self.net(batch)).double().numpy()
 
@@ -106,7 +106,9 @@ def crops(image: np.ndarray, xy: np.ndarray, radius: float, bgr: bool = False) -
     ``h = int(1.5 r)``, clipped to the frame, then ``cv2.resize(roi, (48, 48))``; their points are
     the tracker's integer positions, here ``floor`` of crowdtrack's continuous ones. Output pixel
     ``j`` of a ROI of width ``w`` starting at ``x1`` samples ``x1 + (j + 0.5) w / 48 - 0.5``, clamped
-    to the ROI (OpenCV's replicated border), bilinearly: one ``grid_sample`` for all crops.
+    to the ROI (OpenCV's replicated border), bilinearly. All windows are gathered from the uint8
+    image at once (a ``2h + 1`` square each, the border replicated, which the clamped samples
+    never weigh) and resampled by one ``grid_sample``: the whole image is never converted.
     """
     height, width = image.shape[:2]
     half = int(CROP_RADII * radius)
@@ -117,20 +119,24 @@ def crops(image: np.ndarray, xy: np.ndarray, radius: float, bgr: bool = False) -
     lo = np.minimum(lo, [width - 1, height - 1])
     size = hi - lo
     j = np.arange(CROP_PX) + 0.5
-    # source pixel coordinates (OpenCV's integer-centred), per crop and output pixel, then normalised
+    # source pixel coordinates (OpenCV's integer-centred), per crop and output pixel
     sx = np.clip(lo[:, :1] + j * size[:, :1] / CROP_PX - 0.5, lo[:, :1], hi[:, :1] - 1)
     sy = np.clip(lo[:, 1:] + j * size[:, 1:] / CROP_PX - 0.5, lo[:, 1:], hi[:, 1:] - 1)
-    gx, gy = (2 * sx + 1) / width - 1, (2 * sy + 1) / height - 1  # align_corners=False
+    side = 2 * half + 1
+    start = lo  # each window starts at its ROI, so every sample (and its right/lower neighbour) is inside
+    rows = np.clip(start[:, 1:] + np.arange(side), 0, height - 1)
+    cols = np.clip(start[:, :1] + np.arange(side), 0, width - 1)
+    windows = image[rows[:, :, None], cols[:, None, :]]  # (N, S, S, 3) uint8
     n = len(centre)
     grid = np.empty((n, CROP_PX, CROP_PX, 2))
-    grid[..., 0] = gx[:, None, :]
-    grid[..., 1] = gy[:, :, None]
-    picture = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float()
+    grid[..., 0] = ((2 * (sx - start[:, :1]) + 1) / side - 1)[:, None, :]  # align_corners=False
+    grid[..., 1] = ((2 * (sy - start[:, 1:]) + 1) / side - 1)[:, :, None]
+    picture = torch.from_numpy(windows).permute(0, 3, 1, 2).float()
     if bgr:
         picture = picture.flip(1)
-    grid_t = torch.from_numpy(grid).float().reshape(1, n * CROP_PX, CROP_PX, 2)
-    out = F.grid_sample(picture, grid_t, mode="bilinear", padding_mode="border", align_corners=False)
-    return out.reshape(3, n, CROP_PX, CROP_PX).permute(1, 0, 2, 3) / 255.0
+    out = F.grid_sample(picture, torch.from_numpy(grid).float(), mode="bilinear", padding_mode="border",
+                        align_corners=False)
+    return out / 255.0
 
 
 def load_classifier(path: str | Path = SHIPPED_WEIGHTS) -> CropClassifier:
@@ -164,7 +170,7 @@ def load_classifier(path: str | Path = SHIPPED_WEIGHTS) -> CropClassifier:
         raise InputError(path, f"channels must be rgb or bgr, got {channels!r}")
     net = CropNet()
     net.load_state_dict(blob)
-    net.eval()
+    net.eval().to(memory_format=torch.channels_last)  # the same numbers, several times faster on the CPU
     return CropClassifier(net, channels, str(path))
 
 

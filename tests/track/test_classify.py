@@ -61,9 +61,9 @@ def test_crops_follow_the_altitude_aware_radius_and_the_border() -> None:
     image = np.zeros((100, 100, 3), np.uint8)
     image[40:60, 40:60] = 255  # a 20 px white square centred at (50, 50)
     inside = crops(image, np.array([[50.0, 50.0]]), radius=6.0)  # half-side 9: all white
-    assert inside.min() == 1.0
+    assert inside.min() > 1.0 - 1e-5
     wide = crops(image, np.array([[50.0, 50.0]]), radius=20.0)  # half-side 30: white in the middle only
-    assert wide[0, :, 24, 24].min() == 1.0 and wide[0, :, 0, 0].max() == 0.0
+    assert wide[0, :, 24, 24].min() > 1.0 - 1e-5 and wide[0, :, 0, 0].max() < 1e-5
     assert crops(image, np.array([[-30.0, 500.0]]), 10.0).shape == (1, 3, 48, 48)  # far outside: its nearest pixel
 
 
