@@ -328,6 +328,125 @@ def track_dets_command(
     typer.echo(f"wrote {len(written)} track files to {out}")
 
 
+def _pipeline_settings(tracker: str, altitude: float | None, no_cmc: bool, no_alt: bool, no_cls: bool,
+                       no_ddcf: bool, video: bool, settings: list[str] | None) -> object:
+    from dataclasses import replace
+
+    from crowdtrack.pipeline import Settings
+    from crowdtrack.track.config import parse_settings, with_overrides
+    from crowdtrack.track.config import preset as tracker_preset
+
+    config = with_overrides(tracker_preset(tracker), **parse_settings(settings or []))
+    config = replace(config, classify=not no_cls, ddcf=not no_ddcf,
+                     altitude_gating=config.altitude_gating and not no_alt)
+    return Settings(tracker=config, cmc=not no_cmc, altitude_m=altitude, video=video)
+
+
+#: Altitude assumed without telemetry, per dataset kind: DroneCrowd's emulated 100 m, UP-COUNT-TRACK's mid 60 m.
+DATASET_ALTITUDE_M = {"dronecrowd": 100.0, "upcount": 60.0}
+
+
+@app.command("track")
+def track_command(
+    source: Annotated[str, typer.Argument(help="Video file (MP4, MOV, AVI, MKV), folder of numbered frames, or "
+                                               "stream URL (rtsp://, udp://, ...).")],
+    out: Annotated[Path, typer.Option(help="Output folder: tracks.txt, summary.json (and tracks.mp4).")],
+    telemetry: Annotated[Path | None, typer.Option(help="Per-frame telemetry CSV (crowdtrack's: frame,...,alt_m,...); "
+                                                        "its altitude drives the altitude-aware parts.")] = None,
+    preset: Annotated[str | None, typer.Option(help="dronecrowd or upcount: the altitude to assume without "
+                                                    "telemetry (100 m, 60 m).")] = None,
+    altitude: Annotated[float | None, typer.Option(help="Altitude of every frame, m, without telemetry.")] = None,
+    weights: Annotated[Path | None, typer.Option(help="Folder with dot-lite.pt (localiser) and/or cls.pt (crop "
+                                                      "classifier); default: the shipped weights.")] = None,
+    tracker: Annotated[str, typer.Option(help="Tracker preset: crowdtrack, paper, paper-alt, reference.")
+                       ] = "crowdtrack",
+    no_cmc: Annotated[bool, typer.Option("--no-cmc", help="No camera motion compensation.")] = False,
+    no_alt: Annotated[bool, typer.Option("--no-alt", help="No altitude-aware gate.")] = False,
+    no_cls: Annotated[bool, typer.Option("--no-cls", help="No crop-classifier validation.")] = False,
+    no_ddcf: Annotated[bool, typer.Option("--no-ddcf", help="No correlation filters.")] = False,
+    video: Annotated[bool, typer.Option("--video", help="Also write tracks.mp4 with points and trails.")] = False,
+    settings: Annotated[list[str] | None, typer.Option("--set", metavar="FIELD=VALUE",
+                                                       help="Change one tracker setting (repeatable).")] = None,
+) -> None:
+    """Track and count the people of a drone video, online, with every module of the paper."""
+    try:
+        summary = _run_track(source, out, telemetry, preset, altitude, weights, tracker, no_cmc, no_alt, no_cls,
+                             no_ddcf, video, settings)
+    except CrowdtrackError as err:
+        _fail(err)
+    typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
+               f"wrote {out / 'tracks.txt'} and {out / 'summary.json'}"
+               + (f" ({summary['dropped_frames']} frames dropped)" if summary["dropped_frames"] else ""))
+
+
+def _run_track(source: str, out: Path, telemetry: Path | None, preset: str | None, altitude: float | None,
+               weights: Path | None, tracker: str, no_cmc: bool, no_alt: bool, no_cls: bool, no_ddcf: bool,
+               video: bool, settings: list[str] | None) -> dict:
+    from rich.progress import Progress
+
+    from crowdtrack.io.source import open_source
+    from crowdtrack.io.telemetry import read_altitudes
+    from crowdtrack.localise.infer import Localiser
+    from crowdtrack.pipeline import run
+    from crowdtrack.track.classify import load_classifier
+
+    if preset is not None and preset not in DATASET_ALTITUDE_M:
+        raise ConfigError("preset", f"unknown preset {preset!r}; choose dronecrowd or upcount")
+    if altitude is None and telemetry is None and preset is not None:
+        altitude = DATASET_ALTITUDE_M[preset]
+    config = _pipeline_settings(tracker, altitude, no_cmc, no_alt, no_cls, no_ddcf, video, settings)
+    frames = open_source(source)
+    altitudes = read_altitudes(telemetry, frames.frame_count or None) if telemetry is not None else None
+    localiser = Localiser.from_checkpoint(weights / "dot-lite.pt" if weights and (weights / "dot-lite.pt").is_file()
+                                          else None)
+    classifier = None
+    if config.tracker.classify:
+        classifier = load_classifier(weights / "cls.pt") if weights and (weights / "cls.pt").is_file() \
+            else load_classifier()
+    with Progress(transient=True) as bar:
+        task = bar.add_task("tracking", total=frames.frame_count or None)
+
+        def progress(frame: int, fps: float) -> None:
+            bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
+
+        return run(frames, out, config, localiser, classifier, altitudes, progress)
+
+
+@app.command("demo")
+def demo_command(
+    out: Annotated[Path, typer.Option(help="Folder for the clip and the results.")] = Path("demo-run"),
+    frames: Annotated[int, typer.Option(help="Frames of the clip.")] = 100,
+    seed: Annotated[int, typer.Option(help="Seed of the clip.")] = 1,
+) -> None:
+    """Render a short crowdtrack sim clip (a moving drone over a crowd), track it with every module, and
+    score the tracks against the clip's exact ground truth."""
+    from dataclasses import replace
+
+    from crowdtrack.cli.report import render_eval
+    from crowdtrack.io.mot import read_mot
+    from crowdtrack.metrics.evaluate import combine, evaluate_sequence
+    from crowdtrack.sim.clip import simulate_clip
+    from crowdtrack.sim.config import load_preset
+
+    try:
+        config, base = load_preset("demo")
+        config = replace(config, frames=frames)
+        if (out / config.name).exists():
+            shutil.rmtree(out / config.name)
+        clip = simulate_clip(config, seed, out, base)
+        typer.echo(f"rendered {clip / (config.name + '.mp4')} ({frames} frames)")
+        summary = _run_track(str(clip / f"{config.name}.mp4"), out / "tracks", clip / "telemetry.csv", None, None,
+                             None, "crowdtrack", False, False, False, False, False, None)
+        truth = read_mot(clip / "gt" / "gt.txt")
+        tracks = read_mot(out / "tracks" / "tracks.txt")
+        result = combine([evaluate_sequence(config.name, truth, tracks, frames)])
+    except CrowdtrackError as err:
+        _fail(err)
+    render_eval(result)
+    typer.echo(f"{summary['unique_count']} people counted ({len(set(truth.annotated().id.tolist()))} in the ground "
+               f"truth), {summary['fps']:.1f} fps for the whole pipeline; results in {out / 'tracks'}")
+
+
 def _frame_size(text: str) -> tuple[int, int]:
     """``1920x1080`` -> (1920, 1080)."""
     parts = text.lower().split("x")

@@ -20,7 +20,7 @@ from crowdtrack.sim.render import Imaging, PeopleLook
 from crowdtrack.sim.scene import SceneConfig
 
 #: Presets shipped in ``crowdtrack/sim/presets``.
-PRESET_NAMES = ("dronecrowd-like", "upcount-like", "dense", "tiny")
+PRESET_NAMES = ("dronecrowd-like", "upcount-like", "dense", "tiny", "demo")
 
 
 @dataclass(frozen=True, slots=True)

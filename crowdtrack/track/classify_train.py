@@ -29,6 +29,7 @@ import torch.nn.functional as F
 
 from crowdtrack.errors import InputError, require
 from crowdtrack.io.mot import read_mot
+from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.localise.train import LabelledFrames, read_rgb
 from crowdtrack.track.assign import gated_pairs
 from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius, save_classifier
@@ -93,16 +94,7 @@ def spread_negatives(people: np.ndarray, width: int, height: int, count: int, cl
 def _altitudes(seq: Path) -> np.ndarray | None:
     """Per-frame altitude (index 0 = frame 1) from ``<seq>/telemetry.csv``, or None when there is none."""
     path = seq / "telemetry.csv"
-    if not path.is_file():
-        return None
-    try:
-        table = np.genfromtxt(path, delimiter=",", names=True)
-        alt = np.atleast_1d(table["alt_m"]).astype(float)
-    except (ValueError, KeyError) as err:
-        raise InputError(path, f"cannot read its alt_m column ({err})") from None
-    if not np.isfinite(alt).all() or (alt <= 0).any():
-        raise InputError(path, "alt_m must be positive numbers")
-    return alt
+    return read_altitudes(path) if path.is_file() else None
 
 
 def collect(frames: LabelledFrames, cfg: ClassifierTrainConfig, rng: np.random.Generator

@@ -1,0 +1,224 @@
+"""The online system, video to trajectories: decode, localise, compensate camera motion, track.
+
+``run(source, out_dir, settings)`` takes frames from a ``FrameSource`` (video file, frame folder
+or live stream) and, per frame: the localiser gives points and its 16-channel feature map; CMC
+estimates the camera's motion from the image (corners away from the detections); the tracker
+steps with the altitude-aware gate, the crop classifier and the correlation filters on those
+features, each switchable (``Settings``). It writes as it goes:
+
+* ``tracks.txt``: MOT rows of the confirmed tracks (20 x 20 boxes; visibility 1 matched, 0 shown
+  coasting), flushed every frame, so an interrupted run keeps every frame it finished;
+* ``summary.json``: unique count, count per frame, settings, frames per second and milliseconds
+  per frame of each stage, dropped frames of a live source; rewritten every ``summary_every``
+  frames and at the end;
+* with ``video``: ``tracks.mp4``, the frames with each confirmed person's point and trail.
+
+Memory stays flat over a long video: only the tracker's state, the previous frame's features and
+the trails of the last ``TRAIL_FRAMES`` frames are kept.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from crowdtrack.errors import ConfigError
+from crowdtrack.io.source import FrameSource
+from crowdtrack.localise.infer import Localiser
+from crowdtrack.track.classify import CropClassifier
+from crowdtrack.track.cmc import CameraMotionEstimator, CmcConfig
+from crowdtrack.track.config import TrackerConfig, preset
+from crowdtrack.track.run import mot_lines
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext, TrackedPoints
+
+#: Frames of trail drawn behind each person in the annotated video.
+TRAIL_FRAMES = 30
+
+
+@dataclass(frozen=True, slots=True)
+class Settings:
+    """What the online system runs.
+
+    Attributes:
+        tracker: the tracker's configuration (``classify`` and ``ddcf`` switch CLS and DDCF).
+        cmc: estimate and compensate the camera's motion.
+        cmc_config: its settings.
+        altitude_m: altitude of every frame when there is no telemetry (None: unknown, the gate
+            stays at its base).
+        video: also write the annotated video.
+        summary_every: rewrite ``summary.json`` every this many frames.
+    """
+
+    tracker: TrackerConfig = field(default_factory=lambda: replace(preset("crowdtrack"), classify=True, ddcf=True))
+    cmc: bool = True
+    cmc_config: CmcConfig = field(default_factory=CmcConfig)
+    altitude_m: float | None = None
+    video: bool = False
+    summary_every: int = 100
+
+    def __post_init__(self) -> None:
+        if self.altitude_m is not None and not self.altitude_m > 0:
+            raise ConfigError("altitude", f"must be a positive number of metres, got {self.altitude_m}")
+        if self.summary_every < 1:
+            raise ConfigError("summary_every", f"must be >= 1, got {self.summary_every}")
+
+
+STAGES = ("decode", "localise", "cmc", "track", "write")
+
+
+class _Online:
+    """One run's state: the tracker, CMC, the stage clocks, the counts and the annotated video."""
+
+    def __init__(self, source: FrameSource, out_dir: Path, settings: Settings, localiser: Localiser,
+                 classifier: CropClassifier | None, altitudes: np.ndarray | None) -> None:
+        self.source, self.out_dir, self.settings = source, out_dir, settings
+        self.localiser, self.classifier, self.altitudes = localiser, classifier, altitudes
+        self.tracker = Tracker(settings.tracker, classifier=classifier)
+        self.cmc = CameraMotionEstimator(settings.cmc_config) if settings.cmc else None
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self.counts: list[int] = []
+        self.cmc_failures = 0
+        self.writer: object | None = None
+        self.trails: deque[TrackedPoints] = deque(maxlen=TRAIL_FRAMES)
+        self.started = time.perf_counter()
+        self.finished = False
+
+    def frame(self, index: int, rgb: np.ndarray) -> TrackedPoints:
+        """Localise, compensate and track one frame; returns what is shown in it."""
+        t0 = time.perf_counter()
+        found, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
+        t1 = time.perf_counter()
+        warp = None
+        if self.cmc is not None:
+            motion = self.cmc.update(rgb, exclude=found[:, :2])
+            warp = motion.warp if motion.ok else None
+            self.cmc_failures += index > 1 and not motion.ok
+        t2 = time.perf_counter()
+        altitude = self.settings.altitude_m
+        if self.altitudes is not None:
+            altitude = float(self.altitudes[min(index, len(self.altitudes)) - 1])
+        shown = self.tracker.step(FrameContext(index, found[:, :2].astype(np.float64), found[:, 2].astype(np.float64),
+                                               altitude_m=altitude, warp=warp, image=rgb, features=features,
+                                               frame_size=(rgb.shape[1], rgb.shape[0])))
+        t3 = time.perf_counter()
+        self.seconds["localise"] += t1 - t0
+        self.seconds["cmc"] += t2 - t1
+        self.seconds["track"] += t3 - t2
+        self.counts.append(len(shown))
+        return shown
+
+    def draw(self, rgb: np.ndarray, shown: TrackedPoints) -> None:
+        """Append the frame, annotated, to ``tracks.mp4``."""
+        h, w = rgb.shape[0] // 2 * 2, rgb.shape[1] // 2 * 2  # H.264 wants even sizes
+        if self.writer is None:
+            from crowdtrack.io.video import VideoWriter
+
+            self.writer = VideoWriter(self.out_dir / "tracks.mp4", w, h, self.source.fps)
+        self.trails.append(shown)
+        self.writer.write(annotate(rgb[:h, :w], self.trails))  # type: ignore[attr-defined]
+
+    def summary(self, done: bool) -> dict[str, object]:
+        frames = len(self.counts)
+        wall = time.perf_counter() - self.started
+        settings = self.settings
+        return {
+            "source": self.source.name, "frames": frames, "finished": done,
+            "unique_count": int(self.tracker.next_id - 1), "count_per_frame": self.counts,
+            "fps": frames / wall if wall > 0 else 0.0,
+            "ms_per_frame": {k: 1e3 * v / max(frames, 1) for k, v in self.seconds.items()},
+            "dropped_frames": self.source.dropped, "cmc_failures": self.cmc_failures,
+            "settings": {"tracker": asdict(settings.tracker), "cmc": settings.cmc,
+                         "cmc_config": asdict(settings.cmc_config), "altitude_m": settings.altitude_m,
+                         "telemetry": self.altitudes is not None,
+                         "classifier": self.classifier.source if self.classifier is not None else None},
+        }
+
+
+def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Localiser,
+        classifier: CropClassifier | None = None, altitudes: np.ndarray | None = None,
+        progress: Callable[[int, float], None] | None = None) -> dict[str, object]:
+    """Track the people of ``source`` into ``out_dir``; return the summary (also in ``summary.json``).
+
+    Args:
+        altitudes: per-frame altitude (telemetry), index 0 for frame 1; frames beyond it keep the
+            last value.
+        progress: called after every frame with its number and the frames per second so far.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    online = _Online(source, out_dir, settings, localiser, classifier, altitudes)
+    frames = iter(source)
+    try:
+        _loop(online, frames, progress)
+    finally:  # an interrupted run still leaves a playable video and a summary of what it did
+        if online.writer is not None:
+            online.writer.close()  # type: ignore[attr-defined]
+        result = online.summary(online.finished)
+        _write_json(out_dir / "summary.json", result)
+    return result
+
+
+def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None
+          ) -> None:
+    settings, out_dir = online.settings, online.out_dir
+    with open(out_dir / "tracks.txt", "w") as tracks_file:
+        while True:
+            t0 = time.perf_counter()
+            item = next(frames, None)
+            online.seconds["decode"] += time.perf_counter() - t0
+            if item is None:
+                break
+            index, rgb = item
+            shown = online.frame(index, rgb)
+            t1 = time.perf_counter()
+            tracks_file.write(mot_lines(shown))
+            tracks_file.flush()
+            if settings.video:
+                online.draw(rgb, shown)
+            online.seconds["write"] += time.perf_counter() - t1
+            if index % settings.summary_every == 0:
+                _write_json(out_dir / "summary.json", online.summary(False))
+            if progress is not None:
+                progress(index, index / (time.perf_counter() - online.started))
+    online.finished = True
+
+
+def _write_json(path: Path, doc: object) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(path)  # never a half-written summary
+
+
+def annotate(rgb: np.ndarray, trails: deque[TrackedPoints]) -> np.ndarray:
+    """The frame with each confirmed person's trail (older frames in ``trails``) and current point.
+
+    Colours come from the ids (a fixed hash), so a person keeps their colour; every point of every
+    trail is stamped at once, no loop over people.
+    """
+    out = rgb.copy()
+    h, w = out.shape[:2]
+    for age, points in enumerate(reversed(trails)):
+        if len(points) == 0:
+            continue
+        size = 3 if age == 0 else 1
+        xy = np.floor(points.xy).astype(np.int64)
+        colour = _colours(points.id)
+        dy, dx = np.mgrid[-size:size + 1, -size:size + 1]
+        ys, xs = (xy[:, 1, None] + dy.ravel()).ravel(), (xy[:, 0, None] + dx.ravel()).ravel()
+        keep = (ys >= 0) & (ys < h) & (xs >= 0) & (xs < w)
+        out[ys[keep], xs[keep]] = np.repeat(colour, dy.size, axis=0)[keep]
+    return out
+
+
+def _colours(ids: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 bright colours from ids (golden-ratio hues)."""
+    hue = ((ids.astype(np.float64) * 0.618033988749895) % 1.0 * 179).astype(np.uint8)
+    hsv = np.stack([hue, np.full_like(hue, 230), np.full_like(hue, 255)], axis=1)[None]
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]

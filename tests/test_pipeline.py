@@ -1,0 +1,116 @@
+"""The online system end to end: ``crowdtrack track`` on simulated clips, its sources and outputs."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from crowdtrack.cli.app import app
+from crowdtrack.errors import InputError
+from crowdtrack.io.mot import read_mot
+from crowdtrack.io.source import FrameSource, _LatestFrame, open_source
+from crowdtrack.io.telemetry import read_altitudes
+from crowdtrack.sim.clip import simulate_clip
+from crowdtrack.sim.config import load_preset
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The demo preset, 30 frames: a slowly moving drone over a crowd, with video, frames and telemetry."""
+    from dataclasses import replace
+
+    config, base = load_preset("demo")
+    return simulate_clip(replace(config, frames=30), 4, tmp_path_factory.mktemp("clip"), base, images=True)
+
+
+def test_track_writes_tracks_summary_and_video(clip: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["track", str(clip / "demo.mp4"), "--telemetry", str(clip / "telemetry.csv"),
+                                      "--out", str(out), "--video", "--set", "min_hits=10"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["finished"] and summary["frames"] == 30 and len(summary["count_per_frame"]) == 30
+    assert set(summary["ms_per_frame"]) == {"decode", "localise", "cmc", "track", "write"}
+    assert summary["settings"]["tracker"]["classify"] and summary["settings"]["tracker"]["ddcf"]
+    assert summary["cmc_failures"] == 0
+    tracks = read_mot(out / "tracks.txt")
+    assert summary["unique_count"] == len(np.unique(tracks.id)) > 5
+    assert np.bincount(tracks.frame, minlength=31)[1:].tolist() == summary["count_per_frame"]
+    capture = cv2.VideoCapture(str(out / "tracks.mp4"))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 30
+    capture.release()
+
+
+def test_every_module_can_be_switched_off(clip: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["track", str(clip / "img1"), "--out", str(out), "--no-cmc", "--no-alt",
+                                      "--no-cls", "--no-ddcf", "--tracker", "paper"])
+    assert result.exit_code == 0, result.output
+    settings = json.loads((out / "summary.json").read_text())["settings"]
+    assert not settings["cmc"] and not settings["tracker"]["classify"] and not settings["tracker"]["ddcf"]
+    assert not settings["tracker"]["altitude_gating"] and settings["classifier"] is None
+
+
+def test_bad_sources_and_telemetry_get_one_clear_error(clip: Path, tmp_path: Path) -> None:
+    runner = CliRunner()
+    missing = runner.invoke(app, ["track", str(tmp_path / "nope.mp4"), "--out", str(tmp_path / "o")])
+    assert missing.exit_code == 2 and "no such video file" in missing.output
+    (tmp_path / "junk.mp4").write_bytes(b"not a video")
+    junk = runner.invoke(app, ["track", str(tmp_path / "junk.mp4"), "--out", str(tmp_path / "o")])
+    assert junk.exit_code == 2 and "not a readable video" in junk.output
+    (tmp_path / "empty").mkdir()
+    empty = runner.invoke(app, ["track", str(tmp_path / "empty"), "--out", str(tmp_path / "o")])
+    assert empty.exit_code == 2 and "no frames" in empty.output
+    short = tmp_path / "short.csv"
+    short.write_text("".join((clip / "telemetry.csv").read_text().splitlines(keepends=True)[:11]))
+    wrong = runner.invoke(app, ["track", str(clip / "demo.mp4"), "--telemetry", str(short), "--out",
+                                str(tmp_path / "o")])
+    assert wrong.exit_code == 2 and "10 rows for 30 frames" in wrong.output
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,time_s,lat,lon,alt_m\n1,0,0,0,50\n2,0.04,0,0,-3\n")
+    with pytest.raises(InputError, match="positive"):
+        read_altitudes(bad)
+
+
+def test_a_frame_folder_is_read_in_frame_order(tmp_path: Path) -> None:
+    for n in (10, 2, 1):
+        cv2.imwrite(str(tmp_path / f"img_{n}.png"), np.full((4, 6, 3), n, np.uint8))
+    source = open_source(tmp_path)
+    assert source.frame_count == 3
+    assert [(i, int(rgb[0, 0, 0])) for i, rgb in source] == [(1, 1), (2, 2), (3, 10)]
+
+
+class _FastCamera:
+    """A live capture that delivers 50 frames as fast as it can, then ends."""
+
+    def __init__(self) -> None:
+        self.sent = 0
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        time.sleep(0.001)
+        if self.sent == 50:
+            return False, None
+        self.sent += 1
+        return True, np.full((2, 2, 3), self.sent % 256, np.uint8)
+
+    def release(self) -> None:
+        pass
+
+
+def test_a_live_source_drops_frames_instead_of_falling_behind() -> None:
+    source = FrameSource("stream", 25.0, 0, live=True)
+    source._frames = _LatestFrame(_FastCamera(), source).frames()  # type: ignore[arg-type]
+    taken = []
+    for _, rgb in source:
+        taken.append(int(rgb[0, 0, 0]))
+        time.sleep(0.01)  # a consumer ten times slower than the camera
+    assert taken == sorted(taken) and taken[-1] == 50  # always the newest, the last one included
+    assert source.dropped == 50 - len(taken) > 20
+    assert threading.active_count() >= 1
