@@ -36,7 +36,7 @@ from crowdtrack.metrics.localisation import localisation_ap
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
 from crowdtrack.track.config import PRESETS, TrackerConfig, parse_settings, preset, with_overrides
-from crowdtrack.track.run import sequence_altitude, track_sequence
+from crowdtrack.track.run import sequence_altitude, track_sequence, tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
 
@@ -47,13 +47,6 @@ FRAME_SIZE = {"dronecrowd": (1920, 1080), "upcount-track": (3840, 2160)}
 PEERS = ("gog", "norfair", "authors")
 #: UP-COUNT-TRACK's per-frame altitude is not in ../shared/data; its flights span 29-100 m.
 UPCOUNT_ALTITUDE_M = 60.0
-
-
-def _tracks(out: list) -> MotTable:
-    frame = np.concatenate([np.full(len(o), o.frame) for o in out])
-    return MotTable.from_points(frame, np.concatenate([o.id for o in out]),
-                                np.concatenate([o.xy for o in out]).reshape(-1, 2),
-                                np.concatenate([o.score for o in out]))
 
 
 def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> MotTable:
@@ -136,7 +129,7 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
             elif p == "authors":
                 tracks = authors_tracks(det, n, size, authors_code)
             else:
-                tracks = _tracks(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size))
+                tracks = tracks_table(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, truth, tracks, n))
     if not names:

@@ -114,3 +114,18 @@ def test_a_live_source_drops_frames_instead_of_falling_behind() -> None:
     assert taken == sorted(taken) and taken[-1] == 50  # always the newest, the last one included
     assert source.dropped == 50 - len(taken) > 20
     assert threading.active_count() >= 1
+
+
+def test_ablation_runs_every_row_on_the_same_frames(clip: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["ablation", "--data", str(clip.parent), "--out", str(tmp_path / "abl")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "abl" / "ablation.json").read_text())
+    assert list(report) == ["demo"]
+    rows = report["demo"]
+    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "GOG", "crowdtrack"):
+        assert {"HOTA", "T-mAP", "T-AP@10", "IDSW", "Tr-MAE", "Tr-nMAE", "PointHOTA", "fps"} <= set(rows[key])
+        assert rows[key]["fps"] > 0
+    assert rows["crowdtrack"]["IDs"] > 0 and rows["GOG"]["IDs"] > 0
+    assert "| +DDCF |" in (tmp_path / "abl" / "ablation.md").read_text()
+    missing = CliRunner().invoke(app, ["ablation", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
+    assert missing.exit_code == 2 and "no crowdtrack sim sequences" in missing.output

@@ -447,6 +447,28 @@ def demo_command(
                f"truth), {summary['fps']:.1f} fps for the whole pipeline; results in {out / 'tracks'}")
 
 
+@app.command("ablation")
+def ablation_command(
+    data: Annotated[Path, typer.Option(help="Folder holding crowdtrack sim sequences (any depth).")],
+    out: Annotated[Path, typer.Option(help="Folder for ablation.md and ablation.json.")],
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the JSON here.")] = None,
+) -> None:
+    """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
+    from crowdtrack.ablation import ablation, markdown
+
+    try:
+        report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True))
+    except CrowdtrackError as err:
+        _fail(err)
+    out.mkdir(parents=True, exist_ok=True)
+    text = markdown(report)
+    (out / "ablation.md").write_text(text)
+    typer.echo(text)
+    _write_json(out / "ablation.json", report)
+    if json_out is not None:
+        _write_json(json_out, report)
+
+
 def _frame_size(text: str) -> tuple[int, int]:
     """``1920x1080`` -> (1920, 1080)."""
     parts = text.lower().split("x")

@@ -41,6 +41,16 @@ def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitu
     return out
 
 
+def tracks_table(out: list[TrackedPoints]) -> MotTable:
+    """The frames' outputs of a tracker as one MOT table (points, ids, shown confidences)."""
+    if not out:
+        return MotTable.empty()
+    frame = np.concatenate([np.full(len(o), o.frame) for o in out])
+    return MotTable.from_points(frame, np.concatenate([o.id for o in out]),
+                                np.concatenate([o.xy for o in out]).reshape(-1, 2),
+                                np.concatenate([o.score for o in out]))
+
+
 def mot_lines(points: TrackedPoints) -> str:
     """MOT rows (20 x 20 boxes around the points) for one frame's output.
 

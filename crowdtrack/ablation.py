@@ -1,0 +1,178 @@
+"""The paper's ablation in one call: Baseline, + CMC, + ALT, + CLS, + DDCF and GOG on the same frames.
+
+``ablation(data_dir)`` finds every ``crowdtrack sim`` sequence under ``data_dir`` (any depth: a
+folder holding ``sim.yaml``, its video and ``gt/gt.txt``), groups them by the preset recorded in
+``sim.yaml``, and runs on each frame, once: the localiser (DOT-lite: points and features) and
+CMC; then every configuration's tracker steps on the same frame, in lockstep:
+
+* **Baseline**: the ``paper`` tracker preset (10 px gate, min hits 30, max age 60);
+* **+CMC**: with the camera-motion warp;
+* **+ALT**: and the altitude-aware gate (the sequence's telemetry altitude);
+* **+CLS**: and the crop classifier's validation (shipped weights);
+* **+DDCF**: and the correlation filters on the localiser's features: the paper's full system;
+* **crowdtrack**: our ``crowdtrack`` preset with all four modules;
+* **GOG**: the offline baseline on the same detections.
+
+Each row is scored against the sequence's ground truth with the paper's protocol; frames per
+second is the tracker's own (its steps, plus CMC for the rows that use it; the localiser, shared
+by all rows, is reported once).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.mot import read_mot
+from crowdtrack.io.source import open_source
+from crowdtrack.io.telemetry import read_altitudes
+from crowdtrack.localise.infer import Localiser
+from crowdtrack.metrics.evaluate import combine, evaluate_sequence
+from crowdtrack.offline.gog import gog_tracks
+from crowdtrack.track.classify import CropClassifier, load_classifier
+from crowdtrack.track.cmc import CameraMotionEstimator
+from crowdtrack.track.config import TrackerConfig, preset
+from crowdtrack.track.run import tracks_table
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext, MotTable, TrackedPoints
+
+ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "crowdtrack")
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """One configuration of the ablation: a tracker, and whether it gets the CMC warp."""
+
+    tracker: TrackerConfig
+    cmc: bool
+
+
+def rows() -> dict[str, Row]:
+    """The paper's cumulative rows, then ours."""
+    paper = preset("paper")
+    alt = replace(paper, altitude_gating=True)
+    return {
+        "Baseline": Row(paper, False),
+        "+CMC": Row(paper, True),
+        "+ALT": Row(alt, True),
+        "+CLS": Row(replace(alt, classify=True), True),
+        "+DDCF": Row(replace(alt, classify=True, ddcf=True), True),
+        "crowdtrack": Row(replace(preset("crowdtrack"), classify=True, ddcf=True), True),
+    }
+
+
+def find_sequences(data_dir: Path) -> dict[str, list[Path]]:
+    """``crowdtrack sim`` sequence folders under ``data_dir``, grouped by the preset their sim.yaml names."""
+    groups: dict[str, list[Path]] = {}
+    for meta in sorted(Path(data_dir).rglob("sim.yaml")):
+        folder = meta.parent
+        try:
+            name = str(yaml.safe_load(meta.read_text())["name"])
+        except (yaml.YAMLError, KeyError, TypeError):
+            raise InputError(meta, "not a crowdtrack sim.yaml (no name)") from None
+        if not (folder / "gt" / "gt.txt").is_file():
+            raise InputError(folder, "a sim sequence without gt/gt.txt")
+        groups.setdefault(name, []).append(folder)
+    if not groups:
+        raise InputError(data_dir, "no crowdtrack sim sequences (folders with sim.yaml) under this folder")
+    return groups
+
+
+def _video_of(folder: Path) -> Path:
+    videos = sorted(folder.glob("*.mp4"))
+    if not videos:
+        raise InputError(folder, "no video (.mp4) in this sim sequence")
+    return videos[0]
+
+
+def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row]
+                 ) -> tuple[dict[str, MotTable], dict[str, float], float, int]:
+    """Every configuration's tracks of one sequence, their tracker seconds, the localiser's seconds, frames."""
+    source = open_source(_video_of(folder))
+    altitudes = read_altitudes(folder / "telemetry.csv") if (folder / "telemetry.csv").is_file() else None
+    trackers = {k: Tracker(r.tracker, classifier=classifier if r.tracker.classify else None)
+                for k, r in configs.items()}
+    outputs: dict[str, list[TrackedPoints]] = {k: [] for k in configs}
+    seconds = dict.fromkeys(list(configs) + ["GOG"], 0.0)
+    detections = []
+    cmc = CameraMotionEstimator()
+    localise_s, cmc_s, frames = 0.0, 0.0, 0
+    for index, rgb in source:
+        t0 = time.perf_counter()
+        found, features = localiser(np.ascontiguousarray(rgb[..., ::-1]))
+        t1 = time.perf_counter()
+        motion = cmc.update(rgb, exclude=found[:, :2])
+        cmc_s += time.perf_counter() - t1
+        localise_s += t1 - t0
+        frames += 1
+        alt = float(altitudes[min(index, len(altitudes)) - 1]) if altitudes is not None else None
+        points, scores = found[:, :2].astype(np.float64), found[:, 2].astype(np.float64)
+        detections.append((np.full(len(points), index), points, scores))
+        for key, row in configs.items():
+            warp = motion.warp if row.cmc and motion.ok else None
+            ctx = FrameContext(index, points, scores, altitude_m=alt, warp=warp, image=rgb, features=features,
+                               frame_size=(rgb.shape[1], rgb.shape[0]))
+            t2 = time.perf_counter()
+            outputs[key].append(trackers[key].step(ctx))
+            seconds[key] += time.perf_counter() - t2
+    for key, row in configs.items():
+        if row.cmc:
+            seconds[key] += cmc_s
+    f, xy, conf = (np.concatenate([d[i] for d in detections]) for i in range(3))
+    det = MotTable.from_points(f, np.zeros(len(f), np.int64), xy.reshape(-1, 2), conf)
+    t3 = time.perf_counter()
+    tracks = {k: tracks_table(v) for k, v in outputs.items()}
+    tracks["GOG"] = gog_tracks(det)
+    seconds["GOG"] = time.perf_counter() - t3
+    return tracks, seconds, localise_s, frames
+
+
+def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: CropClassifier | None = None,
+             progress: Callable[[str], None] | None = None) -> dict[str, dict[str, dict[str, float]]]:
+    """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``."""
+    localiser = localiser or Localiser.from_checkpoint()
+    classifier = classifier or load_classifier()
+    configs = rows()
+    report: dict[str, dict[str, dict[str, float]]] = {}
+    for group, folders in find_sequences(data_dir).items():
+        results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}
+        seconds = dict.fromkeys(results, 0.0)
+        localise_s, frames = 0.0, 0
+        for folder in folders:
+            if progress is not None:
+                progress(f"{group}: {folder.name}")
+            truth = read_mot(folder / "gt" / "gt.txt")
+            tracks, secs, loc_s, n = run_sequence(folder, localiser, classifier, configs)
+            for key, table in tracks.items():
+                results[key].append(evaluate_sequence(folder.name, truth, table, n))
+                seconds[key] += secs[key]
+            localise_s, frames = localise_s + loc_s, frames + n
+        report[group] = {key: {**combine(res).summary(), "fps": frames / max(seconds[key], 1e-9)}
+                         for key, res in results.items()}
+        report[group]["_localiser"] = {"fps": frames / max(localise_s, 1e-9), "sequences": len(folders),
+                                       "frames": frames}
+    return report
+
+
+def markdown(report: dict[str, dict[str, dict[str, float]]]) -> str:
+    """The report as the paper's tables, one per preset."""
+    lines = []
+    for group, table in report.items():
+        loc = table["_localiser"]
+        lines += [f"### {group}: {loc['sequences']} sequences, {loc['frames']} frames (localiser "
+                  f"{loc['fps']:.1f} fps, not in the rows' fps)", "",
+                  "| method | HOTA | T-mAP | T-AP@10 | ID-SW | Tr-MAE | Tr-nMAE | point-HOTA | fps |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for key in [*ROWS, "GOG"]:
+            s = table[key]
+            lines.append(f"| {key} | {s['HOTA']:.3f} | {s['T-mAP']:.1f} | {s['T-AP@10']:.1f} | {s['IDSW']} | "
+                         f"{s['Tr-MAE']:.1f} ± {s['Tr-MAE-std']:.1f} | {s['Tr-nMAE']:.3f} ± {s['Tr-nMAE-std']:.3f} | "
+                         f"{s['PointHOTA']:.3f} | {s['fps']:.0f} |")
+        lines.append("")
+    return "\n".join(lines)
