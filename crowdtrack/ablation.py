@@ -73,9 +73,10 @@ def find_sequences(data_dir: Path) -> dict[str, list[Path]]:
     for meta in sorted(Path(data_dir).rglob("sim.yaml")):
         folder = meta.parent
         try:
-            name = str(yaml.safe_load(meta.read_text())["name"])
-        except (yaml.YAMLError, KeyError, TypeError):
-            raise InputError(meta, "not a crowdtrack sim.yaml (no name)") from None
+            doc = yaml.safe_load(meta.read_text())
+            name = str(doc.get("preset", doc["name"]))  # files of earlier versions hold only the name
+        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+            raise InputError(meta, "not a crowdtrack sim.yaml (no preset or name)") from None
         if not (folder / "gt" / "gt.txt").is_file():
             raise InputError(folder, "a sim sequence without gt/gt.txt")
         groups.setdefault(name, []).append(folder)

@@ -150,7 +150,8 @@ def sim_command(
                          **({"name": name} if name is not None else {}))
         with Progress(transient=True) as bar:
             task = bar.add_task(f"rendering {config.name}", total=config.frames)
-            folder = simulate_clip(config, seed, out, base, progress=lambda k: bar.advance(task, k), images=images)
+            folder = simulate_clip(config, seed, out, base, progress=lambda k: bar.advance(task, k), images=images,
+                                   preset=Path(preset).stem if base is not None else preset)
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"wrote {folder} ({config.frames} frames, seed {seed})")

@@ -6,7 +6,7 @@ the image but hidden under a canopy carry confidence 0, so the evaluation ignore
 head-like clutter painted on the ground where it is in the image (``gt/clutter.txt``, the same MOT
 rows, ids numbering the clutter: hard negatives for ``crowdtrack train classifier``), the same
 people on the ground (``ground.csv``: metres and WGS84), ``telemetry.csv``, ``camera.json`` and
-``sim.yaml`` (the configuration and seed that made it). Ground truth and video are written frame
+``sim.yaml`` (the configuration, seed and preset that made it). Ground truth and video are written frame
 by frame, so an interrupted run keeps what it made.
 
 Random streams are split by purpose (flight, crowd, scene, looks, sensor) from one seed, so
@@ -95,8 +95,12 @@ def ground_truth(config: SimConfig, seed: int, base_dir: Path | None = None) -> 
 
 
 def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | None = None,
-                  progress: Callable[[int], None] | None = None, images: bool = False) -> Path:
+                  progress: Callable[[int], None] | None = None, images: bool = False,
+                  preset: str | None = None) -> Path:
     """Render ``config`` with ``seed`` into ``out_dir / config.name``; return that folder.
+
+    ``preset`` is recorded in ``sim.yaml`` (default: the config's name), so that sequences made
+    from one preset under other names can be grouped (``crowdtrack ablation``).
 
     With ``images`` every frame is also written as ``img1/000001.jpg`` ... (quality 95), the MOT
     layout a localiser trains on with ``gt/gt.txt`` as its point labels.
@@ -112,7 +116,7 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
     intr = config.camera.intrinsics
     looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(streams[3]))
     renderer = Renderer(scene, intr, config.look, config.imaging, seed=int(streams[4].generate_state(1)[0] % 2**20))
-    _write_metadata(folder, config, seed, flight)
+    _write_metadata(folder, config, seed, flight, preset or config.name)
     video_path = folder / f"{config.name}.mp4"
     clutter_enu = np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))])
     with VideoWriter(video_path, intr.width, intr.height, config.fps, crf=config.video_crf) as video, \
@@ -156,7 +160,7 @@ def _ground_lines(frame: int, ids: np.ndarray, xy: np.ndarray, visible: np.ndarr
                        np.atleast_1d(lon).tolist(), visible.tolist(), strict=True))
 
 
-def _write_metadata(folder: Path, config: SimConfig, seed: int, flight: Flight) -> None:
+def _write_metadata(folder: Path, config: SimConfig, seed: int, flight: Flight, preset: str) -> None:
     intr = config.camera.intrinsics
     (folder / "seqinfo.ini").write_text(
         f"[Sequence]\nname={config.name}\nimDir=img1\nframeRate={config.fps:g}\nseqLength={config.frames}\n"
@@ -165,5 +169,6 @@ def _write_metadata(folder: Path, config: SimConfig, seed: int, flight: Flight) 
         "model": "pinhole", **intr.to_dict(), "pixel_convention": "pixel i covers [i, i+1)",
         "origin": {"lat": config.flight.origin_lat, "lon": config.flight.origin_lon, "ground_height_m": 0.0},
         "head_height_m": 1.7}, indent=2) + "\n")
-    (folder / "sim.yaml").write_text(yaml.safe_dump({"seed": seed, **dump(replace(config))}, sort_keys=False))
+    (folder / "sim.yaml").write_text(yaml.safe_dump({"seed": seed, "preset": preset, **dump(replace(config))},
+                                                    sort_keys=False))
     write_telemetry(folder / "telemetry.csv", flight, config.flight)

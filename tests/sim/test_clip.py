@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 import pytest
+import yaml
 
 from crowdtrack.errors import InputError
 from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, project
@@ -36,6 +37,7 @@ def test_the_files_of_a_sequence(tiny: Path) -> None:
     assert telemetry.shape == (60, 7)
     assert len(list(read_frames(tiny / "tiny.mp4"))) == 60
     assert json.loads((tiny / "camera.json").read_text())["width"] == 320
+    assert yaml.safe_load((tiny / "sim.yaml").read_text())["preset"] == "tiny"  # what ablation groups by
 
 
 def test_ground_truth_is_exact(tiny: Path) -> None:
