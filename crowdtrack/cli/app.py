@@ -157,16 +157,21 @@ def sim_command(
     typer.echo(f"wrote {folder} ({config.frames} frames, seed {seed})")
 
 
-train_app = typer.Typer(no_args_is_help=True, help="Train the localiser (and, later, the crop classifier).")
+train_app = typer.Typer(no_args_is_help=True, help="Train the localiser or the crop classifier.")
 app.add_typer(train_app, name="train")
+
+#: The training commands' data options (the MOT layout ``crowdtrack sim --images`` writes).
+TrainingData = Annotated[Path, typer.Option("--data", help="Training sequences: <seq>/img1/*.jpg with "
+                                                           "<seq>/gt/gt.txt.")]
+HeldOut = Annotated[Path | None, typer.Option("--val", help="Validation sequences, same layout (default: the last "
+                                                            "sequence of --data, held out).")]
 
 
 @train_app.command("localiser")
 def train_localiser_command(
-    data: Annotated[Path, typer.Option(help="Training sequences: <seq>/img1/*.jpg with <seq>/gt/gt.txt.")],
+    data: TrainingData,
     out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt).")],
-    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: the last "
-                                                  "sequence of --data, held out).")] = None,
+    val: HeldOut = None,
     config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
     epochs: Annotated[int, typer.Option(help="Epochs.")] = 10,
     steps: Annotated[int, typer.Option(help="Optimiser steps per epoch.")] = 100,
@@ -199,10 +204,9 @@ def train_localiser_command(
 
 @train_app.command("classifier")
 def train_classifier_command(
-    data: Annotated[Path, typer.Option(help="Training sequences: <seq>/img1/*.jpg with <seq>/gt/gt.txt.")],
-    out: Annotated[Path, typer.Option(help="Weights file to write (load it with --weights).")],
-    val: Annotated[Path | None, typer.Option(help="Validation sequences, same layout (default: the last "
-                                                  "sequence of --data, held out).")] = None,
+    data: TrainingData,
+    out: Annotated[Path, typer.Option(help="Weights file to write (crowdtrack track --weights DIR reads DIR/cls.pt).")],
+    val: HeldOut = None,
     epochs: Annotated[int, typer.Option(help="Epochs.")] = 10,
     every: Annotated[int, typer.Option(help="Use every N-th frame.")] = 5,
     batch: Annotated[int, typer.Option(help="Crops per optimiser step.")] = 128,
