@@ -13,8 +13,9 @@ features, each switchable (``Settings``). It writes as it goes:
   frames and at the end;
 * with ``video``: ``tracks.mp4``, the frames with each confirmed person's point and trail.
 
-Memory stays flat over a long video: only the tracker's state, the previous frame's features and
-the trails of the last ``TRAIL_FRAMES`` frames are kept.
+Memory stays flat over a long video: only the tracker's state, the previous frame's features, the
+trails of the last ``TRAIL_FRAMES`` frames and one count per frame are kept (``benchmarks/long_run.py``:
++12 MB over 18,000 frames after warm-up).
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ border. All filters of a frame share that side (one altitude per frame): when it
 filters are made again.
 
 Cost per filter and frame: a gather of C P^2 values, the projection, D real FFTs of P x P and one
-inverse; a few tens of microseconds at P = 24 (``benchmarks/dcf_speed.py``).
+inverse; about 0.1 ms at P = 24 (83-114 us for 50-500 filters, ``benchmarks/dcf_speed.py``).
 """
 
 from __future__ import annotations
