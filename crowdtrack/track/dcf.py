@@ -50,6 +50,14 @@ class DcfConfig:
         min_psr: a response whose peak-to-sidelobe ratio is below this is unreliable: the filter is
             dropped and gives no estimate (0: never, the authors' behaviour).
         max_frames: a filter carries its track for at most this many frames in a row.
+        max_offset_radii: the estimate is the track's pseudo-detection only within this many object
+            radii of the track's own prediction (2: one diameter, the authors' ``S > 0``).
+        init_at_last_match: learn a new filter around where its track was last matched (the
+            paper's "last-measured localisation", in the previous frame's image, which the filter
+            is learnt on); False: at the track's prediction for the current frame, as the authors'
+            code does, off by one frame of the camera's and the person's motion (on two unseen
+            simulated sequences of the ablation this was worse: moving drone Tr-nMAE 0.352 against
+            0.273, HOTA 0.476 against 0.491; hovering Tr-nMAE 0.069 against 0.060).
     """
 
     channels: int = 8
@@ -58,11 +66,13 @@ class DcfConfig:
     sigma_factor: float = 1.0 / 8.0
     min_psr: float = 0.0
     max_frames: int = 60
+    max_offset_radii: float = 2.0
+    init_at_last_match: bool = True
 
     def __post_init__(self) -> None:
         require(self, ("channels", "max_frames"), lambda v: v >= 1, ">= 1")
         require(self, ("learning_rate",), lambda v: 0 < v <= 1, "in (0, 1]")
-        require(self, ("ridge", "sigma_factor"), lambda v: v > 0, "> 0")
+        require(self, ("ridge", "sigma_factor", "max_offset_radii"), lambda v: v > 0, "> 0")
         require(self, ("min_psr",), lambda v: v >= 0, ">= 0")
 
 
@@ -270,13 +280,15 @@ class Carried:
 
 
 def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.ndarray, previous: np.ndarray,
-          features: np.ndarray, feature_scale: float, radius_px: float, leftover: np.ndarray) -> Carried:
+          features: np.ndarray, feature_scale: float, radius_px: float, leftover: np.ndarray,
+          last_seen: np.ndarray | None = None) -> Carried:
     """The paper's DDCF step (``../shared/specs/dot-and-ddcf.md`` B1 step 3) for the confirmed tracks
     ``ids`` that found no detection, with their predictions (K, 2) and gate radii (K,).
 
     1. Filters of tracks no longer in ``ids`` (matched again) or past ``max_frames`` are dropped; the
        tracks without one get a filter learnt on the ``previous`` frame's features at their
-       prediction (the authors' init point); every filter is stepped on ``features``.
+       prediction (the authors' init point) or, with ``init_at_last_match``, at ``last_seen``
+       (K, 2); every filter is stepped on ``features``.
     2. Each estimate may take a ``leftover`` detection (M, 2) inside the track's gate (the best total
        of ``1 - (d / r)^2``, the tracker's own assignment); the filter stays and keeps its estimate.
     3. Otherwise the estimate itself is the track's pseudo-detection if it lies within one object
@@ -288,7 +300,8 @@ def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.nda
     bank.keep(np.isin(bank.key, ids) & (bank.frames < bank.config.max_frames))
     fresh = ~np.isin(ids, bank.key)
     if fresh.any():
-        bank.create(ids[fresh], previous, predicted[fresh], radius_px, feature_scale)
+        at = last_seen if bank.config.init_at_last_match and last_seen is not None else predicted
+        bank.create(ids[fresh], previous, at[fresh], radius_px, feature_scale)
     est_bank, _ = bank.step(features, feature_scale)
     order = np.argsort(ids)
     row = order[np.searchsorted(ids, bank.key, sorter=order)]  # the track of each filter
@@ -302,7 +315,7 @@ def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.nda
             r2 = gate[have].take(t) ** 2
             chosen = best_matching(t, d, 1.0 - dist**2 / r2, est[have, 0], leftover[:, 0])
             detection[have[t[chosen]]] = d[chosen]
-    near = np.hypot(*(est - predicted).T) < 2.0 * radius_px
+    near = np.hypot(*(est - predicted).T) < bank.config.max_offset_radii * radius_px
     use = ok & (detection < 0) & near
     pseudo[use] = est[use]
     bank.keep(np.isin(bank.key, ids[(detection >= 0) | use]))

@@ -225,7 +225,7 @@ class Tracker:
             return frame, track_det
         got = carry(self.filters, self._i[lost, _ID], self._f[lost, _PRED], self.gate_radius(frame.altitude_m)[lost],
                     previous, frame.features, frame.features.shape[2] / width, object_radius(frame.altitude_m),
-                    frame.points.take(free, axis=0))
+                    frame.points.take(free, axis=0), last_seen=self._f[lost, _LAST])
         track_det = track_det.copy()
         hit = got.detection >= 0
         track_det[lost[hit]] = free.take(got.detection[hit])
