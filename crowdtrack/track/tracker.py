@@ -11,7 +11,9 @@ authors' code differ.
 With ``TrackerConfig.classify`` (the paper's CLS) the tracker holds a ``CropClassifier`` and the
 frames carry their images: the last matches of a tentative track before it is due are classified
 (``_classify``, one batch per frame) and ``_confirm`` drops those whose mean probability is not
-above ``classify_min_prob``.
+above ``classify_min_prob``. With ``TrackerConfig.ddcf`` (the paper's DDCF) the frames carry the
+localiser's feature maps, and the confirmed tracks that association leaves without a detection
+are carried by the correlation filters (``_carry``, ``dcf.carry``) before the update.
 
 Ids: a track gets its id when it is confirmed, so ids are 1, 2, ... without gaps and the largest id
 is the number of people counted so far (unconfirmed tracks never consume one).
