@@ -73,6 +73,9 @@ def test_bad_sources_and_telemetry_get_one_clear_error(clip: Path, tmp_path: Pat
     wrong = runner.invoke(app, ["track", str(clip / "demo.mp4"), "--telemetry", str(short), "--out",
                                 str(tmp_path / "o")])
     assert wrong.exit_code == 2 and "10 rows for 30 frames" in wrong.output
+    no_weights = runner.invoke(app, ["track", str(clip / "demo.mp4"), "--weights", str(tmp_path), "--out",
+                                     str(tmp_path / "o")])
+    assert no_weights.exit_code == 2 and "neither dot-lite.pt" in no_weights.output
     bad = tmp_path / "bad.csv"
     bad.write_text("frame,time_s,lat,lon,alt_m\n1,0,0,0,50\n2,0.04,0,0,-3\n")
     with pytest.raises(InputError, match="positive"):

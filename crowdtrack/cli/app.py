@@ -400,6 +400,8 @@ def _run_track(source: str, out: Path, telemetry: Path | None, preset: str | Non
     if altitude is None and telemetry is None and preset is not None:
         altitude = DATASET_ALTITUDE_M[preset]
     config = _pipeline_settings(tracker, altitude, no_cmc, no_alt, no_cls, no_ddcf, video, settings)
+    if weights is not None and not any((weights / f).is_file() for f in ("dot-lite.pt", "cls.pt")):
+        raise InputError(weights, "holds neither dot-lite.pt (localiser) nor cls.pt (crop classifier)")
     frames = open_source(source)
     altitudes = read_altitudes(telemetry, frames.frame_count or None) if telemetry is not None else None
     localiser = Localiser.from_checkpoint(weights / "dot-lite.pt" if weights and (weights / "dot-lite.pt").is_file()
