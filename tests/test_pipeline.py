@@ -132,3 +132,12 @@ def test_ablation_runs_every_row_on_the_same_frames(clip: Path, tmp_path: Path) 
     assert "| +DDCF |" in (tmp_path / "abl" / "ablation.md").read_text()
     missing = CliRunner().invoke(app, ["ablation", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
     assert missing.exit_code == 2 and "no crowdtrack sim sequences" in missing.output
+
+
+def test_demo_scores_its_clip_and_gives_the_same_numbers_every_run(tmp_path: Path) -> None:
+    runs = [CliRunner().invoke(app, ["demo", "--out", str(tmp_path / f"run{i}"), "--frames", "32"]) for i in (1, 2)]
+    for result in runs:
+        assert result.exit_code == 0, result.output
+        assert "HOTA" in result.output and "people counted" in result.output
+    tracks = [(tmp_path / f"run{i}" / "tracks" / "tracks.txt").read_bytes() for i in (1, 2)]
+    assert len(tracks[0]) > 0 and tracks[0] == tracks[1]  # people confirmed from frame 25 on, identically

@@ -426,7 +426,7 @@ def demo_command(
     seed: Annotated[int, typer.Option(help="Seed of the clip.")] = 1,
 ) -> None:
     """Render a short crowdtrack sim clip (a moving drone over a crowd), track it with every module, and
-    score the tracks against the clip's exact ground truth."""
+    score the tracks against the clip's exact ground truth (the same numbers on every run)."""
     from dataclasses import replace
 
     from crowdtrack.cli.report import render_eval
@@ -440,9 +440,10 @@ def demo_command(
         config = replace(config, frames=frames)
         if (out / config.name).exists():
             shutil.rmtree(out / config.name)
-        clip = simulate_clip(config, seed, out, base)
-        typer.echo(f"rendered {clip / (config.name + '.mp4')} ({frames} frames)")
-        summary = _run_track(str(clip / f"{config.name}.mp4"), out / "tracks", clip / "telemetry.csv", None, None,
+        clip = simulate_clip(config, seed, out, base, images=True)
+        typer.echo(f"rendered {clip / (config.name + '.mp4')} and {clip / 'img1'} ({frames} frames)")
+        # tracked from the JPEG frames: x264 is not bit-exact from run to run, the JPEG encoder is
+        summary = _run_track(str(clip / "img1"), out / "tracks", clip / "telemetry.csv", None, None,
                              None, "crowdtrack", False, False, False, False, False, None)
         truth = read_mot(clip / "gt" / "gt.txt")
         tracks = read_mot(out / "tracks" / "tracks.txt")
