@@ -140,10 +140,10 @@ class Tracker:
             self._f = self._f @ self._maps.predict
             self._f += self._maps.predict_offset
         track_det = self._associate(frame)
-        measured = frame
-        if self.filters is not None:
-            measured, track_det = self._carry(frame, track_det)
-        self._update(measured, track_det)
+        measured, update_det = frame, track_det
+        if self.filters is not None:  # track_det gains the real detections the filters took
+            measured, update_det, track_det = self._carry(frame, track_det)
+        self._update(measured, update_det)
         self._confirm(frame)
         self._delete(frame)
         self._birth(frame, track_det)
@@ -203,28 +203,27 @@ class Tracker:
         match((weak & (track_det.take(t) < 0) & (self._i[:, _ID].take(t) > 0)).nonzero()[0])
         return track_det
 
-    def _carry(self, frame: FrameContext, track_det: np.ndarray) -> tuple[FrameContext, np.ndarray]:
+    def _carry(self, frame: FrameContext, track_det: np.ndarray) -> tuple[FrameContext, np.ndarray, np.ndarray]:
         """The correlation filters' step (DDCF) for the confirmed tracks left without a detection.
 
         Returns the frame to update the tracks with (its detections followed by the filters'
-        pseudo-detections, at the tracks' last confidences) and ``track_det`` completed with them.
+        pseudo-detections, at the tracks' last confidences), ``track_det`` for that update (with
+        the pseudo-detections) and ``track_det`` with only the frame's own detections (for births).
         """
         if frame.features is None:
             raise ValueError(f"frame {frame.index}: the correlation filters need the localiser's features")
         previous, self._previous_features = self._previous_features, frame.features
         if previous is None or previous.shape != frame.features.shape:
-            return frame, track_det
+            return frame, track_det, track_det
         width = frame.frame_size[0] if frame.frame_size is not None else (
             frame.image.shape[1] if frame.image is not None else None)
         if width is None:
             raise ValueError(f"frame {frame.index}: the correlation filters need the frame size (or the image)")
         lost = ((track_det < 0) & (self._i[:, _ID] > 0)).nonzero()[0]
-        taken = np.zeros(len(frame.points) + 1, dtype=bool)
-        taken[track_det] = True
-        free = (~taken[:-1]).nonzero()[0]
         if len(lost) == 0:
             self.filters.clear()
-            return frame, track_det
+            return frame, track_det, track_det
+        free = _untaken(len(frame.points), track_det).nonzero()[0]
         got = carry(self.filters, self._i[lost, _ID], self._f[lost, _PRED], self.gate_radius(frame.altitude_m)[lost],
                     previous, frame.features, frame.features.shape[2] / width, object_radius(frame.altitude_m),
                     frame.points.take(free, axis=0), last_seen=self._f[lost, _LAST])
@@ -233,12 +232,12 @@ class Tracker:
         track_det[lost[hit]] = free.take(got.detection[hit])
         carried = np.isfinite(got.pseudo[:, 0]).nonzero()[0]
         if len(carried) == 0:
-            return frame, track_det
-        n = len(frame.points)
-        track_det[lost[carried]] = n + np.arange(len(carried))
+            return frame, track_det, track_det
+        update_det = track_det.copy()
+        update_det[lost[carried]] = len(frame.points) + np.arange(len(carried))
         measured = replace(frame, points=np.concatenate([frame.points, got.pseudo[carried]]),
                            scores=np.concatenate([frame.scores, self._f[lost[carried], _SCORE]]))
-        return measured, track_det
+        return measured, update_det, track_det
 
     def _update(self, frame: FrameContext, track_det: np.ndarray) -> None:
         hit = track_det >= 0
@@ -354,11 +353,7 @@ class Tracker:
             cls_sum, cls_n = self._f[new, _CLS_SUM], self._f[new, _CLS_N]
             valid = (cls_n > 0) & (cls_sum > cfg.classify_min_prob * cls_n)
             if not valid.all():
-                keep = np.ones(len(self._i), dtype=bool)
-                keep[new.compress(~valid)] = False
-                self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
-                new = new.compress(valid)
-                new = new - (~keep).cumsum().take(new)  # rows after removed ones move up
+                new = self._drop_rows(new.compress(~valid), new.compress(valid))
         if len(new) == 0:
             return
         if cfg.relink_frames > 0:
@@ -406,10 +401,14 @@ class Tracker:
         left = np.ones(len(new), dtype=bool)
         left[n] = False
         new = new.compress(left)
+        return self._drop_rows(coasting.take(c.compress(alive)), new)
+
+    def _drop_rows(self, drop: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Delete the tracks in rows ``drop``; return ``rows`` (others, kept) renumbered."""
         keep = np.ones(len(self._i), dtype=bool)
-        keep[coasting.take(c.compress(alive))] = False
+        keep[drop] = False
         self._f, self._i = self._f.compress(keep, axis=0), self._i.compress(keep, axis=0)
-        return new - (~keep).cumsum().take(new)  # rows after removed ones move up
+        return rows - (~keep).cumsum().take(rows)  # rows after removed ones move up
 
     def _forget(self, keep: np.ndarray) -> None:
         self._lost_xy, self._lost_id = self._lost_xy.compress(keep, axis=0), self._lost_id.compress(keep)
@@ -441,11 +440,7 @@ class Tracker:
     def _birth(self, frame: FrameContext, track_det: np.ndarray) -> None:
         """New tracks at the confident detections no track took."""
         cfg = self.config
-        n = len(frame.points)
-        # -1, no detection, marks the spare last slot; the filters' pseudo-detections follow the frame's
-        taken = np.zeros(max(n, int(track_det.max(initial=-1)) + 1) + 1, dtype=bool)
-        taken[track_det] = True
-        free = ~taken[:n]
+        free = _untaken(len(frame.points), track_det)
         if cfg.low_score > 0:
             free &= frame.scores >= cfg.low_score
         new = free.nonzero()[0]
@@ -478,3 +473,10 @@ class Tracker:
         if cfg.score_evidence_hits > 0:
             score = score * (counts[:, _HITS] / (counts[:, _HITS] + cfg.score_evidence_hits))
         return TrackedPoints(frame=frame.index, id=counts[:, _ID], xy=xy, score=score, coasting=misses > 0)
+
+
+def _untaken(n: int, track_det: np.ndarray) -> np.ndarray:
+    """(n,) bool: the frame's detections that no track took (``track_det``: each track's, or -1)."""
+    taken = np.zeros(n + 1, dtype=bool)
+    taken[track_det] = True  # -1, no detection, marks the spare last slot
+    return ~taken[:-1]
