@@ -122,6 +122,8 @@ class FilterBank:
         self._den = np.zeros((0, 0, 0), np.float32)  # (K, P, P/2 + 1)
         self._label = np.zeros((0, 0), np.complex64)
         self._window = np.zeros((0, 0), np.float32)
+        self._freq_y = self._freq_x = np.zeros((1, 0))
+        self._centre = np.zeros((0, 0), np.float32)
 
     def __len__(self) -> int:
         return len(self.key)
@@ -139,6 +141,10 @@ class FilterBank:
             sigma = max(0.5, self.config.sigma_factor * 2.0 * radius_px * feature_scale)
             self._label = _label_spectrum(side, sigma)
             self._window = _hann(side)
+            self._freq_y, self._freq_x = np.fft.fftfreq(side)[None, :], np.fft.rfftfreq(side)[None, :]
+            # a roll by -P/2, putting the crop's middle pixel at index 0, flips every other frequency's sign
+            self._centre = (((-1.0) ** np.arange(side))[:, None]
+                            * ((-1.0) ** np.arange(side // 2 + 1))[None, :]).astype(np.float32)
         return side
 
     def create(self, keys: np.ndarray, features: np.ndarray, xy: np.ndarray, radius_px: float,
@@ -172,14 +178,10 @@ class FilterBank:
         z = (proj @ x.reshape(k, c, p * p)).reshape(k, -1, p, p) * self._window
         spec = scipy.fft.rfft2(z, workers=1)
         offset = pos - (np.floor(pos) + 0.5)  # sub-pixel offset of the true position from the crop centre
-        fy = np.fft.fftfreq(p)[None, :]
-        fx = np.fft.rfftfreq(p)[None, :]
         # the sample centred on pos: multiply by exp(+2 pi i f offset) (a shift by -offset)
-        ramp_y = np.exp(2j * np.pi * fy * offset[:, 1:2]).astype(np.complex64)
-        ramp_x = np.exp(2j * np.pi * fx * offset[:, 0:1]).astype(np.complex64)
-        # centre the crop's middle pixel at index 0: a roll by -P/2 is a sign flip on every other frequency
-        sign = ((-1.0) ** np.arange(p))[:, None] * ((-1.0) ** np.arange(p // 2 + 1))[None, :]
-        return spec * (ramp_y[:, None, :, None] * ramp_x[:, None, None, :] * sign.astype(np.float32))
+        ramp_y = np.exp(2j * np.pi * self._freq_y * offset[:, 1:2]).astype(np.complex64)
+        ramp_x = np.exp(2j * np.pi * self._freq_x * offset[:, 0:1]).astype(np.complex64)
+        return spec * (ramp_y[:, None, :, None] * ramp_x[:, None, None, :] * self._centre)
 
     def step(self, features: np.ndarray, feature_scale: float) -> tuple[np.ndarray, np.ndarray]:
         """Locate every filter's object in ``features``; return frame positions (K, 2) and PSRs (K,).
@@ -207,9 +209,8 @@ class FilterBank:
         self.frames += 1
         # Learn from this frame's sample, centred on the new position: instead of cutting and
         # transforming it again, the label moves by the shift (the same thing, D times cheaper).
-        fy, fx = np.fft.fftfreq(p)[None, :], np.fft.rfftfreq(p)[None, :]
-        ramp = (np.exp(-2j * np.pi * fy * shift[:, 1:2])[:, :, None]
-                * np.exp(-2j * np.pi * fx * shift[:, 0:1])[:, None, :]).astype(np.complex64)
+        ramp = (np.exp(-2j * np.pi * self._freq_y * shift[:, 1:2])[:, :, None]
+                * np.exp(-2j * np.pi * self._freq_x * shift[:, 0:1])[:, None, :]).astype(np.complex64)
         eta = cfg.learning_rate
         self._num *= 1 - eta
         self._num += eta * (self._label[None] * ramp)[:, None] * np.conj(z)
