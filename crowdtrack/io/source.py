@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.video import open_video
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 _URL = re.compile(r"^(rtsp|rtsps|rtmp|udp|tcp|http|https|srt)://", re.IGNORECASE)
@@ -68,25 +69,8 @@ def open_source(spec: str | Path) -> FrameSource:
 
 
 def _video(path: Path) -> FrameSource:
-    capture = cv2.VideoCapture(str(path))
-    ok, first = capture.read()
-    if not ok:
-        capture.release()
-        raise InputError(path, "not a readable video (no frame could be decoded; is it a video file?)")
-    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
-    count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-
-    def frames() -> Iterator[np.ndarray]:
-        try:
-            frame = first
-            ok = True
-            while ok:
-                yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
-                ok, frame = capture.read()
-        finally:
-            capture.release()
-
-    return FrameSource(path.stem, float(fps), count, _frames=frames())
+    fps, count, frames = open_video(path)
+    return FrameSource(path.stem, fps, count, _frames=frames)
 
 
 def _folder(path: Path) -> FrameSource:

@@ -72,21 +72,40 @@ def read_frames(path: str | Path) -> Iterator[np.ndarray]:
     Raises:
         InputError: when the file is missing or no frame can be decoded from it.
     """
-    import cv2
-
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such video file")
+    yield from open_video(path)[2]
+
+
+def open_video(path: Path) -> tuple[float, int, Iterator[np.ndarray]]:
+    """(frames per second, frame count as the container says, the frames as RGB) of a video file.
+
+    The first frame is decoded here, so an unreadable file fails at once.
+
+    Raises:
+        InputError: when no frame can be decoded.
+    """
+    import cv2
+
     capture = cv2.VideoCapture(str(path))
-    try:
-        ok, frame = capture.read()
-        if not ok:
-            raise InputError(path, "not a readable video (no frame could be decoded)")
-        while ok:
-            yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
-            ok, frame = capture.read()
-    finally:
+    ok, first = capture.read()
+    if not ok:
         capture.release()
+        raise InputError(path, "not a readable video (no frame could be decoded; is it a video file?)")
+    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
+    count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+
+    def frames() -> Iterator[np.ndarray]:
+        frame, ok = first, True
+        try:
+            while ok:
+                yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+                ok, frame = capture.read()
+        finally:
+            capture.release()
+
+    return float(fps), count, frames()
 
 
 def write_image(path: str | Path, rgb: np.ndarray, quality: int = 95) -> None:
