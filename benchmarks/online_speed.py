@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from crowdtrack.localise.infer import Localiser
+from crowdtrack.pipeline import frame_context
 from crowdtrack.sim.clip import plan
 from crowdtrack.sim.config import load_preset
 from crowdtrack.sim.render import Appearance, Renderer
@@ -31,7 +32,6 @@ from crowdtrack.track.classify import load_classifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import preset
 from crowdtrack.track.tracker import Tracker
-from crowdtrack.types import FrameContext
 
 
 def main() -> None:
@@ -65,9 +65,8 @@ def main() -> None:
         t0 = time.perf_counter()
         motion = cmc.update(image, exclude=points[:, :2])
         t1 = time.perf_counter()
-        tracker.step(FrameContext(f, points[:, :2].astype(np.float64), points[:, 2].astype(np.float64),
-                                  altitude_m=float(flight.alt_m[f - 1]), warp=motion.warp if motion.ok else None,
-                                  image=image, features=features, frame_size=(intr.width, intr.height)))
+        tracker.step(frame_context(f, image, points, features, float(flight.alt_m[f - 1]),
+                                   motion.warp if motion.ok else None))
         t2 = time.perf_counter()
         cmc_ms.append((t1 - t0) * 1e3)
         step_ms.append((t2 - t1) * 1e3)

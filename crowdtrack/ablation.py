@@ -35,12 +35,13 @@ from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
+from crowdtrack.pipeline import altitude_at, frame_context
 from crowdtrack.track.classify import CropClassifier, load_classifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import TrackerConfig, preset
 from crowdtrack.track.run import tracks_table
 from crowdtrack.track.tracker import Tracker
-from crowdtrack.types import FrameContext, MotTable, TrackedPoints
+from crowdtrack.types import MotTable, TrackedPoints
 
 ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "crowdtrack")
 
@@ -112,13 +113,10 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
         cmc_s += time.perf_counter() - t1
         localise_s += t1 - t0
         frames += 1
-        alt = float(altitudes[min(index, len(altitudes)) - 1]) if altitudes is not None else None
-        points, scores = found[:, :2].astype(np.float64), found[:, 2].astype(np.float64)
-        detections.append((np.full(len(points), index), points, scores))
+        alt = altitude_at(altitudes, index)
+        detections.append((np.full(len(found), index), found[:, :2].astype(np.float64), found[:, 2].astype(np.float64)))
         for key, row in configs.items():
-            warp = motion.warp if row.cmc and motion.ok else None
-            ctx = FrameContext(index, points, scores, altitude_m=alt, warp=warp, image=rgb, features=features,
-                               frame_size=(rgb.shape[1], rgb.shape[0]))
+            ctx = frame_context(index, rgb, found, features, alt, motion.warp if row.cmc and motion.ok else None)
             t2 = time.perf_counter()
             outputs[key].append(trackers[key].step(ctx))
             seconds[key] += time.perf_counter() - t2
