@@ -129,6 +129,15 @@ def project(intr: Intrinsics, pose: Pose, enu: np.ndarray) -> tuple[np.ndarray, 
     return uv, depth
 
 
+def in_view(intr: Intrinsics, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """(N,) bool: pixels ``uv`` (N, 2) of points in front of the camera (``depth`` > 0) inside the image.
+
+    >>> in_view(Intrinsics.from_hfov(4, 2, 90.0), np.array([[0.0, 0.0], [4.0, 1.0]]), np.array([1.0, 1.0])).tolist()
+    [True, False]
+    """
+    return (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
+
+
 def pixel_rays(intr: Intrinsics, pose: Pose, uv: np.ndarray) -> np.ndarray:
     """(N, 3) ENU directions of the rays through pixels ``uv`` (N, 2), unnormalised (camera z = 1)."""
     rays = np.stack([(uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy, np.ones(len(uv))], axis=1)

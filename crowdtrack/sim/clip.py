@@ -27,7 +27,7 @@ import yaml
 
 from crowdtrack.config import dump
 from crowdtrack.errors import ConfigError
-from crowdtrack.geo.camera import footprint, project
+from crowdtrack.geo.camera import footprint, in_view, project
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.video import VideoWriter, write_image
 from crowdtrack.sim.config import SimConfig
@@ -138,7 +138,7 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
             ground_file.write(_ground_lines(f + 1, ids[in_image], crowd.xy[f, here][in_image], visible[in_image],
                                             config))
             uv, depth = project(intr, pose, clutter_enu)
-            seen = (depth > 0) & (uv >= 0).all(axis=1) & (uv[:, 0] < intr.width) & (uv[:, 1] < intr.height)
+            seen = in_view(intr, uv, depth)
             clutter_file.write(_gt_lines(f + 1, seen.nonzero()[0] + 1, uv[seen], np.ones(int(seen.sum()))))
             if progress is not None:
                 progress(1)

@@ -31,6 +31,7 @@ from crowdtrack.geo.camera import (
     HEAD_HEIGHT_M,
     Intrinsics,
     Pose,
+    in_view,
     pixel_to_ground,
     plane_homography,
     project,
@@ -117,8 +118,7 @@ def visible_heads(intr: Intrinsics, pose: Pose, scene: Scene, xy: np.ndarray
     of the camera), and (N,) whether each is visible: in the image and not under a canopy along the
     line of sight."""
     heads, depth = project(intr, pose, np.column_stack([xy, np.full(len(xy), HEAD_HEIGHT_M)]))
-    w, h = intr.width, intr.height
-    inside = (depth > 0) & (heads[:, 0] >= 0) & (heads[:, 0] < w) & (heads[:, 1] >= 0) & (heads[:, 1] < h)
+    inside = in_view(intr, heads, depth)
     if not inside.any():
         return heads, inside, inside
     t = (CANOPY_HEIGHT_M - HEAD_HEIGHT_M) / (pose.alt_m - HEAD_HEIGHT_M)  # share of the way up to the camera
