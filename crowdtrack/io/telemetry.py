@@ -36,11 +36,22 @@ def read_altitudes(path: str | Path, num_frames: int | None = None) -> np.ndarra
     frame, alt = table[:, 0], table[:, 1]
     if len(frame) == 0:
         raise InputError(path, "no rows")
-    bad = (~np.isfinite(alt) | (alt <= 0)).nonzero()[0]
-    if len(bad):
-        raise InputError(path, f"altitude must be a positive number of metres, got {alt[bad[0]]}", line=int(bad[0]) + 2)
+    check_altitudes(path, alt, first_line=2)
     if not np.array_equal(frame, np.arange(1, len(frame) + 1)):
         raise InputError(path, "frames must be numbered 1, 2, 3, ... one row each")
     if num_frames is not None and len(alt) < num_frames:
         raise InputError(path, f"{len(alt)} rows for {num_frames} frames")
     return alt
+
+
+def check_altitudes(path: str | Path, values: np.ndarray, first_line: int) -> None:
+    """Refuse the first altitude that is not a positive number of metres, naming its line
+    (``first_line``: the file's line of ``values[0]``).
+
+    Raises:
+        InputError: at the first bad value.
+    """
+    bad = np.flatnonzero(~np.isfinite(values) | (values <= 0))
+    if len(bad):
+        raise InputError(path, f"altitude must be a positive number of metres, got {values[bad[0]]}",
+                         line=int(bad[0]) + first_line)

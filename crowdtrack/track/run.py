@@ -10,6 +10,7 @@ import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.mot import format_mot_lines, read_mot, write_mot
+from crowdtrack.io.telemetry import check_altitudes
 from crowdtrack.offline.gog import GOGConfig, gog_tracks
 from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
 from crowdtrack.track.tracker import Tracker
@@ -86,10 +87,7 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
         raise InputError(path, f"not a column of numbers ({err})") from None
     if len(values) != num_frames:
         raise InputError(path, f"{len(values)} altitudes for {num_frames} frames")
-    bad = np.flatnonzero(~np.isfinite(values) | (values <= 0))
-    if len(bad):
-        raise InputError(path, f"altitude must be a positive number of metres, got {values[bad[0]]}",
-                         line=int(bad[0]) + 1)
+    check_altitudes(path, values, first_line=1)
     return values
 
 
