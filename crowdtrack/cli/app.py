@@ -375,8 +375,9 @@ def track_command(
 ) -> None:
     """Track and count the people of a drone video, online, with every module of the paper."""
     try:
-        summary = _run_track(source, out, telemetry, preset, altitude, weights, tracker, no_cmc, no_alt, no_cls,
-                             no_ddcf, video, settings)
+        summary = _run_track(source, out, telemetry, preset=preset, altitude=altitude, weights=weights,
+                             tracker=tracker, no_cmc=no_cmc, no_alt=no_alt, no_cls=no_cls, no_ddcf=no_ddcf,
+                             video=video, settings=settings)
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
@@ -384,9 +385,10 @@ def track_command(
                + (f" ({summary['dropped_frames']} frames dropped)" if summary["dropped_frames"] else ""))
 
 
-def _run_track(source: str, out: Path, telemetry: Path | None, preset: str | None, altitude: float | None,
-               weights: Path | None, tracker: str, no_cmc: bool, no_alt: bool, no_cls: bool, no_ddcf: bool,
-               video: bool, settings: list[str] | None) -> dict:
+def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | None = None,
+               altitude: float | None = None, weights: Path | None = None, tracker: str = "crowdtrack",
+               no_cmc: bool = False, no_alt: bool = False, no_cls: bool = False, no_ddcf: bool = False,
+               video: bool = False, settings: list[str] | None = None) -> dict:
     from rich.progress import Progress
 
     from crowdtrack.io.source import open_source
@@ -443,8 +445,7 @@ def demo_command(
         clip = simulate_clip(config, seed, out, base, images=True)
         typer.echo(f"rendered {clip / (config.name + '.mp4')} and {clip / 'img1'} ({frames} frames)")
         # tracked from the JPEG frames: x264 is not bit-exact from run to run, the JPEG encoder is
-        summary = _run_track(str(clip / "img1"), out / "tracks", clip / "telemetry.csv", None, None,
-                             None, "crowdtrack", False, False, False, False, False, None)
+        summary = _run_track(str(clip / "img1"), out / "tracks", clip / "telemetry.csv")
         truth = read_mot(clip / "gt" / "gt.txt")
         tracks = read_mot(out / "tracks" / "tracks.txt")
         result = combine([evaluate_sequence(config.name, truth, tracks, frames)])
