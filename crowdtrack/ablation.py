@@ -13,6 +13,13 @@ CMC; then every configuration's tracker steps on the same frame, in lockstep:
 * **crowdtrack**: our ``crowdtrack`` preset with all four modules;
 * **GOG**: the offline baseline on the same detections.
 
+With ``remove_duplicates`` (``crowdtrack ablation --remove-duplicates``) every paper row's tracker
+also removes duplicate tracks (``TrackerConfig.duplicate_radius``, ``DUPLICATE_RADIUS`` base
+gates), as BoT-SORT, where the paper's CMC comes from, does: the paper's SORT lets a track that
+lost its person coast beside the new track that took them over, and once CMC keeps that coasting
+prediction on the person the two share the detections and the person's id flickers between
+them, so without it CMC raises the ID switches it should lower.
+
 Each row is scored against the sequence's ground truth with the paper's protocol; frames per
 second is the tracker's own (its steps, plus CMC for the rows that use it; the localiser, shared
 by all rows, is reported once).
@@ -54,9 +61,14 @@ class Row:
     cmc: bool
 
 
-def rows() -> dict[str, Row]:
-    """The paper's cumulative rows, then ours."""
-    paper = preset("paper")
+#: Duplicate removal's reach in base gates (``--remove-duplicates``): 5 px at the paper's 10 px gate,
+#: about 0.35 m on the ground at any altitude under the ALT gate.
+DUPLICATE_RADIUS = 0.5
+
+
+def rows(remove_duplicates: bool = False) -> dict[str, Row]:
+    """The paper's cumulative rows (each with duplicate removal if asked), then ours."""
+    paper = replace(preset("paper"), duplicate_radius=DUPLICATE_RADIUS if remove_duplicates else 0.0)
     alt = replace(paper, altitude_gating=True)
     return {
         "Baseline": Row(paper, False),
@@ -133,11 +145,12 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
 
 
 def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: CropClassifier | None = None,
-             progress: Callable[[str], None] | None = None) -> dict[str, dict[str, dict[str, float]]]:
+             progress: Callable[[str], None] | None = None, remove_duplicates: bool = False
+             ) -> dict[str, dict[str, dict[str, float]]]:
     """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``."""
     localiser = localiser or Localiser.from_checkpoint()
     classifier = classifier or load_classifier()
-    configs = rows()
+    configs = rows(remove_duplicates)
     report: dict[str, dict[str, dict[str, float]]] = {}
     for group, folders in find_sequences(data_dir).items():
         results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}

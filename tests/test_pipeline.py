@@ -141,3 +141,18 @@ def test_demo_scores_its_clip_and_gives_the_same_numbers_every_run(tmp_path: Pat
         assert "HOTA" in result.output and "people counted" in result.output
     tracks = [(tmp_path / f"run{i}" / "tracks" / "tracks.txt").read_bytes() for i in (1, 2)]
     assert len(tracks[0]) > 0 and tracks[0] == tracks[1]  # people confirmed from frame 25 on, identically
+
+
+def test_ablation_rows_add_one_module_each_and_duplicate_removal_on_request() -> None:
+    from dataclasses import replace
+
+    from crowdtrack.ablation import DUPLICATE_RADIUS, rows
+    from crowdtrack.track.config import preset
+
+    plain, dedup = rows(), rows(remove_duplicates=True)
+    assert plain["Baseline"].tracker == preset("paper")
+    assert not plain["Baseline"].cmc and plain["+CMC"].cmc and plain["+CMC"].tracker == preset("paper")
+    assert plain["+DDCF"].tracker == replace(preset("paper"), altitude_gating=True, classify=True, ddcf=True)
+    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF"):
+        assert dedup[key].tracker == replace(plain[key].tracker, duplicate_radius=DUPLICATE_RADIUS)
+    assert dedup["crowdtrack"] == plain["crowdtrack"]  # ours relinks instead

@@ -461,12 +461,15 @@ def ablation_command(
     data: Annotated[Path, typer.Option(help="Folder holding crowdtrack sim sequences (any depth).")],
     out: Annotated[Path, typer.Option(help="Folder for ablation.md and ablation.json.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the JSON here.")] = None,
+    remove_duplicates: Annotated[bool, typer.Option(
+        help="Remove duplicate tracks in every paper row, as BoT-SORT does (not in the paper).")] = False,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
     from crowdtrack.ablation import ablation, markdown
 
     try:
-        report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True))
+        report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True),
+                          remove_duplicates=remove_duplicates)
     except CrowdtrackError as err:
         _fail(err)
     out.mkdir(parents=True, exist_ok=True)

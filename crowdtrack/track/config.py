@@ -116,6 +116,13 @@ class TrackerConfig:
         confirm_min_mean_score: a track is confirmed only once the mean confidence of its matched
             detections is at least this (0: off): head-like clutter is detected often but weakly, and
             over ``min_hits`` detections its mean confidence falls below a person's.
+        duplicate_radius: a track left without a detection within this many base gates of a track
+            that got one is the same person's: the junior of the two is deleted, the senior keeping
+            the match (0: off, the paper; BoT-SORT removes duplicates the same way).
+        score_reference: the upper quartile of confidence of the detector ``low_score`` and
+            ``confirm_min_mean_score`` were set for; the tracker scales both by its running upper
+            quartile of the detections' confidences over this, so they mean the same for a detector
+            whose scores run lower (0: the thresholds are absolute).
         ddcf: carry confirmed tracks that find no detection by correlation filters on the localiser's
             feature map (the paper's DDCF; the frames then carry their features): the filter's
             estimate takes a leftover detection in the gate or, within an object's diameter of the
@@ -150,6 +157,8 @@ class TrackerConfig:
     gate_gain_power: float = 1.0
     relink_base_scale: float = 1.0
     confirm_min_mean_score: float = 0.0
+    duplicate_radius: float = 0.0
+    score_reference: float = 0.0
     classify: bool = False
     classify_frames: int = 3
     classify_min_prob: float = 0.8
@@ -161,7 +170,8 @@ class TrackerConfig:
         require(self, ("gate_px", "altitude_ref_m", "gate_gain_power", "relink_base_scale"), lambda v: v > 0, "> 0")
         require(self, ("min_hits", "classify_frames"), lambda v: v >= 1, ">= 1")
         require(self, ("max_age", "tentative_max_age", "output_coasting", "coast_gate_growth_px",
-                       "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits"),
+                       "adaptive_gate_sigmas", "relink_frames", "relink_speed_px", "score_evidence_hits",
+                       "duplicate_radius", "score_reference"),
                 lambda v: v >= 0, ">= 0")
         require(self, ("low_score", "coast_velocity_decay", "coast_score_decay", "confirm_min_mean_score",
                        "classify_min_prob"),

@@ -47,6 +47,8 @@ _ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
 _N_INT = 6
 #: The scene-flow fit needs this many matched tracks.
 _MIN_FLOW_TRACKS = 10
+#: Detections a frame needs to update the running confidence quartile, and the update's rate per frame.
+_MIN_SCORE_SAMPLE, _SCORE_SCALE_RATE = 8, 0.1
 
 
 class _RowMaps(NamedTuple):
@@ -104,6 +106,8 @@ class Tracker:
         self._lost_xy, self._lost_id, self._lost_frame = np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64)
         self.next_id = 1
         self.innovation_std = self.config.kalman.measurement_std
+        self.score_quartile: float | None = None  # running upper quartile of the detections' confidences
+        self.score_ratio = 1.0  # the thresholds' scale: that quartile over ``score_reference``
         self.seen_detections = False
         self.last_index: int | None = None
         self._previous_features: np.ndarray | None = None
@@ -134,6 +138,8 @@ class Tracker:
         if self.last_index is not None and frame.index <= self.last_index:
             raise ValueError(f"frame {frame.index} after frame {self.last_index}: frames must increase")
         self.last_index = frame.index
+        if self.config.score_reference > 0:
+            self._follow_score_scale(frame.scores)
         if len(self._f):
             if frame.warp is not None:
                 self._f[:, _MEAN], self._f[:, _COV] = kalman.warp(self.mean, self.cov, frame.warp)
@@ -144,11 +150,31 @@ class Tracker:
         if self.filters is not None:  # track_det gains the real detections the filters took
             measured, update_det, track_det = self._carry(frame, track_det)
         self._update(measured, update_det)
+        if self.config.duplicate_radius > 0:
+            self._merge_duplicates(frame, track_det)
         self._confirm(frame)
         self._delete(frame)
         self._birth(frame, track_det)
         self.seen_detections = self.seen_detections or len(frame.points) > 0
         return self._output(frame)
+
+    def _follow_score_scale(self, scores: np.ndarray) -> None:
+        """Scale the confidence thresholds to this detector: ``low_score`` and
+        ``confirm_min_mean_score`` were set for detections whose upper quartile of confidence is
+        ``score_reference``; they are multiplied by the running upper quartile of this frame's and
+        earlier frames' confidences over it (frames with fewer than ``_MIN_SCORE_SAMPLE``
+        detections do not count). Why the upper quartile: a quarter or more of a localiser's peaks
+        can be clutter, which drags a median down, while the top quarter is people's.
+        """
+        if len(scores) < _MIN_SCORE_SAMPLE:
+            return
+        k = (3 * len(scores)) // 4
+        quartile = float(np.partition(scores, k)[k])
+        if self.score_quartile is None:
+            self.score_quartile = quartile
+        else:
+            self.score_quartile += _SCORE_SCALE_RATE * (quartile - self.score_quartile)
+        self.score_ratio = self.score_quartile / self.config.score_reference
 
     def base_gate(self, altitude_m: float | None) -> float:
         """Gate radius of a track matched in the last frame, px."""
@@ -198,7 +224,7 @@ class Tracker:
         if cfg.low_score == 0:
             match(np.arange(len(t)))
             return track_det
-        weak = frame.scores.take(d) < cfg.low_score
+        weak = frame.scores.take(d) < cfg.low_score * self.score_ratio
         match((~weak).nonzero()[0])
         match((weak & (track_det.take(t) < 0) & (self._i[:, _ID].take(t) > 0)).nonzero()[0])
         return track_det
@@ -262,6 +288,42 @@ class Tracker:
         counts[matched, _LAST_HIT] = frame.index
         if self.classifier is not None and len(matched):
             self._classify(frame, matched, track_det.take(matched))
+
+    def _merge_duplicates(self, frame: FrameContext, track_det: np.ndarray) -> None:
+        """One person, one track: a track left without a detection (``track_det`` holds the real
+        ones) that sits within ``duplicate_radius`` base gates of a track that got one is the same
+        person, and the junior of the two goes (ByteTrack's and BoT-SORT's duplicate removal, on
+        points; the senior is the confirmed one, then the one with more matches).
+
+        When the senior is the one left without the detection, it takes the junior's updated state
+        and the match, so the person keeps the older id. Why it is needed: a track that loses its
+        person while a new one starts on them coasts on, and with camera motion compensation its
+        prediction stays on the person, so the two share the detections frame by frame and the
+        person's id flickers between them (ID switches that CMC, by keeping tracks right, made).
+        """
+        hit = track_det >= 0
+        lost, held = (~hit).nonzero()[0], hit.nonzero()[0]
+        if len(lost) == 0 or len(held) == 0:
+            return
+        radius = self.config.duplicate_radius * self.base_gate(frame.altitude_m)
+        lost_xy, held_xy = self._f[lost, 0:2], self._f[held, 0:2]
+        u, m, dist = gated_pairs(lost_xy, np.full(len(lost), radius), held_xy)
+        if len(u) == 0:
+            return
+        chosen = best_matching(u, m, radius - dist, lost_xy[:, 0], held_xy[:, 0])  # closest pairs, one to one
+        u, m = lost.take(u.take(chosen)), held.take(m.take(chosen))
+        seniority = (self._i[:, _ID] > 0) * (1 << 40) + self._i[:, _HITS]
+        takes_over = seniority.take(u) > seniority.take(m)
+        heir, junior = u.compress(takes_over), m.compress(takes_over)
+        if len(heir):
+            for columns in (_MEAN, _COV, _SCORE, _LAST):
+                self._f[heir, columns] = self._f[junior, columns]
+            self._f[heir, _SCORE_SUM] += self._f[junior, _SCORE]
+            self._i[heir, _HITS] += 1
+            self._i[heir, _STREAK] = 1
+            self._i[heir, _MISSES] = 0
+            self._i[heir, _LAST_HIT] = frame.index
+        self._drop_rows(np.concatenate([junior, u.compress(~takes_over)]), np.zeros(0, np.int64))
 
     def _classify(self, frame: FrameContext, matched: np.ndarray, det: np.ndarray) -> None:
         """The crop classifier on the tentative tracks about to be confirmed, at their detections.
@@ -347,7 +409,7 @@ class Tracker:
         cfg = self.config
         ready = (counts[:, _STREAK if cfg.consecutive_hits else _HITS] >= cfg.min_hits) & (counts[:, _ID] == 0)
         if cfg.confirm_min_mean_score > 0:  # seen often enough and, on average, confidently enough
-            ready &= self._f[:, _SCORE_SUM] >= cfg.confirm_min_mean_score * counts[:, _HITS]
+            ready &= self._f[:, _SCORE_SUM] >= cfg.confirm_min_mean_score * self.score_ratio * counts[:, _HITS]
         new = ready.nonzero()[0]
         if len(new) and self.classifier is not None:  # validated by the crop classifier, or dropped
             cls_sum, cls_n = self._f[new, _CLS_SUM], self._f[new, _CLS_N]
@@ -442,7 +504,7 @@ class Tracker:
         cfg = self.config
         free = _untaken(len(frame.points), track_det)
         if cfg.low_score > 0:
-            free &= frame.scores >= cfg.low_score
+            free &= frame.scores >= cfg.low_score * self.score_ratio
         new = free.nonzero()[0]
         n = len(new)
         if n == 0:

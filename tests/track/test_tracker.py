@@ -357,3 +357,54 @@ def test_confirmation_can_ask_for_a_mean_confidence() -> None:
     assert ids() == [[], [], [1, 2], [1, 2], [1, 2]]
     assert ids(confirm_min_mean_score=0.5) == [[], [], [1], [1], [1]]
     assert ids(confirm_min_mean_score=0.9) == [[]] * 5
+
+
+def test_thresholds_follow_the_detectors_confidence_scale() -> None:
+    # A detector scoring half as high: people at 0.4, clutter at 0.2 (one in three detections).
+    people = [[50.0 + 40 * k, 50.0] for k in range(8)]
+    clutter = [[50.0 + 40 * k, 300.0] for k in range(4)]
+    scores = np.array([0.4] * 8 + [0.2] * 4)
+
+    def shown(**extra: object) -> int:
+        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, confirm_min_mean_score=0.5, **extra))
+        for f in range(1, 6):
+            out = tracker.step(FrameContext.of(f, people + clutter, scores))
+        return len(out)
+
+    assert shown() == 0  # the absolute threshold (0.5) refuses everyone
+    assert shown(score_reference=0.8) == 8  # upper quartile 0.4: the threshold becomes 0.25
+
+
+def test_a_duplicate_track_on_one_person_is_removed() -> None:
+    # A double peak for five frames gives one person two tracks; then the single detection can
+    # serve only one of them, and the other (equal in hits: the one left without) goes.
+    double = [FrameContext.of(f, [[50.0, 50.0], [53.0, 50.0]]) for f in range(1, 6)]
+    single = [FrameContext.of(f, [[51.5, 50.0]]) for f in range(6, 9)]
+
+    def alive(**extra: object) -> list[int]:
+        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        counts = []
+        for frame in double + single:
+            tracker.step(frame)
+            counts.append(len(tracker.out_id))
+        return counts
+
+    assert alive() == [2] * 8
+    assert alive(duplicate_radius=0.5) == [2] * 5 + [1] * 3  # within 5 px (half the 10 px gate)
+    assert alive(duplicate_radius=0.1) == [2] * 8  # 1.5 px apart, beyond 1 px
+
+
+def test_the_senior_of_two_duplicates_keeps_the_person() -> None:
+    # Person confirmed as id 1; a second peak at 4 px starts a tentative track, which then takes
+    # the person's only detection: without removal nothing is shown, with it id 1 takes the match.
+    frames = [FrameContext.of(f, [[50.0, 50.0]]) for f in range(1, 6)]
+    frames += [FrameContext.of(6, [[50.0, 50.0], [54.0, 50.0]]), FrameContext.of(7, [[54.0, 50.0]])]
+
+    def last(**extra: object) -> tuple[list[int], list[list[float]]]:
+        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        out = [tracker.step(frame) for frame in frames][-1]
+        return out.id.tolist(), out.xy.round(1).tolist()
+
+    assert last() == ([], [])
+    ids, xy = last(duplicate_radius=0.5)
+    assert ids == [1] and abs(xy[0][0] - 54.0) < 1e-9
