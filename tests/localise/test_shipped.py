@@ -32,11 +32,19 @@ def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> n
 
 @pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
 def test_shipped_weights_reproduce_the_stored_detections() -> None:
+    """To within what another CPU or OpenCV release changes: the rendered frame's pixels can differ
+    in the last grey level (numpy's and OpenCV's vector code differ by processor; on an AMD EPYC
+    with OpenCV 5.1 the peaks were all where they were stored, confidences within 0.013; with
+    OpenCV 4.14 one peak near the 0.2 threshold was gone), so each stored peak must be found
+    within one mask pixel (2 px) at nearly its confidence, all but one of them."""
     found, feats = Localiser.from_checkpoint()(rendered_frame_bgr())
     stored = np.loadtxt(STORED, ndmin=2)
     assert feats.shape == (16, 90, 160)
-    np.testing.assert_array_equal(found[:, :2], stored[:, :2])
-    np.testing.assert_allclose(found[:, 2], stored[:, 2], atol=1e-4)
+    assert abs(len(found) - len(stored)) <= 1
+    gap = np.hypot(*(stored[:, None, :2] - found[None, :, :2]).transpose(2, 0, 1))
+    nearest = gap.argmin(axis=1)
+    same = (gap.min(axis=1) <= 2.0) & (np.abs(found[nearest, 2] - stored[:, 2]) < 0.03)
+    assert same.sum() >= len(stored) - 1 and len(set(nearest[same].tolist())) == same.sum()
 
 
 
