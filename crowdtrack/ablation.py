@@ -10,6 +10,7 @@ CMC; then every configuration's tracker steps on the same frame, in lockstep:
 * **+ALT**: and the altitude-aware gate (the sequence's telemetry altitude);
 * **+CLS**: and the crop classifier's validation (shipped weights);
 * **+DDCF**: and the correlation filters on the localiser's features: the paper's full system;
+* **+DDCF (authors')**: the same with the authors' filter behaviour (``dcf.AUTHORS_DCF``);
 * **crowdtrack**: our ``crowdtrack`` preset with all four modules;
 * **GOG**: the offline baseline on the same detections.
 
@@ -46,11 +47,12 @@ from crowdtrack.pipeline import altitude_at, frame_context
 from crowdtrack.track.classify import CropClassifier, load_classifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import TrackerConfig, preset
+from crowdtrack.track.dcf import AUTHORS_DCF
 from crowdtrack.track.run import tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import MotTable, TrackedPoints
 
-ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "crowdtrack")
+ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')", "crowdtrack")
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +78,7 @@ def rows(remove_duplicates: bool = False) -> dict[str, Row]:
         "+ALT": Row(alt, True),
         "+CLS": Row(replace(alt, classify=True), True),
         "+DDCF": Row(replace(alt, classify=True, ddcf=True), True),
+        "+DDCF (authors')": Row(replace(alt, classify=True, ddcf=True, dcf=AUTHORS_DCF), True),
         "crowdtrack": Row(replace(preset("crowdtrack"), classify=True, ddcf=True), True),
     }
 

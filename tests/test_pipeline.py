@@ -125,7 +125,7 @@ def test_ablation_runs_every_row_on_the_same_frames(clip: Path, tmp_path: Path) 
     report = json.loads((tmp_path / "abl" / "ablation.json").read_text())
     assert list(report) == ["demo"]
     rows = report["demo"]
-    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "GOG", "crowdtrack"):
+    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')", "GOG", "crowdtrack"):
         assert {"HOTA", "T-mAP", "T-AP@10", "IDSW", "Tr-MAE", "Tr-nMAE", "PointHOTA", "fps"} <= set(rows[key])
         assert rows[key]["fps"] > 0
     assert rows["crowdtrack"]["IDs"] > 0 and rows["GOG"]["IDs"] > 0
@@ -148,11 +148,13 @@ def test_ablation_rows_add_one_module_each_and_duplicate_removal_on_request() ->
 
     from crowdtrack.ablation import DUPLICATE_RADIUS, rows
     from crowdtrack.track.config import preset
+    from crowdtrack.track.dcf import AUTHORS_DCF
 
     plain, dedup = rows(), rows(remove_duplicates=True)
     assert plain["Baseline"].tracker == preset("paper")
     assert not plain["Baseline"].cmc and plain["+CMC"].cmc and plain["+CMC"].tracker == preset("paper")
     assert plain["+DDCF"].tracker == replace(preset("paper"), altitude_gating=True, classify=True, ddcf=True)
-    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF"):
+    assert plain["+DDCF (authors')"].tracker == replace(plain["+DDCF"].tracker, dcf=AUTHORS_DCF)
+    for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')"):
         assert dedup[key].tracker == replace(plain[key].tracker, duplicate_radius=DUPLICATE_RADIUS)
     assert dedup["crowdtrack"] == plain["crowdtrack"]  # ours relinks instead

@@ -58,6 +58,14 @@ class DcfConfig:
             code does, off by one frame of the camera's and the person's motion (on two unseen
             simulated sequences of the ablation this was worse: moving drone Tr-nMAE 0.352 against
             0.273, HOTA 0.476 against 0.491; hovering Tr-nMAE 0.069 against 0.060).
+        follow_camera: move each filter's search centre by the frame's camera-motion warp (CMC)
+            before it is stepped, so that it searches where its object has gone in the image
+            (the authors search around the last estimate, in the previous frame's coordinates:
+            on a moving drone the camera's motion then pulls the estimate back towards them
+            through the window).
+        leftover_radii: an estimate takes a leftover detection within this many object radii of
+            it (the authors' ``S > 0``: 2, one diameter); 0: within the track's own gate, which the
+            altitude-aware and coasting gates scale.
     """
 
     channels: int = 8
@@ -68,12 +76,24 @@ class DcfConfig:
     max_frames: int = 60
     max_offset_radii: float = 2.0
     init_at_last_match: bool = True
+    follow_camera: bool = True
+    leftover_radii: float = 0.0
 
     def __post_init__(self) -> None:
         require(self, ("channels", "max_frames"), lambda v: v >= 1, ">= 1")
         require(self, ("learning_rate",), lambda v: 0 < v <= 1, "in (0, 1]")
         require(self, ("ridge", "sigma_factor", "max_offset_radii"), lambda v: v > 0, "> 0")
-        require(self, ("min_psr",), lambda v: v >= 0, ">= 0")
+        require(self, ("min_psr", "leftover_radii"), lambda v: v >= 0, ">= 0")
+
+
+#: The authors' DDCF where it differs from ours (``../shared/specs/dot-and-ddcf.md`` B1, B2, B4, Q5, Q7):
+#: 10 projected channels, a new filter learnt at the track's prediction, its search not moved with
+#: the camera, no limit on how long a
+#: filter carries its track (theirs stays while its estimates are accepted), leftover detections
+#: taken within one object diameter of the estimate. Their Q4 (an estimate accepted near *another*
+#: track's prediction) is a bug and is not reproduced.
+AUTHORS_DCF = DcfConfig(channels=10, max_frames=1 << 30, init_at_last_match=False, follow_camera=False,
+                        leftover_radii=2.0)
 
 
 def patch_side(radius_px: float, feature_scale: float) -> int:
@@ -282,15 +302,17 @@ class Carried:
 
 def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.ndarray, previous: np.ndarray,
           features: np.ndarray, feature_scale: float, radius_px: float, leftover: np.ndarray,
-          last_seen: np.ndarray | None = None) -> Carried:
+          last_seen: np.ndarray | None = None, warp: np.ndarray | None = None) -> Carried:
     """The paper's DDCF step (``../shared/specs/dot-and-ddcf.md`` B1 step 3) for the confirmed tracks
     ``ids`` that found no detection, with their predictions (K, 2) and gate radii (K,).
 
     1. Filters of tracks no longer in ``ids`` (matched again) or past ``max_frames`` are dropped; the
        tracks without one get a filter learnt on the ``previous`` frame's features at their
        prediction (the authors' init point) or, with ``init_at_last_match``, at ``last_seen``
-       (K, 2); every filter is stepped on ``features``.
-    2. Each estimate may take a ``leftover`` detection (M, 2) inside the track's gate (the best total
+       (K, 2); with ``follow_camera`` the filters' positions (in the previous frame's image) go
+       through the camera-motion ``warp`` (2 x 3, frame px); every filter is stepped on ``features``.
+    2. Each estimate may take a ``leftover`` detection (M, 2) inside the track's gate (or within
+       ``leftover_radii`` object radii of it; the best total
        of ``1 - (d / r)^2``, the tracker's own assignment); the filter stays and keeps its estimate.
     3. Otherwise the estimate itself is the track's pseudo-detection if it lies within one object
        diameter of the track's own prediction (the authors compare it with every track's prediction,
@@ -300,15 +322,21 @@ def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.nda
     detection, pseudo = np.full(k, -1), np.full((k, 2), np.nan)
     bank.keep(np.isin(bank.key, ids) & (bank.frames < bank.config.max_frames))
     fresh = ~np.isin(ids, bank.key)
+    old = len(bank)
+    at_last = bank.config.init_at_last_match and last_seen is not None
     if fresh.any():
-        at = last_seen if bank.config.init_at_last_match and last_seen is not None else predicted
-        bank.create(ids[fresh], previous, at[fresh], radius_px, feature_scale)
+        bank.create(ids[fresh], previous, (last_seen if at_last else predicted)[fresh], radius_px, feature_scale)
+    if bank.config.follow_camera and warp is not None:
+        moved = slice(None) if at_last else slice(0, old)  # a filter learnt at the prediction is there already
+        bank.pos[moved] = (bank.pos[moved] / feature_scale @ warp[:, :2].T + warp[:, 2]) * feature_scale
     est_bank, _ = bank.step(features, feature_scale)
     order = np.argsort(ids)
     row = order[np.searchsorted(ids, bank.key, sorter=order)]  # the track of each filter
     est = np.full((k, 2), np.nan)
     est[row] = est_bank
     ok = np.isfinite(est).all(axis=1)
+    if bank.config.leftover_radii > 0:
+        gate = np.full(k, bank.config.leftover_radii * radius_px)
     if len(leftover) and ok.any():
         have = ok.nonzero()[0]
         t, d, dist = gated_pairs(est[have], gate[have], leftover)

@@ -252,7 +252,7 @@ class Tracker:
         free = _untaken(len(frame.points), track_det).nonzero()[0]
         got = carry(self.filters, self._i[lost, _ID], self._f[lost, _PRED], self.gate_radius(frame.altitude_m)[lost],
                     previous, frame.features, frame.features.shape[2] / width, object_radius(frame.altitude_m),
-                    frame.points.take(free, axis=0), last_seen=self._f[lost, _LAST])
+                    frame.points.take(free, axis=0), last_seen=self._f[lost, _LAST], warp=frame.warp)
         track_det = track_det.copy()
         hit = got.detection >= 0
         track_det[lost[hit]] = free.take(got.detection[hit])

@@ -8,7 +8,7 @@ import pytest
 from crowdtrack.errors import ConfigError
 from crowdtrack.metrics.evaluate import evaluate_sequence
 from crowdtrack.track.config import TrackerConfig
-from crowdtrack.track.dcf import DcfConfig, FilterBank, patch_side
+from crowdtrack.track.dcf import AUTHORS_DCF, DcfConfig, FilterBank, patch_side
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
 
@@ -67,7 +67,7 @@ def test_bad_filter_settings_are_refused() -> None:
         DcfConfig(learning_rate=0.0)
 
 
-def _scene(ddcf: bool, gap: range) -> tuple[MotTable, MotTable]:
+def _scene(ddcf: bool, gap: range, dcf: DcfConfig | None = None) -> tuple[MotTable, MotTable]:
     """Two people, one walking a quarter circle and not detected in ``gap``; tracks and truth."""
     rng = np.random.default_rng(3)
     frames = 80
@@ -77,7 +77,7 @@ def _scene(ddcf: bool, gap: range) -> tuple[MotTable, MotTable]:
     a = np.array([100.0, 300.0]) + np.cumsum(step, axis=0)
     b = np.column_stack([np.full(frames, 380.0), 100.0 + 0.8 * t])
     signature = _signatures(2, rng)
-    tracker = Tracker(TrackerConfig(min_hits=5, ddcf=ddcf))
+    tracker = Tracker(TrackerConfig(min_hits=5, ddcf=ddcf, dcf=dcf or DcfConfig()))
     rows = []
     for f in range(frames):
         people = np.stack([a[f], b[f]])
@@ -105,6 +105,14 @@ def test_the_filter_carries_a_missed_person_through_twenty_frames() -> None:
     assert np.hypot(*(carried.xy - want.xy).T).max() < 2.0
     without, _ = _scene(False, gap)  # the Kalman filter alone goes straight on and loses them
     assert len(np.unique(without.id)) == 3
+
+
+def test_the_authors_filters_carry_the_person_as_well() -> None:
+    # Learnt at the prediction, 10 channels, leftovers within one diameter, no frame limit.
+    gap = range(31, 51)
+    tracks, truth = _scene(True, gap, AUTHORS_DCF)
+    assert evaluate_sequence("s", truth, tracks, 80).clear.IDSW == 0 and len(np.unique(tracks.id)) == 2
+    assert np.isin(list(gap), tracks.frame[tracks.id == tracks.id[tracks.frame == 10][0]]).all()
 
 
 def test_the_filters_need_features_and_the_frame_size() -> None:
