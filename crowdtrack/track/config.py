@@ -25,7 +25,10 @@ ablation can switch each one alone (``dataclasses.replace``). Presets:
     a track);
   - life: a track is confirmed after 25 matched frames (the paper: 30; a person is shown 5
     frames sooner, which the short sequences of the benchmarks show in HOTA) whose detections'
-    mean confidence is at least 0.5 (``confirm_min_mean_score``); tentative tracks
+    mean confidence is at least 0.5 (``confirm_min_mean_score``; this and the 0.3 above are
+    for a detector whose confidences' upper quartile is 0.8, and scale with the running upper
+    quartile of the detector at hand: ``score_reference``); with the crop classifier, when the
+    mean probability of its crops exceeds 0.5 (the paper: 0.8); tentative tracks
     are dropped after 3 misses; confirmed ones coast, and are shown at their prediction, for up
     to 300 unmatched frames (the paper deletes after 60; under its CLEAR protocol a person whose
     track stays in the output keeps their id, so this cuts ID switches at a small cost in HOTA),
@@ -194,7 +197,7 @@ PRESETS: dict[str, TrackerConfig] = {
                                 relink_gate_scaled=True, drop_outside=True, scene_flow=True,
                                 coast_velocity_decay=0.97, coast_score_decay=0.97, score_evidence_hits=30.0,
                                 gate_relative_gain=True, gate_gain_power=2.0, relink_base_scale=1.5,
-                                confirm_min_mean_score=0.5),
+                                confirm_min_mean_score=0.5, score_reference=0.8, classify_min_prob=0.5),
 }
 
 
