@@ -43,8 +43,8 @@ _SCORE_SUM, _CLS_SUM, _CLS_N = 14, 15, 16
 _N_FLOAT = 17
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
 # unmatched frames since the last match, frame of birth, frame of the last match.
-_ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT = 0, 1, 2, 3, 4, 5
-_N_INT = 6
+_ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT, _CARRIED = 0, 1, 2, 3, 4, 5, 6
+_N_INT = 7
 #: The scene-flow fit needs this many matched tracks.
 _MIN_FLOW_TRACKS = 10
 #: Detections a frame needs to update the running confidence quartile, and the update's rate per frame.
@@ -150,6 +150,10 @@ class Tracker:
         if self.filters is not None:  # track_det gains the real detections the filters took
             measured, update_det, track_det = self._carry(frame, track_det)
         self._update(measured, update_det)
+        if self.filters is not None:  # frames carried by a filter in a row, since the last real detection
+            carried = self._i[:, _CARRIED]
+            carried += (update_det >= 0) & (track_det < 0)
+            carried[track_det >= 0] = 0
         if self.config.duplicate_radius > 0:
             self._merge_duplicates(frame, track_det)
         self._confirm(frame)
@@ -245,7 +249,10 @@ class Tracker:
             frame.image.shape[1] if frame.image is not None else None)
         if width is None:
             raise ValueError(f"frame {frame.index}: the correlation filters need the frame size (or the image)")
-        lost = ((track_det < 0) & (self._i[:, _ID] > 0)).nonzero()[0]
+        # confirmed, no detection, and not yet carried for max_frames since their last real detection
+        # (the filter's own frame count starts again with every new filter)
+        lost = ((track_det < 0) & (self._i[:, _ID] > 0)
+                & (self._i[:, _CARRIED] < self.config.dcf.max_frames)).nonzero()[0]
         if len(lost) == 0:
             self.filters.clear()
             return frame, track_det, track_det

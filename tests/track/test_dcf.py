@@ -115,6 +115,15 @@ def test_the_authors_filters_carry_the_person_as_well() -> None:
     assert np.isin(list(gap), tracks.frame[tracks.id == tracks.id[tracks.frame == 10][0]]).all()
 
 
+def test_a_track_is_carried_for_at_most_max_frames_since_its_last_detection() -> None:
+    # A new filter would start its own count again: the track's count since its last detection holds.
+    gap = range(31, 51)
+    tracks, _ = _scene(True, gap, DcfConfig(max_frames=5))
+    person = tracks.id[tracks.frame == 10][0]
+    shown = tracks.frame[(tracks.id == person) & np.isin(tracks.frame, list(gap))]
+    assert shown.tolist() == [31, 32, 33, 34, 35]
+
+
 def test_the_filters_need_features_and_the_frame_size() -> None:
     tracker = Tracker(TrackerConfig(min_hits=2, ddcf=True))
     with pytest.raises(ValueError, match="features"):
