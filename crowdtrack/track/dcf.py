@@ -88,10 +88,9 @@ class DcfConfig:
 
 #: The authors' DDCF where it differs from ours (``../shared/specs/dot-and-ddcf.md`` B1, B2, B4, Q5, Q7):
 #: 10 projected channels, a new filter learnt at the track's prediction, its search not moved with
-#: the camera, no limit on how long a
-#: filter carries its track (theirs stays while its estimates are accepted), leftover detections
-#: taken within one object diameter of the estimate. Their Q4 (an estimate accepted near *another*
-#: track's prediction) is a bug and is not reproduced.
+#: the camera, no limit on how long a filter carries its track (theirs stays while its estimates
+#: are accepted), leftover detections taken within one object diameter of the estimate. Their Q4
+#: (an estimate accepted near *another* track's prediction) is a bug and is not reproduced.
 AUTHORS_DCF = DcfConfig(channels=10, max_frames=1 << 30, init_at_last_match=False, follow_camera=False,
                         leftover_radii=2.0)
 

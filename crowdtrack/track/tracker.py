@@ -42,7 +42,8 @@ _MEAN, _COV, _PRED, _SCORE, _LAST, _BIRTH = slice(0, 4), slice(4, 7), slice(7, 9
 _SCORE_SUM, _CLS_SUM, _CLS_N = 14, 15, 16
 _N_FLOAT = 17
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
-# unmatched frames since the last match, frame of birth, frame of the last match.
+# unmatched frames since the last match, frame of birth, frame of the last match, frames carried
+# by the correlation filters since the last real detection.
 _ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT, _CARRIED = 0, 1, 2, 3, 4, 5, 6
 _N_INT = 7
 #: The scene-flow fit needs this many matched tracks.
@@ -328,7 +329,7 @@ class Tracker:
             self._f[heir, _SCORE_SUM] += self._f[junior, _SCORE]
             self._i[heir, _HITS] += 1
             self._i[heir, _STREAK] = 1
-            self._i[heir, _MISSES] = 0
+            self._i[heir, _MISSES] = self._i[heir, _CARRIED] = 0
             self._i[heir, _LAST_HIT] = frame.index
         self._drop_rows(np.concatenate([junior, u.compress(~takes_over)]), np.zeros(0, np.int64))
 
