@@ -90,6 +90,31 @@ def test_a_frame_folder_is_read_in_frame_order(tmp_path: Path) -> None:
     assert [(i, int(rgb[0, 0, 0])) for i, rgb in source] == [(1, 1), (2, 2), (3, 10)]
 
 
+@pytest.mark.parametrize("suffix", [".mp4", ".mov"])
+def test_h265_video_is_read_like_any_other(tmp_path: Path, suffix: str) -> None:
+    """DJI drones record H.265 (HEVC) in MP4 or MOV: 12 frames of a drifting texture, encoded with
+    libx265 by PyAV, come back in order, in RGB, within a few grey levels of what was encoded (4.2
+    on average here, most of it the 4:2:0 chroma; the channels swapped would be 24)."""
+    import av
+
+    rng = np.random.default_rng(5)
+    texture = cv2.GaussianBlur(rng.integers(0, 256, (160, 256, 3)).astype(np.uint8), (0, 0), 3.0)
+    frames = [np.roll(texture, 2 * k, axis=1)[:96, :160].copy() for k in range(12)]
+    frames = [cv2.normalize(f, None, 0, 255, cv2.NORM_MINMAX) for f in frames]
+    path = tmp_path / f"dji{suffix}"
+    with av.open(str(path), "w") as container:
+        stream = container.add_stream("libx265", rate=25, options={"crf": "12", "x265-params": "log-level=none"})
+        stream.width, stream.height, stream.pix_fmt = 160, 96, "yuv420p"
+        for rgb in frames:
+            container.mux(stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24")))
+        container.mux(stream.encode())
+    source = open_source(path)
+    got = list(source)
+    assert [i for i, _ in got] == list(range(1, 13)) and source.fps == pytest.approx(25.0)
+    error = [np.abs(rgb.astype(float) - want).mean() for (_, rgb), want in zip(got, frames, strict=True)]
+    assert max(error) < 6.0, error
+
+
 class _FastCamera:
     """A live capture that delivers 50 frames as fast as it can, then ends."""
 
