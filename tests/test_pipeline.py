@@ -115,6 +115,43 @@ def test_h265_video_is_read_like_any_other(tmp_path: Path, suffix: str) -> None:
     assert max(error) < 6.0, error
 
 
+def test_a_real_udp_stream_is_read_live_and_ends_when_it_goes_silent() -> None:
+    """A ground station's relay, for real: PyAV sends 75 frames of H.264 in MPEG-TS over UDP to
+    localhost at 25 fps; the stream source reads them in order and ends once the stream has been
+    silent for its timeout (a frame's grey level is its number times 3)."""
+    import socket
+
+    import av
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # a free port
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    url = f"udp://127.0.0.1:{port}"
+
+    def send() -> None:
+        time.sleep(0.5)  # the receiver is listening by then
+        with av.open(f"{url}?pkt_size=1316", "w", format="mpegts") as container:
+            stream = container.add_stream("libx264", rate=25, options={"g": "5", "tune": "zerolatency",
+                                                                      "preset": "ultrafast"})
+            stream.width, stream.height, stream.pix_fmt = 160, 96, "yuv420p"
+            start = time.monotonic()
+            for k in range(75):
+                image = np.full((96, 160, 3), 3 * k, np.uint8)
+                container.mux(stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")))
+                time.sleep(max(0.0, start + (k + 1) / 25 - time.monotonic()))
+            container.mux(stream.encode())
+
+    sender = threading.Thread(target=send, daemon=True)
+    sender.start()
+    began = time.monotonic()
+    source = open_source(url, stream_timeout_s=2.0)
+    grey = [int(rgb[0, 0, 0]) for _, rgb in source]
+    sender.join()
+    assert source.live and len(grey) + source.dropped >= 60  # localhost UDP: hardly anything is lost
+    assert (np.diff(grey) > 0).all() and grey[-1] >= 3 * 70 - 3
+    assert time.monotonic() - began < 15.0  # ended by the 2 s timeout, not OpenCV's 30 s
+
+
 class _FastCamera:
     """A live capture that delivers 50 frames as fast as it can, then ends."""
 

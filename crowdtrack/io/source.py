@@ -51,15 +51,20 @@ class FrameSource:
         yield from enumerate(self._frames, start=1)
 
 
-def open_source(spec: str | Path) -> FrameSource:
-    """The frame source ``spec`` names (see the module docstring).
+#: A live stream silent for this long has ended (OpenCV's FFmpeg would wait 30 s).
+STREAM_TIMEOUT_S = 10.0
+
+
+def open_source(spec: str | Path, stream_timeout_s: float = STREAM_TIMEOUT_S) -> FrameSource:
+    """The frame source ``spec`` names (see the module docstring); a live stream that sends nothing
+    for ``stream_timeout_s`` (to connect, or between frames) has ended.
 
     Raises:
         InputError: a missing path, an empty folder, a file or stream that yields no frame.
     """
     text = str(spec)
     if _URL.match(text):
-        return _stream(text)
+        return _stream(text, stream_timeout_s)
     path = Path(text)
     if path.is_dir():
         return _folder(path)
@@ -133,8 +138,10 @@ class _LatestFrame:
             self._capture.release()
 
 
-def _stream(url: str) -> FrameSource:
-    capture = cv2.VideoCapture(url)
+def _stream(url: str, timeout_s: float) -> FrameSource:
+    ms = max(1, round(timeout_s * 1000))
+    capture = cv2.VideoCapture(url, cv2.CAP_FFMPEG,
+                               [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
     if not capture.isOpened():
         raise InputError(url, "cannot open the stream (is the address right and the stream up?)")
     source = FrameSource("stream", float(capture.get(cv2.CAP_PROP_FPS) or 25.0), 0, live=True)
