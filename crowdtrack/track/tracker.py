@@ -108,7 +108,6 @@ class Tracker:
         self.next_id = 1
         self.innovation_std = self.config.kalman.measurement_std
         self.score_quartile: float | None = None  # running upper quartile of the detections' confidences
-        self.score_ratio = 1.0  # the thresholds' scale: that quartile over ``score_reference``
         self.seen_detections = False
         self.last_index: int | None = None
         self._previous_features: np.ndarray | None = None
@@ -179,7 +178,14 @@ class Tracker:
             self.score_quartile = quartile
         else:
             self.score_quartile += _SCORE_SCALE_RATE * (quartile - self.score_quartile)
-        self.score_ratio = self.score_quartile / self.config.score_reference
+
+    @property
+    def score_ratio(self) -> float:
+        """The confidence thresholds' scale: the running upper quartile over ``score_reference``
+        (1 while there is none, or with absolute thresholds)."""
+        if self.score_quartile is None:
+            return 1.0
+        return self.score_quartile / self.config.score_reference
 
     def base_gate(self, altitude_m: float | None) -> float:
         """Gate radius of a track matched in the last frame, px."""
