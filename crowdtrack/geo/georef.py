@@ -1,0 +1,209 @@
+"""Tracks from image pixels onto the ground: every frame's camera pose from telemetry, every point's ray.
+
+The camera model and its conventions are :mod:`crowdtrack.geo.camera`'s (local ENU metres, OpenCV
+camera axes, pixel ``i`` covering ``[i, i + 1)``). This module batches them over frames: a
+video's poses become arrays (:class:`FramePoses`), and all of a run's tracked points go through
+one vectorised ray-plane intersection (:func:`georeference`), so 2,000 tracks over 10,000 frames
+take seconds. The local ENU origin is the telemetry's first fix unless the caller names one
+(``crowdtrack sim`` records its own in ``camera.json``), and WGS84 goes through ``pymap3d``.
+
+Annotations and tracks mark heads, so points are intersected with the plane at head height
+(``HEAD_HEIGHT_M`` above the ground) by default: at 60 m and 40 m from nadir, the ground plane
+instead would put a person 1.2 m too far out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymap3d
+
+from crowdtrack.errors import InputError
+from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose
+
+
+@dataclass(frozen=True, slots=True)
+class FramePoses:
+    """The camera's pose at every frame 1..F, as parallel arrays in local ENU.
+
+    Attributes:
+        intr: the camera's intrinsics (one camera for the whole video).
+        origin_lat, origin_lon: WGS84 of the local ENU origin (on the ground, height 0).
+        east_m, north_m: (F,) camera position, m.
+        alt_m: (F,) camera height above the ground plane, m.
+        heading_deg, pitch_deg, roll_deg: (F,) as in :class:`crowdtrack.geo.camera.Pose`.
+        fps: frames per second of the video.
+    """
+
+    intr: Intrinsics
+    origin_lat: float
+    origin_lon: float
+    east_m: np.ndarray
+    north_m: np.ndarray
+    alt_m: np.ndarray
+    heading_deg: np.ndarray
+    pitch_deg: np.ndarray
+    roll_deg: np.ndarray
+    fps: float
+
+    def __post_init__(self) -> None:
+        n = len(self.east_m)
+        for name in ("north_m", "alt_m", "heading_deg", "pitch_deg", "roll_deg"):
+            if np.shape(getattr(self, name)) != (n,):
+                raise InputError("poses", f"{name} has shape {np.shape(getattr(self, name))}, expected ({n},)")
+        if not np.all(np.isfinite(self.alt_m)) or np.any(self.alt_m <= HEAD_HEIGHT_M):
+            raise InputError("poses", f"camera heights must be finite and above the head height {HEAD_HEIGHT_M} m")
+
+    def __len__(self) -> int:
+        return len(self.east_m)
+
+    def pose(self, frame: int) -> Pose:
+        """The pose of 1-based ``frame``, for :mod:`crowdtrack.geo.camera`'s one-pose functions."""
+        i = frame - 1
+        return Pose(float(self.east_m[i]), float(self.north_m[i]), float(self.alt_m[i]),
+                    float(self.heading_deg[i]), float(self.pitch_deg[i]), float(self.roll_deg[i]))
+
+    def rotations(self) -> np.ndarray:
+        """(F, 3, 3) camera-to-ENU rotations, the batched form of :meth:`Pose.rotation`."""
+        return rotations(self.heading_deg, self.pitch_deg, self.roll_deg)
+
+    def lat_lon(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F,) WGS84 latitude and longitude of the camera."""
+        lat, lon, _ = pymap3d.enu2geodetic(self.east_m, self.north_m, np.zeros(len(self)), self.origin_lat,
+                                           self.origin_lon, 0.0)
+        return np.atleast_1d(lat), np.atleast_1d(lon)
+
+
+def rotations(heading_deg: np.ndarray, pitch_deg: np.ndarray, roll_deg: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) ``R = R_up(-psi) R0 R_x(theta) R_z(phi)`` for arrays of angles (see ``geo.camera``).
+
+    >>> r = rotations(np.array([30.0]), np.array([-45.0]), np.array([5.0]))[0]
+    >>> bool(np.allclose(r, Pose(heading_deg=30.0, pitch_deg=-45.0, roll_deg=5.0).rotation()))
+    True
+    """
+    psi, theta, phi = (np.radians(np.asarray(a, dtype=float)) for a in (heading_deg, pitch_deg, roll_deg))
+    n = len(psi)
+    r_up = np.zeros((n, 3, 3))
+    r_up[:, 0, 0], r_up[:, 0, 1], r_up[:, 1, 0], r_up[:, 1, 1] = np.cos(psi), np.sin(psi), -np.sin(psi), np.cos(psi)
+    r_up[:, 2, 2] = 1.0
+    r0 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    r_x = np.zeros((n, 3, 3))
+    r_x[:, 0, 0] = 1.0
+    r_x[:, 1, 1], r_x[:, 1, 2], r_x[:, 2, 1], r_x[:, 2, 2] = np.cos(theta), -np.sin(theta), np.sin(theta), np.cos(theta)
+    r_z = np.zeros((n, 3, 3))
+    r_z[:, 0, 0], r_z[:, 0, 1], r_z[:, 1, 0], r_z[:, 1, 1] = np.cos(phi), -np.sin(phi), np.sin(phi), np.cos(phi)
+    r_z[:, 2, 2] = 1.0
+    return r_up @ r0 @ r_x @ r_z
+
+
+@dataclass(frozen=True, slots=True)
+class GroundTracks:
+    """Tracked points on the ground: parallel (P,) arrays, sorted by frame, then track id.
+
+    Attributes:
+        frame: 1-based video frame.
+        track_id: the tracker's id.
+        east_m, north_m: local ENU position on the ground, m (the poses' origin).
+        lat, lon: WGS84 of the same points.
+        score: the tracker's confidence.
+        fps: frames per second (times are ``(frame - 1) / fps``).
+        num_frames: frames of the video (some may hold no point).
+        origin_lat, origin_lon: WGS84 of the ENU origin.
+    """
+
+    frame: np.ndarray
+    track_id: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    score: np.ndarray
+    fps: float
+    num_frames: int
+    origin_lat: float
+    origin_lon: float
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(P,) video time of each point, s."""
+        return (self.frame - 1) / self.fps
+
+
+def georeference(poses: FramePoses, frame: np.ndarray, uv: np.ndarray, height_m: float = HEAD_HEIGHT_M
+                 ) -> np.ndarray:
+    """(P, 2) east/north where the rays of pixels ``uv`` (P, 2) of 1-based frames ``frame`` (P,) meet
+    the plane ``up = height_m``; rays at or above the horizon give NaN.
+
+    >>> from crowdtrack.geo.camera import pixel_to_ground
+    >>> k = Intrinsics.from_hfov(3840, 2160, 73.0)
+    >>> p = FramePoses(k, 52.0, 17.0, *(np.array([v]) for v in (3.0, -2.0, 60.0, 30.0, -60.0, 1.0)), fps=25.0)
+    >>> uv = np.array([[100.0, 2000.0]])
+    >>> bool(np.allclose(georeference(p, np.array([1]), uv), pixel_to_ground(k, p.pose(1), uv, HEAD_HEIGHT_M)))
+    True
+    """
+    frame = np.asarray(frame, dtype=np.int64)
+    if len(frame) and (frame.min() < 1 or frame.max() > len(poses)):
+        raise InputError("tracks", f"frames {frame.min()}..{frame.max()} outside the telemetry's 1..{len(poses)}")
+    intr, i = poses.intr, frame - 1
+    cam = np.stack([(uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy, np.ones(len(uv))], axis=1)
+    world = np.einsum("pij,pj->pi", poses.rotations()[i], cam)
+    drop = poses.alt_m[i] - height_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where((world[:, 2] < 0) & (drop > 0), -drop / world[:, 2], np.nan)
+    return np.stack([poses.east_m[i] + t * world[:, 0], poses.north_m[i] + t * world[:, 1]], axis=1)
+
+
+def footprints(poses: FramePoses, max_range_m: float = 1000.0) -> np.ndarray:
+    """(F, 32, 2) east/north polygons of the ground each frame sees, counter-clockwise.
+
+    The batched form of :func:`crowdtrack.geo.camera.footprint` (8 border samples a side, each ray
+    clipped at ``max_range_m`` from the point below the camera).
+    """
+    w, h = poses.intr.width, poses.intr.height
+    s = np.linspace(0.0, 1.0, 9)[:-1]
+    border = np.concatenate([np.stack([s * w, np.zeros(8)], 1), np.stack([np.full(8, w), s * h], 1),
+                             np.stack([(1 - s) * w, np.full(8, h)], 1), np.stack([np.zeros(8), (1 - s) * h], 1)])
+    intr = poses.intr
+    cam = np.stack([(border[:, 0] - intr.cx) / intr.fx, (border[:, 1] - intr.cy) / intr.fy, np.ones(32)], axis=1)
+    world = np.einsum("fij,kj->fki", poses.rotations(), cam)
+    horizontal = np.hypot(world[..., 0], world[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.where(world[..., 2] < 0, poses.alt_m[:, None] * horizontal / -world[..., 2], np.inf)
+        scale = np.minimum(reach, max_range_m) / np.where(horizontal > 0, horizontal, 1.0)
+    pts = np.stack([poses.east_m[:, None] + world[..., 0] * scale, poses.north_m[:, None] + world[..., 1] * scale],
+                   axis=2)
+    area2 = np.sum(pts[..., 0] * np.roll(pts[..., 1], -1, axis=1) - np.roll(pts[..., 0], -1, axis=1) * pts[..., 1],
+                   axis=1)
+    return np.where((area2 > 0)[:, None, None], pts, pts[:, ::-1])
+
+
+def ground_to_pixel(poses: FramePoses, frame: np.ndarray, east_north: np.ndarray, height_m: float = HEAD_HEIGHT_M
+                    ) -> np.ndarray:
+    """(P, 2) pixels of ground points (P, 2) at ``height_m`` seen in 1-based frames ``frame`` (P,): the
+    inverse of :func:`georeference` (points behind the camera give meaningless pixels)."""
+    i = np.asarray(frame, dtype=np.int64) - 1
+    rel = np.column_stack([east_north[:, 0] - poses.east_m[i], east_north[:, 1] - poses.north_m[i],
+                           height_m - poses.alt_m[i]])
+    cam = np.einsum("pji,pj->pi", poses.rotations()[i], rel)  # R^T (X - C)
+    intr = poses.intr
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([intr.fx * cam[:, 0] / cam[:, 2] + intr.cx, intr.fy * cam[:, 1] / cam[:, 2] + intr.cy], 1)
+
+
+def metres_per_degree(lat_deg: float) -> tuple[float, float]:
+    """(east, north) metres per degree of longitude and latitude on WGS84 at ``lat_deg``: for the
+    report's metre grid and quick checks, not for positions (those go through ``pymap3d``).
+
+    >>> [round(v, 1) for v in metres_per_degree(52.4064)]
+    [68054.4, 111275.1]
+    """
+    a, e2 = 6378137.0, 6.69437999014e-3
+    s = math.sin(math.radians(lat_deg))
+    r_n = a / math.sqrt(1 - e2 * s * s)
+    r_m = a * (1 - e2) / (1 - e2 * s * s) ** 1.5
+    return math.radians(1.0) * r_n * math.cos(math.radians(lat_deg)), math.radians(1.0) * r_m
