@@ -106,10 +106,12 @@ class _Online:
         self.trails: deque[TrackedPoints] = deque(maxlen=TRAIL_FRAMES)
         self.started = time.perf_counter()
         self.finished = False
+        self.frame_size: list[int] | None = None  # [width, height], for geo-referencing the tracks later
 
     def frame(self, index: int, rgb: np.ndarray) -> TrackedPoints:
         """Localise, compensate and track one frame; returns what is shown in it."""
         t0 = time.perf_counter()
+        self.frame_size = self.frame_size or [int(rgb.shape[1]), int(rgb.shape[0])]
         found, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
         t1 = time.perf_counter()
         warp = None
@@ -142,7 +144,8 @@ class _Online:
         wall = time.perf_counter() - self.started
         settings = self.settings
         return {
-            "source": self.source.name, "frames": frames, "finished": done,
+            "source": self.source.name, "frames": frames, "finished": done, "source_fps": self.source.fps,
+            "frame_size": self.frame_size,
             "unique_count": int(self.tracker.next_id - 1), "count_per_frame": self.counts,
             "fps": frames / wall if wall > 0 else 0.0,
             "ms_per_frame": {k: 1e3 * v / max(frames, 1) for k, v in self.seconds.items()},

@@ -207,3 +207,33 @@ def metres_per_degree(lat_deg: float) -> tuple[float, float]:
     r_n = a / math.sqrt(1 - e2 * s * s)
     r_m = a * (1 - e2) / (1 - e2 * s * s) ** 1.5
     return math.radians(1.0) * r_n * math.cos(math.radians(lat_deg)), math.radians(1.0) * r_m
+
+
+def poses_from_telemetry(telemetry: object, intr: Intrinsics, fps: float,
+                         origin: tuple[float, float] | None = None) -> FramePoses:
+    """The camera's poses from per-frame telemetry (``crowdtrack.io.telemetry.FrameTelemetry``: arrays
+    ``lat, lon, alt_m, heading_deg, pitch_deg, roll_deg``), in ENU around ``origin`` (lat, lon;
+    default: the first frame's fix)."""
+    lat = np.asarray(telemetry.lat, dtype=float)  # type: ignore[attr-defined]
+    lon = np.asarray(telemetry.lon, dtype=float)  # type: ignore[attr-defined]
+    lat0, lon0 = origin if origin is not None else (float(lat[0]), float(lon[0]))
+    east, north, _ = pymap3d.geodetic2enu(lat, lon, np.zeros(len(lat)), lat0, lon0, 0.0)
+    return FramePoses(intr, lat0, lon0, np.atleast_1d(east), np.atleast_1d(north),
+                      *(np.asarray(getattr(telemetry, k), dtype=float)
+                        for k in ("alt_m", "heading_deg", "pitch_deg", "roll_deg")), fps=fps)
+
+
+def ground_tracks(frame: np.ndarray, track_id: np.ndarray, uv: np.ndarray, score: np.ndarray, poses: FramePoses,
+                  height_m: float = HEAD_HEIGHT_M) -> GroundTracks:
+    """Tracked image points (parallel (P,) arrays, ``uv`` (P, 2) px) on the ground, sorted by frame then
+    id; points whose ray misses the ground (at or above the horizon) are dropped."""
+    east_north = georeference(poses, frame, uv, height_m)
+    keep = np.isfinite(east_north).all(axis=1)
+    order = np.lexsort((track_id[keep], frame[keep]))
+    en = east_north[keep][order]
+    lat, lon, _ = pymap3d.enu2geodetic(en[:, 0], en[:, 1], np.zeros(len(en)), poses.origin_lat, poses.origin_lon,
+                                       0.0)
+    frames, ids = np.asarray(frame, dtype=np.int64)[keep][order], np.asarray(track_id, dtype=np.int64)[keep][order]
+    return GroundTracks(frames, ids, en[:, 0], en[:, 1], np.atleast_1d(lat), np.atleast_1d(lon),
+                        np.asarray(score, dtype=float)[keep][order], poses.fps, len(poses), poses.origin_lat,
+                        poses.origin_lon)
