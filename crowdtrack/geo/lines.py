@@ -207,7 +207,7 @@ def _sorted_points(tracks: GroundTracks) -> _Sorted:
                    tracks.north_m[order], first)
 
 
-def crossings(pts: _Sorted, a: np.ndarray, b: np.ndarray, config: LineConfig) -> tuple[np.ndarray, np.ndarray]:
+def _crossings(pts: _Sorted, a: np.ndarray, b: np.ndarray, config: LineConfig) -> tuple[np.ndarray, np.ndarray]:
     """Indices (into ``pts``) of the first point after each counted crossing, and whether it went "in".
 
     Runs of constant side are found with one comparison of neighbours; runs of at least
@@ -261,7 +261,7 @@ def count_lines(tracks: GroundTracks, poses: FramePoses, lines: Sequence[Countin
     out = []
     for line in lines:
         a, b = line.enu(tracks.origin_lat, tracks.origin_lon)
-        idx, went_in = crossings(pts, a, b, config)
+        idx, went_in = _crossings(pts, a, b, config)
         when = np.argsort(pts.frame[idx], kind="stable")
         idx, went_in = idx[when], went_in[when]
         ev_bin = frame_bin[pts.frame[idx] - 1]
