@@ -8,9 +8,11 @@ cells never seen are NaN rather than 0 ("no one there" and "never looked" must s
 Everything works on whole arrays of a :class:`~crowdtrack.geo.georef.GroundTracks` at once: speeds
 from one sort by (track, frame) and two ``searchsorted`` calls, coverage from per-frame plane
 homographies over (sampled frame, cell) pairs inside each frame's footprint. Measured by
-``python benchmarks/geo_speed.py`` (2,000 tracks, 10,000 frames, 2.5 M points, 2 CPU cores of an
-AMD EPYC): ``count_people`` 0.01 s, ``ground_speeds`` 0.33 s, ``speed_histogram`` 0.04 s,
-``density_grid`` 1.6 s (2 m cells, coverage on every 3rd frame).
+``python benchmarks/geo_speed.py`` (2,000 tracks over 10,000 frames, 1.9 M points; a nadir camera
+at 60 m drifting and turning; one process on a 2-core AMD EPYC VM): ``count_people`` 0.05 s,
+``ground_speeds`` 0.3 s, ``speed_histogram`` 0.05 s, ``density_grid`` 1.1 s (64 x 80 cells of 2 m,
+coverage from every frame: 1.6e7 (frame, cell) pairs). With ``--tracks 5000`` (4.7 M points): 0.14 s,
+0.94 s, 0.14 s and 1.2 s.
 """
 
 from __future__ import annotations

@@ -21,8 +21,9 @@ after what supervision's ``LineZone`` users ran into:
 Zones are polygons (even-odd rule, :func:`points_in_polygon`); a track's dwell time is its points
 inside / fps (gaps inside a zone are not filled).
 
-Measured by ``python benchmarks/geo_speed.py`` (2,000 tracks, 10,000 frames, 2.5 M points, 2 CPU cores
-of an AMD EPYC): ``count_lines`` 0.55 s for 4 lines, ``zone_stats`` 0.35 s for 3 zones.
+Measured by ``python benchmarks/geo_speed.py`` (2,000 tracks over 10,000 frames, 1.9 M points; one
+process on a 2-core AMD EPYC VM): ``count_lines`` 0.23 s for 4 lines, ``zone_stats`` 0.11 s for 3
+zones (4.7 M points with ``--tracks 5000``: 0.74 s and 0.21 s).
 """
 
 from __future__ import annotations
