@@ -1,0 +1,249 @@
+"""DJI subtitle telemetry (``DJI_0001.SRT``): one subtitle block per video frame (or per second).
+
+A block is an index line, ``HH:MM:SS,mmm --> HH:MM:SS,mmm`` and text; a sample's time is the start
+of its block's timecode, which is video time. The text's layout depends on the model:
+
+* ``dji-srt-comma`` (Mini 2, Mavic Mini, Phantom 4 Pro; ``GPS (lon, lat, sats)``, LONGITUDE FIRST,
+  then ``H 98.00m``, the height above take-off; no heading). The older ``GPS(lon,lat,sats)
+  BAROMETER:1.9`` / ``Hb:1.9`` lines of the Mavic Pro read the same way; the Matrice 300 writes
+  ``GPS(lat,lon,0.0M)``, latitude first, recognised by the ``M`` on the third value.
+* ``dji-srt-bracket`` (Mini 3/4 Pro, Air 2S, Mavic 3, Avata): ``[latitude: ..] [longitude: ..]
+  [rel_alt: .. abs_alt: ..]``, ``[focal_len: ..]``, gimbal angles ``[gb_yaw: .. gb_pitch: .. gb_roll:
+  ..]`` on the models that log them, and a date-time line. Older firmware writes ``longtitude``,
+  ``[latitude : ..]`` and ``focal_len : 240`` (24.0 mm, x10: an integer of 100 or more); the Mavic
+  Air 2 once wrote radians (all positions within a milliradian of each other and inside
+  [-pi/2, pi/2] x [-pi, pi], which on degrees would be the open Gulf of Guinea).
+* ``dji-srt-pry`` (Phantom 4 RTK, Matrice 30): the comma layout plus ``F.PRY (pitch, roll, yaw)`` of
+  the aircraft and ``G.PRY (pitch, roll, yaw)`` of the gimbal; the gimbal's angles are the camera's.
+
+Files whose only height is ``[altitude: ..]`` (Mavic 2, Air 2: above sea level) are refused: the
+height above ground cannot be had from it without the take-off point's elevation.
+
+**Time zone.** DJI writes the block's date-time as the phone's local time with no zone. It is read
+as UTC (``start_utc``) because nothing in the file says otherwise; a caller that knows the zone
+should shift it.
+
+Parsing is one regular-expression pass over the whole text per field, with matches assigned to
+blocks by ``np.searchsorted``: a 10,000-block bracket-style file (about 3 MB) parses in about
+0.13 s on one core of the development machine (``benchmarks``-style timing, see the test module).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
+from crowdtrack.io.telemetry.text import decimal_step, line_at, line_starts, to_floats
+
+_TIMECODE = re.compile(r"^[ \t]*(\d+):(\d{1,2}):(\d{1,2})[,.](\d{1,3})[ \t]*-->", re.MULTILINE)
+_FONT = re.compile(r"</?font\b[^>\n]*>", re.IGNORECASE)
+_V = r"([^\s\[\](),]+)"
+_BRACKET = {
+    "latitude": rf"\blatitude\s*:\s*{_V}",
+    "longitude": rf"\blongt?itude\s*:\s*{_V}",
+    "rel_alt": rf"\brel_alt\s*:\s*{_V}",
+    "altitude": rf"\[\s*altitude\s*:\s*{_V}",
+    "focal_len": rf"\bfocal_len\s*:\s*{_V}",
+    "gb_yaw": rf"\bgb_yaw\s*:\s*{_V}",
+    "gb_pitch": rf"\bgb_pitch\s*:\s*{_V}",
+    "gb_roll": rf"\bgb_roll\s*:\s*{_V}",
+}
+_GPS = r"\bGPS\s*\(\s*([^,()\s]+)\s*,\s*([^,()\s]+)\s*(?:,\s*([^,()\s]*)\s*)?\)"
+_HEIGHTS = {"H": rf"(?<![\w.])H(?:[ \t]*[:=][ \t]*|[ \t]+){_V}", "BAROMETER": rf"\bBAROMETER\s*[:(]\s*{_V}",
+            "Hb": rf"\bHb\s*:\s*{_V}"}
+_PRY = r"\b{}\.PRY\s*\(\s*([^,()]+?)\s*,\s*([^,()]+?)\s*,\s*([^,()]+?)\s*\)"
+_DATE = r"\b(\d{4})[-./](\d{1,2})[-./](\d{1,2})[ T](\d{1,2}):(\d{2}):(\d{2})(?:[.,](\d{1,6})(?:,(\d{1,3}))?)?"
+_UNIT = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+))\s*(?:m|M|ft|°|Â°)?\s*")
+
+
+@dataclass(frozen=True, slots=True)
+class _Blocks:
+    """Where the blocks are: the text (font tags removed), block start offsets and lines, times."""
+
+    source: Path
+    text: str
+    start: np.ndarray
+    line: np.ndarray
+    time_s: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    def find(self, pattern: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """The groups of the first match of ``pattern`` in each block ((B, G) object array, None where
+        the block has none) and a (B,) presence mask; None when nothing in the file matches."""
+        matches = list(re.finditer(pattern, self.text))
+        if not matches:
+            return None
+        pos = np.fromiter((m.start() for m in matches), dtype=np.int64, count=len(matches))
+        block = np.searchsorted(self.start, pos, side="right") - 1
+        inside = np.flatnonzero(block >= 0)
+        blocks, first = np.unique(block[inside], return_index=True)
+        groups = np.full((len(self), matches[0].re.groups), None, dtype=object)
+        groups[blocks] = [matches[i].groups() for i in inside[first]]
+        present = np.zeros(len(self), dtype=bool)
+        present[blocks] = True
+        return groups, present
+
+    def require(self, pattern: str, what: str) -> np.ndarray:
+        """Like :meth:`find`, but every block must match."""
+        found = self.find(pattern)
+        if found is None:
+            raise InputError(self.source, f"no {what} in any subtitle block")
+        groups, present = found
+        missing = np.flatnonzero(~present)
+        if len(missing):
+            raise InputError(self.source, f"subtitle block {missing[0] + 1} has no {what}",
+                             line=int(self.line[missing[0]]))
+        return groups
+
+    def numbers(self, values: np.ndarray, what: str) -> np.ndarray:
+        """(B,) floats of one column of :meth:`require`'s groups, a unit (m, M, ft, °) allowed after them."""
+        stripped = [_strip_unit(v) for v in values]
+        return to_floats(stripped, self.line, self.source, what)
+
+
+def _strip_unit(value: str) -> str:
+    match = _UNIT.fullmatch(value)
+    return match.group(1) if match else value
+
+
+def blocks(text: str, source: Path) -> _Blocks:
+    """The subtitle blocks of ``text``.
+
+    Raises:
+        InputError: no ``HH:MM:SS,mmm -->`` timecode at all.
+    """
+    clean = _FONT.sub("", text)
+    codes = list(_TIMECODE.finditer(clean))
+    if not codes:
+        raise InputError(source, "no subtitle timecodes (HH:MM:SS,mmm --> ...): not an SRT file")
+    start = np.fromiter((m.start() for m in codes), dtype=np.int64, count=len(codes))
+    hms = np.array([(m[1], m[2], m[3], m[4].ljust(3, "0")) for m in codes], dtype=np.float64)
+    time_s = hms[:, 0] * 3600 + hms[:, 1] * 60 + hms[:, 2] + hms[:, 3] / 1000
+    return _Blocks(source, clean, start, line_at(line_starts(clean), start), time_s)
+
+
+def dialect_of(text: str) -> str | None:
+    """Which DJI layout ``text`` uses, None when it has none of them.
+
+    >>> dialect_of("GPS (120.3534, 23.1201, 26), D 499.16m, H 98.00m")
+    'dji-srt-comma'
+    >>> dialect_of("[latitude: 69.189116] [longitude: 35.259334] [rel_alt: 1.100 abs_alt: -2.927]")
+    'dji-srt-bracket'
+    """
+    if re.search(r"\b[FG]\.PRY\s*\(", text):
+        return "dji-srt-pry"
+    if re.search(_BRACKET["latitude"], text):
+        return "dji-srt-bracket"
+    if re.search(_GPS, text):
+        return "dji-srt-comma"
+    return None
+
+
+def parse_srt(text: str, source: Path) -> Telemetry:
+    """A :class:`Telemetry` from the text of a DJI subtitle file (any of the module's layouts).
+
+    Raises:
+        InputError: no timecodes, no known layout, a block without position or height, a value that
+            is not a number, heights above sea level only, an altitude outside (0, 2000] m, and the
+            checks of :class:`Telemetry`.
+
+    >>> srt = ("1\\n00:00:00,000 --> 00:00:00,033\\n"
+    ...        "F/2.8, SS 1667.11, ISO 100, EV 0, DZOOM 1.000, GPS (120.3534, 23.1201, 26), D 499.16m, H 98.00m\\n\\n"
+    ...        "2\\n00:00:00,033 --> 00:00:00,066\\n"
+    ...        "F/2.8, SS 1667.11, ISO 100, EV 0, DZOOM 1.000, GPS (120.3535, 23.1201, 26), D 499.20m, H 98.10m\\n")
+    >>> tel = parse_srt(srt, Path("DJI_0001.SRT"))
+    >>> tel.dialect, tel.lat.tolist(), tel.lon.tolist(), tel.alt_m.tolist(), tel.time_s.tolist()
+    ('dji-srt-comma', [23.1201, 23.1201], [120.3534, 120.3535], [98.0, 98.1], [0.0, 0.033])
+    """
+    dialect = dialect_of(text)
+    if dialect is None:
+        raise InputError(source, "subtitles without DJI telemetry: no GPS (...) and no [latitude: ...]")
+    b = blocks(text, source)
+    if dialect == "dji-srt-bracket":
+        lat_raw, lon_raw, alt, angles, focal = _bracket(b)
+    else:
+        lat_raw, lon_raw, alt = _comma(b)
+        angles, focal = (_pry(b) if dialect == "dji-srt-pry" else (None, None, None)), None
+    lat, lon = b.numbers(lat_raw, "latitude"), b.numbers(lon_raw, "longitude")
+    step = decimal_step([*lat_raw, *lon_raw])
+    if dialect == "dji-srt-bracket" and _seems_radians(lat, lon):
+        lat, lon, step = np.degrees(lat), np.degrees(lon), math.degrees(step)
+    heading = angles[0] % 360.0 if angles[0] is not None else None
+    tel = Telemetry(source, dialect, b.time_s, lat, lon, alt, heading, angles[1], angles[2], focal, _start_utc(b),
+                    b.line, step)
+    check_altitude_range(tel)
+    return tel
+
+
+def _bracket(b: _Blocks) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple, np.ndarray | None]:
+    lat_raw = b.require(_BRACKET["latitude"], "latitude")[:, 0]
+    lon_raw = b.require(_BRACKET["longitude"], "longitude")[:, 0]
+    if b.find(_BRACKET["rel_alt"]) is None and b.find(_BRACKET["altitude"]) is not None:
+        raise InputError(b.source, "these subtitles give only [altitude: ...], above sea level, not rel_alt (above "
+                                   "take-off); use the flight log (AirData or FlightReader CSV) instead")
+    alt = b.numbers(b.require(_BRACKET["rel_alt"], "rel_alt (height above take-off)")[:, 0], "rel_alt")
+    angles = tuple(b.numbers(b.require(_BRACKET[key], key)[:, 0], key) if b.find(_BRACKET[key]) is not None else None
+                   for key in ("gb_yaw", "gb_pitch", "gb_roll"))
+    focal = None
+    if b.find(_BRACKET["focal_len"]) is not None:
+        raw = b.require(_BRACKET["focal_len"], "focal_len")[:, 0]
+        focal = b.numbers(raw, "focal_len")
+        legacy = np.array(["." not in v for v in raw]) & (focal >= 100)  # firmware that wrote 240 for 24.0 mm
+        focal = np.where(legacy, focal / 10, focal)
+    return lat_raw, lon_raw, alt, angles, focal
+
+
+def _comma(b: _Blocks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    gps = b.require(_GPS, "GPS (...)")
+    third = gps[0, 2] or ""
+    lat_first = third.upper().endswith("M")  # Matrice 300: GPS(lat,lon,0.0M); the others: GPS (lon, lat, sats)
+    lat_raw, lon_raw = (gps[:, 0], gps[:, 1]) if lat_first else (gps[:, 1], gps[:, 0])
+    for key, pattern in _HEIGHTS.items():
+        if b.find(pattern) is not None:
+            return lat_raw, lon_raw, b.numbers(b.require(pattern, f"height ({key})")[:, 0], f"height ({key})")
+    raise InputError(b.source, "no height above take-off (H ...m, BAROMETER or Hb) in any subtitle block")
+
+
+def _pry(b: _Blocks) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """Heading, pitch and roll: the gimbal's (G.PRY) where logged, else only the aircraft's yaw (F.PRY)."""
+    if b.find(_PRY.format("G")) is not None:
+        g = b.require(_PRY.format("G"), "G.PRY (...)")
+        pitch, roll, yaw = (b.numbers(g[:, k], f"G.PRY {name}") for k, name in enumerate(("pitch", "roll", "yaw")))
+        return yaw, pitch, roll
+    f = b.require(_PRY.format("F"), "F.PRY (...)")
+    return b.numbers(f[:, 2], "F.PRY yaw"), None, None
+
+
+def _seems_radians(lat: np.ndarray, lon: np.ndarray) -> bool:
+    """The Mavic Air 2 firmware bug that wrote radians (see the module docstring)."""
+    small = bool(np.all(np.abs(lat) <= math.pi / 2) and np.all(np.abs(lon) <= math.pi))
+    tight = np.ptp(lat) < 1e-3 and np.ptp(lon) < 1e-3
+    return small and tight and bool(np.any(lat != 0) or np.any(lon != 0))
+
+
+def _start_utc(b: _Blocks) -> datetime | None:
+    """UTC at video time 0, from the first block that has a date-time (read as UTC: see the module)."""
+    found = b.find(_DATE)
+    if found is None:
+        return None
+    groups, present = found
+    k = int(np.flatnonzero(present)[0])
+    year, month, day, hour, minute, second, frac, extra = groups[k]
+    micro = int((frac or "0").ljust(6, "0")[:6])
+    if frac is not None and len(frac) == 3 and extra is not None:
+        micro += int(extra.ljust(3, "0"))  # "40,774,808": 40 s, 774 ms and 808 us
+    try:
+        when = datetime(int(year), int(month), int(day), int(hour), int(minute), int(second), micro, tzinfo=UTC)
+    except ValueError:
+        raise InputError(b.source, f"the date-time {'-'.join(groups[k][:3])} {':'.join(groups[k][3:6])} is not a "
+                                   "valid date", line=int(b.line[k])) from None
+    return when - timedelta(seconds=float(b.time_s[k]))
