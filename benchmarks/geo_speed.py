@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 import pymap3d
@@ -28,6 +29,7 @@ from crowdtrack.geo.georef import FramePoses, GroundTracks
 from crowdtrack.geo.lines import CountingLine, Zone, count_lines, zone_stats
 
 LAT0, LON0, FPS = 52.4064, 16.9252, 25.0
+T = TypeVar("T")
 
 
 def camera(frames: int) -> FramePoses:
@@ -70,9 +72,9 @@ def ll(e: float, n: float) -> tuple[float, float]:
     return float(lat), float(lon)
 
 
-def best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeat):
+def best(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
+    times = []
+    for _ in range(max(1, repeat)):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
@@ -99,17 +101,17 @@ def main() -> None:
     print(f"count_people      {t:6.2f} s")
     t, speeds = best(lambda: ground_speeds(tracks), args.repeat)
     print(f"ground_speeds     {t:6.2f} s")
-    t, _ = best(lambda: speed_histogram(speeds), args.repeat)  # type: ignore[arg-type]
+    t, _ = best(lambda: speed_histogram(speeds), args.repeat)
     print(f"speed_histogram   {t:6.2f} s")
-    t, grid = best(lambda: density_grid(tracks, poses, speeds), args.repeat)  # type: ignore[arg-type]
-    print(f"density_grid      {t:6.2f} s  ({grid.shape[0]} x {grid.shape[1]} cells of {grid.cell_m:g} m, "  # type: ignore[union-attr]
-          f"coverage every {grid.sample_every} frames)")  # type: ignore[union-attr]
+    t, grid = best(lambda: density_grid(tracks, poses, speeds), args.repeat)
+    print(f"density_grid      {t:6.2f} s  ({grid.shape[0]} x {grid.shape[1]} cells of {grid.cell_m:g} m, "
+          f"coverage every {grid.sample_every} frames)")
     t, counts = best(lambda: count_lines(tracks, poses, lines), args.repeat)
     print(f"count_lines       {t:6.2f} s  ({len(lines)} lines; in/out "
-          f"{', '.join(f'{c.in_total}/{c.out_total}' for c in counts)})")  # type: ignore[union-attr]
+          f"{', '.join(f'{c.in_total}/{c.out_total}' for c in counts)})")
     t, stats = best(lambda: zone_stats(tracks, poses, zones), args.repeat)
     print(f"zone_stats        {t:6.2f} s  ({len(zones)} zones; visitors "
-          f"{', '.join(str(z.unique_visitors) for z in stats)})")  # type: ignore[union-attr]
+          f"{', '.join(str(z.unique_visitors) for z in stats)})")
 
 
 if __name__ == "__main__":
