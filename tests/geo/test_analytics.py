@@ -257,3 +257,12 @@ def test_density_times_area_and_time_gives_back_person_seconds(seed: int, cell: 
     np.testing.assert_allclose(np.sum(g.density[seen] * g.cell_m**2 * g.observed_s[seen]), g.person_s[seen].sum())
     assert g.count.sum() == n  # everyone is inside the union of the footprints
     assert g.observed_s.max() <= f / fps + 1e-9
+
+
+def test_no_points_gives_zeros_and_nan_not_errors() -> None:
+    z = np.zeros(0)
+    t = GroundTracks(z.astype(np.int64), z.astype(np.int64), z, z, z, z, z, 25.0, 5, LAT0, LON0)
+    assert count_people(t).per_frame.tolist() == [0] * 5 and count_people(t).unique == 0
+    assert speed_histogram(ground_speeds(t)).counts.sum() == 0
+    g = density_grid(t, hover(5))
+    assert g.count.sum() == 0 and np.all(g.density[g.observed_s > 0] == 0) and np.isnan(g.flow_east_mps).all()
