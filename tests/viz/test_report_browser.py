@@ -1,0 +1,215 @@
+"""The report page in a real Chromium: markers per frame, the slider, video seeking, no network.
+
+Skipped only where /usr/bin/chromium is missing and CI is not set; on CI a missing browser fails, so
+these tests never pass silently there (``.ci/run`` installs Debian's chromium).
+"""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import numpy as np
+import pytest
+
+from crowdtrack.io.video import VideoWriter
+from crowdtrack.viz import ReportConfig, write_report
+from tests.viz.test_report import synthetic_data
+
+CHROMIUM = Path("/usr/bin/chromium")
+#: Root in a container with no network: no sandbox, no GPU, nothing that phones home.
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync"]
+LOCAL_HOSTS = ("127.0.0.1", "localhost")
+
+
+def _unavailable(reason: str) -> None:
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason}, and CI is set: the browser tests must run there (.ci/run installs chromium)")
+    pytest.skip(f"{reason} (set CI to make this a failure)")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    if not CHROMIUM.exists():
+        _unavailable(f"{CHROMIUM} is missing (apt-get install chromium)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _unavailable("playwright is not installed (pip install -e '.[dev]')")
+    with sync_playwright() as p:
+        chromium = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=ARGS)
+        yield chromium
+        chromium.close()
+
+
+@contextmanager
+def served(folder: Path) -> Iterator[str]:
+    """An http://127.0.0.1 URL of the folder, served from a thread."""
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, format: str, *args: object) -> None:
+            """Silent: the test output is no place for an access log."""
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(folder)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+class Visit:
+    """A page with every request recorded, those leaving the machine aborted, and page errors kept."""
+
+    def __init__(self, browser: object, url: str) -> None:
+        self.page = browser.new_page(viewport={"width": 1400, "height": 900})
+        self.errors: list[str] = []
+        self.outside: list[str] = []
+        self.page.on("pageerror", lambda err: self.errors.append(str(err)))
+        self.page.route("**/*", self._route)
+        self.page.goto(url)
+        self.page.wait_for_function("window.__mapReady === true", timeout=15000)
+
+    def _route(self, route: object) -> None:
+        url = urlsplit(route.request.url)
+        if url.scheme in ("file", "data", "blob") or url.hostname in LOCAL_HOSTS:
+            route.continue_()
+        else:
+            self.outside.append(route.request.url)
+            route.abort()
+
+    def eval(self, script: str, arg: object = None) -> object:
+        return self.page.evaluate(script, arg)
+
+    def markers(self) -> np.ndarray:
+        return np.array(self.eval("window.__report.markerLatLngs()")).reshape(-1, 2)
+
+    def close(self) -> None:
+        self.page.close()
+
+
+def expected_latlngs(data: dict, frame: int) -> np.ndarray:
+    """[lat, lon] of the points of one frame, by track."""
+    p = data["points"]
+    rows = [(p["track"][i], p["lat"][i], p["lon"][i]) for i, f in enumerate(p["frame"]) if f == frame]
+    return np.array([r[1:] for r in sorted(rows)]).reshape(-1, 2)
+
+
+def test_markers_follow_the_frame_and_the_slider(browser: object, tmp_path: Path) -> None:
+    data = synthetic_data()
+    write_report(tmp_path, data)
+    with served(tmp_path) as url:
+        visit = Visit(browser, f"{url}/report.html")
+        assert visit.eval("window.__report.renderer") == "svg"
+        assert visit.eval("window.__report.frame") == 1
+        visit.eval("window.__report.setFrame(10)")
+        assert visit.eval("window.__report.markerCount()") == 2
+        assert visit.eval("document.querySelectorAll('path.ct-person').length") == 2  # drawn, not only counted
+        at10 = visit.markers()
+        np.testing.assert_allclose(at10, expected_latlngs(data, 10), atol=1e-7)
+        visit.eval("window.__report.setFrame(25)")
+        assert visit.eval("window.__report.markerCount()") == 3
+        visit.page.locator("#slider").fill("40")  # a user moving the slider
+        assert visit.eval("window.__report.frame") == 40
+        at40 = visit.markers()
+        np.testing.assert_allclose(at40, expected_latlngs(data, 40), atol=1e-7)
+        assert np.abs(at40[0] - at10[0]).max() > 1e-5  # track 1 walked on
+        assert visit.eval("document.querySelectorAll('path.ct-drone').length") == 1
+        assert "heading_deg" in visit.page.locator("#warning").inner_text()
+        assert visit.page.locator("#lines-table tbody tr").count() == 1
+        assert visit.page.locator("#zones-table tbody td").last.inner_text() == "0"  # frame 40: the zone is empty
+        assert visit.errors == [] and visit.outside == []
+        visit.close()
+
+
+def test_canvas_renderer_for_many_points(browser: object, tmp_path: Path) -> None:
+    write_report(tmp_path, synthetic_data(), config=ReportConfig(canvas_above=1))
+    with served(tmp_path) as url:
+        visit = Visit(browser, f"{url}/report.html")
+        assert visit.eval("window.__report.renderer") == "canvas"
+        visit.eval("window.__report.setFrame(25)")
+        assert visit.eval("window.__report.markerCount()") == 3
+        assert visit.eval("document.querySelectorAll('path.ct-person').length") == 0
+        assert visit.eval("document.querySelectorAll('.leaflet-people-pane canvas').length") == 1
+        assert visit.errors == [] and visit.outside == []
+        visit.close()
+
+
+def test_works_opened_from_a_file(browser: object, tmp_path: Path) -> None:
+    page = write_report(tmp_path, synthetic_data())
+    visit = Visit(browser, page.as_uri())
+    visit.eval("window.__report.setFrame(40)")
+    assert visit.eval("window.__report.markerCount()") == 2
+    assert visit.errors == [] and visit.outside == []
+    visit.close()
+
+
+def test_a_tile_url_is_the_only_way_out(browser: object, tmp_path: Path) -> None:
+    tiles = "https://tiles.invalid/{z}/{x}/{y}.png"
+    write_report(tmp_path, synthetic_data(tile_url=tiles, tile_attribution="<b>x</b>"))
+    with served(tmp_path) as url:
+        visit = Visit(browser, f"{url}/report.html")
+        assert visit.outside and all(u.startswith("https://tiles.invalid/") for u in visit.outside)
+        assert "<b>x</b>" in visit.page.locator(".leaflet-control-attribution").inner_text()  # text, not markup
+        assert visit.errors == []
+        visit.close()
+
+
+@contextmanager
+def opened(folder: Path, how: str) -> Iterator[str]:
+    """The URL of folder/report.html, served over HTTP or as a file."""
+    if how == "file":
+        yield (folder / "report.html").as_uri()
+        return
+    with served(folder) as url:
+        yield f"{url}/report.html"
+
+
+# http.server answers no range requests, so the page has to fetch the video into a blob to seek it
+@pytest.mark.parametrize("how", ["http", "file"])
+def test_seeking_the_video_moves_the_map(browser: object, tmp_path: Path, how: str) -> None:
+    data = synthetic_data(num_frames=30)
+    data["points"] = {k: [v for v, f in zip(col, data["points"]["frame"], strict=True) if f <= 30]
+                      for k, col in data["points"].items()}
+    data["zones"][0]["occupancy"] = data["zones"][0]["occupancy"][:30]
+    clip = tmp_path / "clip.mp4"
+    with VideoWriter(clip, 64, 48, 10.0) as writer:
+        for i in range(30):
+            writer.write(np.full((48, 64, 3), 8 * i, np.uint8))
+    report = tmp_path / "report"
+    write_report(report, data, clip)
+    with opened(report, how) as url:
+        visit = Visit(browser, url)
+        visit.page.wait_for_function("(v => v.readyState >= 2 && v.seekable.length && v.seekable.end(0) > 2.5)"
+                                     "(document.getElementById('video'))", timeout=10000)
+        visit.eval("document.getElementById('video').currentTime = 2.0")  # frame 21 at 10 fps
+        visit.page.wait_for_function("window.__report.frame === 21", timeout=10000)
+        np.testing.assert_allclose(visit.markers(), expected_latlngs(data, 21), atol=1e-7)
+        visit.eval("window.__report.setFrame(5)")  # the map's own seek moves the video as well
+        visit.page.wait_for_function("Math.abs(document.getElementById('video').currentTime - 0.41) < 0.02")
+        assert visit.eval("window.__report.frame") == 5
+        shot = tmp_path / f"report-{how}.png"
+        visit.page.screenshot(path=str(shot), full_page=True)
+        assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert visit.errors == [] and visit.outside == []
+        visit.close()
+
+
+def test_an_unplayable_video_leaves_the_map_working(browser: object, tmp_path: Path) -> None:
+    write_report(tmp_path, synthetic_data(video="video.mp4"))
+    (tmp_path / "video.mp4").write_bytes(b"not a video")
+    visit = Visit(browser, (tmp_path / "report.html").as_uri())
+    visit.page.wait_for_selector("#video-error:not([hidden])", timeout=10000)
+    visit.page.locator("#slider").fill("10")
+    assert visit.eval("window.__report.markerCount()") == 2
+    assert visit.errors == [] and visit.outside == []
+    visit.close()
