@@ -197,6 +197,9 @@ def test_seeking_the_video_moves_the_map(browser: object, tmp_path: Path, how: s
         visit.eval("window.__report.setFrame(5)")  # the map's own seek moves the video as well
         visit.page.wait_for_function("Math.abs(document.getElementById('video').currentTime - 0.41) < 0.02")
         assert visit.eval("window.__report.frame") == 5
+        visit.page.locator("#slider").fill("15")  # and so does the slider
+        visit.page.wait_for_function("Math.abs(document.getElementById('video').currentTime - 1.41) < 0.02")
+        assert visit.eval("window.__report.frame") == 15
         shot = tmp_path / f"report-{how}.png"
         visit.page.screenshot(path=str(shot), full_page=True)
         assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
