@@ -157,8 +157,16 @@ def _used_samples(t: np.ndarray, query: np.ndarray) -> np.ndarray:
 
 
 def _interp_angle(query: np.ndarray, t: np.ndarray, deg: np.ndarray) -> np.ndarray:
-    """``np.interp`` of degrees along the shorter arc between samples (unwrapped, not wrapped back)."""
-    return np.interp(query, t, np.unwrap(deg, period=360.0))
+    """``np.interp`` of degrees along the shorter arc between samples (unwrapped, not wrapped back).
+
+    A query that falls exactly on a sample gets that sample's value as written: unwrapping adds and
+    removes 360, which would change it in the last bit.
+    """
+    out = np.interp(query, t, np.unwrap(deg, period=360.0))
+    at = np.searchsorted(t, query).clip(0, len(t) - 1)
+    exact = t[at] == query
+    out[exact] = deg[at[exact]]
+    return out
 
 
 def _wrap(deg: np.ndarray, low: float) -> np.ndarray:

@@ -164,10 +164,10 @@ def parse_srt(text: str, source: Path) -> Telemetry:
     >>> tel.dialect, tel.lat.tolist(), tel.lon.tolist(), tel.alt_m.tolist(), tel.time_s.tolist()
     ('dji-srt-comma', [23.1201, 23.1201], [120.3534, 120.3535], [98.0, 98.1], [0.0, 0.033])
     """
-    dialect = dialect_of(text)
+    b = blocks(text, source)
+    dialect = dialect_of(b.text)
     if dialect is None:
         raise InputError(source, "subtitles without DJI telemetry: no GPS (...) and no [latitude: ...]")
-    b = blocks(text, source)
     if dialect == "dji-srt-bracket":
         lat_raw, lon_raw, alt, angles, focal = _bracket(b)
     else:

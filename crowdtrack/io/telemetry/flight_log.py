@@ -120,9 +120,8 @@ def parse_airdata(text: str, source: Path) -> Telemetry:
     unit = table.unit(AIRDATA.time) if AIRDATA.time in table.columns else "millisecond"
     if unit not in _TICKS_PER_S:
         raise InputError(source, f"unknown time unit {unit!r} (expected millisecond or second)", line=1)
-    time = table.numbers(AIRDATA.time) / _TICKS_PER_S[unit]
     clock = _datetimes(table, "datetime") if table.has("datetime") else None
-    return _telemetry(table, AIRDATA, time, clock)
+    return _telemetry(table, AIRDATA, table.numbers(AIRDATA.time), _TICKS_PER_S[unit], clock)
 
 
 def parse_flightreader(text: str, source: Path) -> Telemetry:
@@ -140,13 +139,15 @@ def parse_flightreader(text: str, source: Path) -> Telemetry:
     """
     table = _Table(text, source)
     clock = _datetimes(table, FLIGHTREADER.time)
-    time = (clock - clock[0]) / np.timedelta64(1, "us") / 1e6
+    micros = (clock - clock[0]) / np.timedelta64(1, "us")
     local = "local" in table.unit(FLIGHTREADER.time)
-    return _telemetry(table, FLIGHTREADER, time, None if local else clock)
+    return _telemetry(table, FLIGHTREADER, micros, 1e6, None if local else clock)
 
 
-def _telemetry(table: _Table, layout: _Layout, time: np.ndarray, clock: np.ndarray | None) -> Telemetry:
-    """The :class:`Telemetry` of a log, with time 0 at the start of its first recording."""
+def _telemetry(table: _Table, layout: _Layout, ticks: np.ndarray, ticks_per_s: float, clock: np.ndarray | None
+               ) -> Telemetry:
+    """The :class:`Telemetry` of a log, with time 0 at the start of its first recording (``ticks``: the
+    log's clock, in units of ``1 / ticks_per_s`` s; shifted before it is scaled, so 600 - 500 ms is 0.1 s)."""
     zero = _recording_start(table, layout)
     unit = table.unit(layout.height) if layout.height in table.columns else ""
     height = table.numbers(layout.height)
@@ -158,7 +159,7 @@ def _telemetry(table: _Table, layout: _Layout, time: np.ndarray, clock: np.ndarr
     if clock is not None:
         start = datetime.fromisoformat(str(clock[zero].astype("datetime64[us]"))).replace(tzinfo=UTC)
     lat_raw, lon_raw = table.strings(layout.latitude), table.strings(layout.longitude)
-    return Telemetry(table.source, layout.dialect, time - time[zero], table.numbers(layout.latitude),
+    return Telemetry(table.source, layout.dialect, (ticks - ticks[zero]) / ticks_per_s, table.numbers(layout.latitude),
                      table.numbers(layout.longitude), height * _UNITS_M[unit],
                      heading % 360.0 if heading is not None else None, table.optional(layout.pitch),
                      table.optional(layout.roll), None, start, table.lines, decimal_step(lat_raw + lon_raw))
