@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Annotated
@@ -16,6 +17,7 @@ from typing import Annotated
 import typer
 
 from crowdtrack.errors import ConfigError, CrowdtrackError, InputError
+from crowdtrack.georeport import GeoOptions
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Track and count people in drone video.")
 
@@ -372,12 +374,28 @@ def track_command(
     video: Annotated[bool, typer.Option("--video", help="Also write tracks.mp4 with points and trails.")] = False,
     settings: Annotated[list[str] | None, typer.Option("--set", metavar="FIELD=VALUE",
                                                        help="Change one tracker setting (repeatable).")] = None,
+    camera: Annotated[Path | None, typer.Option(help="Camera JSON for the map (default: camera.json in or beside "
+                                                     "SOURCE, as crowdtrack sim writes it).")] = None,
+    hfov: Annotated[float | None, typer.Option(help="Horizontal field of view, degrees, without a camera file.")
+                    ] = None,
+    heading: Annotated[float | None, typer.Option(help="Camera heading, degrees, where the telemetry has none.")
+                       ] = None,
+    telemetry_offset: Annotated[float, typer.Option(help="Telemetry time of the first frame, s.")] = 0.0,
+    lines: Annotated[Path | None, typer.Option(help="Counting lines and zones in lat/lon (YAML or GeoJSON).")
+                     ] = None,
+    no_report: Annotated[bool, typer.Option("--no-report", help="With --telemetry: the map files but no "
+                                                                "report.html.")] = False,
 ) -> None:
-    """Track and count the people of a drone video, online, with every module of the paper."""
+    """Track and count the people of a drone video, online, with every module of the paper; with
+    --telemetry, also put them on the map (crowdtrack geo's files and report.html)."""
+    from crowdtrack.cli.geo import geo_options
+
     try:
+        geo = GeoRequest(camera, geo_options(telemetry_offset=telemetry_offset, heading=heading, hfov=hfov), lines,
+                         not no_report)
         summary = _run_track(source, out, telemetry, preset=preset, altitude=altitude, weights=weights,
                              tracker=tracker, no_cmc=no_cmc, no_alt=no_alt, no_cls=no_cls, no_ddcf=no_ddcf,
-                             video=video, settings=settings)
+                             video=video, settings=settings, geo=geo)
     except CrowdtrackError as err:
         _fail(err)
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
@@ -388,11 +406,11 @@ def track_command(
 def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | None = None,
                altitude: float | None = None, weights: Path | None = None, tracker: str = "crowdtrack",
                no_cmc: bool = False, no_alt: bool = False, no_cls: bool = False, no_ddcf: bool = False,
-               video: bool = False, settings: list[str] | None = None) -> dict:
+               video: bool = False, settings: list[str] | None = None, geo: GeoRequest | None = None) -> dict:
     from rich.progress import Progress
 
+    from crowdtrack.georeport import telemetry_altitudes
     from crowdtrack.io.source import open_source
-    from crowdtrack.io.telemetry import read_altitudes
     from crowdtrack.localise.infer import Localiser
     from crowdtrack.pipeline import run
     from crowdtrack.track.classify import load_classifier
@@ -405,7 +423,9 @@ def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | 
     if weights is not None and not any((weights / f).is_file() for f in ("dot-lite.pt", "cls.pt")):
         raise InputError(weights, "holds neither dot-lite.pt (localiser) nor cls.pt (crop classifier)")
     frames = open_source(source)
-    altitudes = read_altitudes(telemetry, frames.frame_count or None) if telemetry is not None else None
+    geo = geo or GeoRequest()
+    altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
+        if telemetry is not None else None
     localiser = Localiser.from_checkpoint(weights / "dot-lite.pt" if weights and (weights / "dot-lite.pt").is_file()
                                           else None)
     classifier = None
@@ -418,7 +438,39 @@ def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | 
         def progress(frame: int, fps: float) -> None:
             bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
 
-        return run(frames, out, config, localiser, classifier, altitudes, progress)
+        summary = run(frames, out, config, localiser, classifier, altitudes, progress)
+    if telemetry is not None:
+        summary["geo"] = _geo_after_track(source, out, telemetry, summary, geo)
+    return summary
+
+
+@dataclass(frozen=True)
+class GeoRequest:
+    """What ``crowdtrack track`` passes on to the geo-referencing after tracking."""
+
+    camera: Path | None = None
+    options: GeoOptions = GeoOptions()
+    lines: Path | None = None
+    report: bool = True
+
+
+def _geo_after_track(source: str, out: Path, telemetry: Path, summary: dict, geo: GeoRequest) -> dict | None:
+    """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) when the camera is known:
+    ``--camera``, a ``camera.json`` in or beside the source, or ``--hfov``."""
+    from crowdtrack.georeport import VideoFacts, find_camera, geo_report
+
+    camera = geo.camera or find_camera(source)
+    if camera is None and geo.options.hfov_deg is None:
+        typer.echo("no camera file (--camera) or field of view (--hfov): the tracks were not put on the map", err=True)
+        return None
+    w, h = summary["frame_size"] or (None, None)
+    facts = VideoFacts(summary["frames"], summary["source_fps"], w, h)
+    video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
+    result = geo_report(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
+                        lines=geo.lines, video=video, report=geo.report)
+    typer.echo(f"on the map: {', '.join(result['files'])} in {out}"
+               + (f" (assumed: {', '.join(result['assumed'])})" if result["assumed"] else ""))
+    return {"files": result["files"], "assumed": result["assumed"]}
 
 
 @app.command("demo")
@@ -487,6 +539,9 @@ def _frame_size(text: str) -> tuple[int, int]:
     if len(parts) != 2 or not all(p.strip().isdigit() and int(p) > 0 for p in parts):
         raise ConfigError("--frame-size", f"expected WIDTHxHEIGHT in pixels like 1920x1080, got {text!r}")
     return int(parts[0]), int(parts[1])
+
+
+from crowdtrack.cli import geo as _geo  # noqa: E402, F401  (registers ``crowdtrack geo``; needs ``app`` above)
 
 
 def main() -> None:

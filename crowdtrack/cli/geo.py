@@ -1,0 +1,89 @@
+"""``crowdtrack geo``: tracks in pixels onto the map, with analytics and the offline report page."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from crowdtrack.cli.app import _fail, app
+from crowdtrack.errors import ConfigError, CrowdtrackError
+
+
+def parse_utc(text: str | None) -> datetime | None:
+    """``2026-05-01T12:00:00Z`` (or with an offset) -> an aware UTC datetime; no zone means UTC."""
+    if text is None:
+        return None
+    try:
+        stamp = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise ConfigError("--start-utc", f"expected an ISO 8601 time like 2026-05-01T12:00:00Z, got {text!r}") from None
+    return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
+
+
+def geo_options(telemetry_format: str = "auto", telemetry_offset: float = 0.0, heading: float | None = None,
+                pitch: float | None = None, roll: float | None = None, hfov: float | None = None,
+                start_utc: str | None = None, cell: float = 2.0, bin_s: float = 10.0, tile_url: str | None = None):
+    """The :class:`crowdtrack.georeport.GeoOptions` of the command-line options."""
+    from crowdtrack.georeport import GeoOptions
+
+    return GeoOptions(telemetry_format=telemetry_format, offset_s=telemetry_offset, heading_deg=heading,
+                      pitch_deg=pitch, roll_deg=roll, hfov_deg=hfov, start_utc=parse_utc(start_utc), cell_m=cell,
+                      bin_s=bin_s, tile_url=tile_url)
+
+
+@app.command("geo")
+def geo_command(
+    tracks: Annotated[Path, typer.Argument(help="Tracks (MOT), e.g. the tracks.txt of crowdtrack track.")],
+    telemetry: Annotated[Path, typer.Option(help="Flight telemetry: crowdtrack CSV, UP-COUNT-TRACK GPS txt, DJI "
+                                                 ".SRT, or an AirData/FlightReader CSV.")],
+    out: Annotated[Path, typer.Option(help="Output folder (GeoJSON, CSV, geo_summary.json, report.html).")],
+    camera: Annotated[Path | None, typer.Option(help="Camera JSON (width, height and hfov_deg, fx or focal_mm); "
+                                                     "crowdtrack sim writes camera.json.")] = None,
+    telemetry_format: Annotated[str, typer.Option(help="auto, crowdtrack, upcount, srt, airdata, flightreader.")
+                                ] = "auto",
+    telemetry_offset: Annotated[float, typer.Option(help="Telemetry time of the first frame, s (a manual sync).")
+                                ] = 0.0,
+    heading: Annotated[float | None, typer.Option(help="Camera heading, degrees from north, where the telemetry "
+                                                       "has none (or to override it).")] = None,
+    pitch: Annotated[float | None, typer.Option(help="Gimbal pitch, degrees (-90 nadir); default the file's, "
+                                                     "else -90.")] = None,
+    roll: Annotated[float | None, typer.Option(help="Camera roll, degrees; default the file's, else 0.")] = None,
+    hfov: Annotated[float | None, typer.Option(help="Horizontal field of view, degrees, without --camera.")] = None,
+    fps: Annotated[float | None, typer.Option(help="Video frame rate (default: summary.json or seqinfo.ini).")
+                   ] = None,
+    frames: Annotated[int | None, typer.Option(help="Frames of the video (default: summary.json, seqinfo.ini or "
+                                                    "the tracks).")] = None,
+    start_utc: Annotated[str | None, typer.Option(help="UTC time of the first frame, ISO 8601, where the "
+                                                       "telemetry gives none.")] = None,
+    lines: Annotated[Path | None, typer.Option(help="Counting lines and zones in lat/lon (YAML or GeoJSON).")
+                     ] = None,
+    video: Annotated[Path | None, typer.Option(help="The video (or frames folder) to show beside the map.")] = None,
+    cell: Annotated[float, typer.Option(help="Density grid cell, m.")] = 2.0,
+    bin_s: Annotated[float, typer.Option("--bin", help="Time bin of the counting lines, s.")] = 10.0,
+    tile_url: Annotated[str | None, typer.Option(help="Map tile URL template for the report (default: none, "
+                                                      "an offline metre grid).")] = None,
+    no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
+) -> None:
+    """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
+    from crowdtrack.georeport import geo_report, video_facts
+
+    try:
+        options = geo_options(telemetry_format, telemetry_offset, heading, pitch, roll, hfov, start_utc, cell, bin_s,
+                              tile_url)
+        facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
+        summary = geo_report(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
+                             video=video, report=not no_report)
+    except CrowdtrackError as err:
+        _fail(err)
+    echo_geo_summary(summary, out)
+
+
+def echo_geo_summary(summary: dict, out: Path) -> None:
+    """One line on what was written, and a warning line for every assumed value."""
+    typer.echo(f"{summary['points']} points of {summary['unique_count']} tracks on the map; wrote "
+               f"{', '.join(summary['files'])} in {out}")
+    if summary["assumed"]:
+        typer.echo(f"assumed (not in the telemetry): {', '.join(summary['assumed'])}", err=True)
