@@ -161,7 +161,7 @@ def test_telemetry_sampled_at_frame_times_comes_back_unchanged(n: int, fps: floa
                pitch=rng.uniform(-90, 0, n), lat=LAT0 + rng.normal(0, 1e-3, n), lon=LON0 + rng.normal(0, 1e-3, n))
     ft = align(tel, n, fps)
     for name in ("lat", "lon", "alt_m", "heading_deg", "pitch_deg"):
-        np.testing.assert_allclose(getattr(ft, name), getattr(tel, name), rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(getattr(ft, name), getattr(tel, name))  # bit for bit
 
 
 def _arc(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +10,7 @@ import pytest
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry import read_telemetry, sniff
+from crowdtrack.io.telemetry.dji_srt import ASSUMED_ZONE, parse_srt
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures" / "telemetry"
 
@@ -70,6 +71,13 @@ def test_bracket_style_gives_rel_alt_focal_and_start_time() -> None:
     assert tel.focal_mm.tolist() == [24.0, 24.0, 24.0]
     assert tel.start_utc == datetime(2024, 8, 7, 12, 34, 24, 380000, tzinfo=UTC)
     assert tel.heading_deg is None and tel.lat_resolution_deg == 1e-6
+
+
+def test_the_subtitle_clock_is_read_as_utc_unless_the_zone_is_given() -> None:
+    path = FIXTURES / "dji_mini3_bracket.srt"
+    tel = parse_srt(path.read_text(encoding="utf-8"), path, zone=timezone(timedelta(hours=2)))  # CEST
+    assert tel.start_utc == datetime(2024, 8, 7, 10, 34, 24, 380000, tzinfo=UTC)
+    assert ASSUMED_ZONE is UTC
 
 
 def test_gimbal_angles_give_heading_pitch_roll() -> None:

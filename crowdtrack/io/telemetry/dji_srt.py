@@ -20,47 +20,59 @@ Files whose only height is ``[altitude: ..]`` (Mavic 2, Air 2: above sea level) 
 height above ground cannot be had from it without the take-off point's elevation.
 
 **Time zone.** DJI writes the block's date-time as the phone's local time with no zone. It is read
-as UTC (``start_utc``) because nothing in the file says otherwise; a caller that knows the zone
-should shift it.
+as UTC (:data:`ASSUMED_ZONE`) because nothing in the file says otherwise, so ``start_utc`` is off by
+the phone's UTC offset; a caller that knows the zone passes it to :func:`parse_srt` (``zone=``).
 
-Parsing is one regular-expression pass over the whole text per field, with matches assigned to
-blocks by ``np.searchsorted``: a 10,000-block bracket-style file (about 3 MB) parses in about
-0.13 s on one core of the development machine (``benchmarks``-style timing, see the test module).
+Parsing is one regular-expression pass over the whole text per field, matches assigned to blocks by
+``np.searchsorted`` (Python touches each match once, never each block's fields one by one). Measured
+on generated 10,000-block files on the 2-core development machine: bracket layout with gimbal
+angles (3.4 MB) 0.19 s best of 7, 0.29 s median under load; comma layout (1.6 MB) 0.2-0.3 s.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta
+from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta, tzinfo
 from pathlib import Path
 
 import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
-from crowdtrack.io.telemetry.text import decimal_step, line_at, line_starts, to_floats
+from crowdtrack.io.telemetry.text import decimal_step, line_at, to_floats
+
+#: The zone DJI's zone-less subtitle date-times are read in (see the module docstring).
+ASSUMED_ZONE: tzinfo = UTC
 
 _TIMECODE = re.compile(r"^[ \t]*(\d+):(\d{1,2}):(\d{1,2})[,.](\d{1,3})[ \t]*-->", re.MULTILINE)
 _FONT = re.compile(r"</?font\b[^>\n]*>", re.IGNORECASE)
 _V = r"([^\s\[\](),]+)"
+# No leading \b: a pattern that starts with a literal is searched for with a fast literal scan, 20x faster
+# over a 3 MB file; _Blocks.find drops matches glued to a preceding word instead.
 _BRACKET = {
-    "latitude": rf"\blatitude\s*:\s*{_V}",
-    "longitude": rf"\blongt?itude\s*:\s*{_V}",
-    "rel_alt": rf"\brel_alt\s*:\s*{_V}",
-    "altitude": rf"\[\s*altitude\s*:\s*{_V}",
-    "focal_len": rf"\bfocal_len\s*:\s*{_V}",
-    "gb_yaw": rf"\bgb_yaw\s*:\s*{_V}",
-    "gb_pitch": rf"\bgb_pitch\s*:\s*{_V}",
-    "gb_roll": rf"\bgb_roll\s*:\s*{_V}",
+    "latitude": rf"latitude\s*:\s*{_V}",
+    "longitude": rf"longt?itude\s*:\s*{_V}",
+    "rel_alt": rf"rel_alt\s*:\s*{_V}",
+    "altitude": rf"altitude\s*:\s*{_V}",
+    "focal_len": rf"focal_len\s*:\s*{_V}",
+    "gb_yaw": rf"gb_yaw\s*:\s*{_V}",
+    "gb_pitch": rf"gb_pitch\s*:\s*{_V}",
+    "gb_roll": rf"gb_roll\s*:\s*{_V}",
 }
-_GPS = r"\bGPS\s*\(\s*([^,()\s]+)\s*,\s*([^,()\s]+)\s*(?:,\s*([^,()\s]*)\s*)?\)"
-_HEIGHTS = {"H": rf"(?<![\w.])H(?:[ \t]*[:=][ \t]*|[ \t]+){_V}", "BAROMETER": rf"\bBAROMETER\s*[:(]\s*{_V}",
-            "Hb": rf"\bHb\s*:\s*{_V}"}
-_PRY = r"\b{}\.PRY\s*\(\s*([^,()]+?)\s*,\s*([^,()]+?)\s*,\s*([^,()]+?)\s*\)"
-_DATE = r"\b(\d{4})[-./](\d{1,2})[-./](\d{1,2})[ T](\d{1,2}):(\d{2}):(\d{2})(?:[.,](\d{1,6})(?:,(\d{1,3}))?)?"
-_UNIT = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+))\s*(?:m|M|ft|°|Â°)?\s*")
+_GPS = r"GPS\s*\(\s*([^,()\s]+)\s*,\s*([^,()\s]+)\s*(?:,\s*([^,()\s]*)\s*)?\)"
+_HEIGHTS = {"H": rf"H(?:[ \t]*[:=][ \t]*|[ \t]+){_V}", "BAROMETER": rf"BAROMETER\s*[:(]\s*{_V}",
+            "Hb": rf"Hb\s*:\s*{_V}"}
+_PRY = r"{}\.PRY\s*\(\s*([^,()]+?)\s*,\s*([^,()]+?)\s*,\s*([^,()]+?)\s*\)"
+_DATE = re.compile(r"(?<!\d)(\d{4})[-./](\d{1,2})[-./](\d{1,2})[ T](\d{1,2}):(\d{2}):(\d{2})"
+                   r"(?:[.,](\d{1,6})(?:,(\d{1,3}))?)?")
+#: Unit letters and signs a number may carry (``98.00m``, ``0.3M``, ``2.7°``), stripped before conversion.
+_UNIT_CHARS = "mMft°Â \t"
+#: ASCII letters, digits, ``_`` and ``.``: a match right after one is part of another word.
+_WORDLIKE = np.array([chr(c).isalnum() or chr(c) in "_." for c in range(128)])
+#: How far into the text the layout is looked for (the first blocks tell).
+_SNIFF_CHARS = 65536
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,22 +84,32 @@ class _Blocks:
     start: np.ndarray
     line: np.ndarray
     time_s: np.ndarray
+    codes: np.ndarray = field(repr=False)
+    found: dict[str, tuple[np.ndarray, np.ndarray] | None] = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
         return len(self.start)
 
     def find(self, pattern: str) -> tuple[np.ndarray, np.ndarray] | None:
         """The groups of the first match of ``pattern`` in each block ((B, G) object array, None where
-        the block has none) and a (B,) presence mask; None when nothing in the file matches."""
+        the block has none) and a (B,) presence mask; None when nothing in the file matches. A match
+        right after a letter, digit, ``_`` or ``.`` does not count (``H`` in ``DH``, ``H.S``)."""
+        if pattern not in self.found:
+            self.found[pattern] = self._find(pattern)
+        return self.found[pattern]
+
+    def _find(self, pattern: str) -> tuple[np.ndarray, np.ndarray] | None:
         matches = list(re.finditer(pattern, self.text))
-        if not matches:
-            return None
         pos = np.fromiter((m.start() for m in matches), dtype=np.int64, count=len(matches))
+        before = self.codes[np.maximum(pos - 1, 0)]
+        glued = (pos > 0) & (before < 128) & _WORDLIKE[np.minimum(before, 127)]
         block = np.searchsorted(self.start, pos, side="right") - 1
-        inside = np.flatnonzero(block >= 0)
-        blocks, first = np.unique(block[inside], return_index=True)
+        keep = np.flatnonzero(~glued & (block >= 0))
+        if not len(keep):
+            return None
+        blocks, first = np.unique(block[keep], return_index=True)
         groups = np.full((len(self), matches[0].re.groups), None, dtype=object)
-        groups[blocks] = [matches[i].groups() for i in inside[first]]
+        groups[blocks] = [matches[i].groups() for i in keep[first]]
         present = np.zeros(len(self), dtype=bool)
         present[blocks] = True
         return groups, present
@@ -106,13 +128,8 @@ class _Blocks:
 
     def numbers(self, values: np.ndarray, what: str) -> np.ndarray:
         """(B,) floats of one column of :meth:`require`'s groups, a unit (m, M, ft, °) allowed after them."""
-        stripped = [_strip_unit(v) for v in values]
-        return to_floats(stripped, self.line, self.source, what)
-
-
-def _strip_unit(value: str) -> str:
-    match = _UNIT.fullmatch(value)
-    return match.group(1) if match else value
+        stripped = np.char.rstrip(np.asarray(values, dtype=str), _UNIT_CHARS)
+        return to_floats(stripped.tolist(), self.line, self.source, what)
 
 
 def blocks(text: str, source: Path) -> _Blocks:
@@ -128,7 +145,9 @@ def blocks(text: str, source: Path) -> _Blocks:
     start = np.fromiter((m.start() for m in codes), dtype=np.int64, count=len(codes))
     hms = np.array([(m[1], m[2], m[3], m[4].ljust(3, "0")) for m in codes], dtype=np.float64)
     time_s = hms[:, 0] * 3600 + hms[:, 1] * 60 + hms[:, 2] + hms[:, 3] / 1000
-    return _Blocks(source, clean, start, line_at(line_starts(clean), start), time_s)
+    codes = np.frombuffer(clean.encode("utf-32-le"), dtype=np.uint32)
+    starts = np.concatenate([[0], np.flatnonzero(codes == 10) + 1])  # as text.line_starts, from the codes
+    return _Blocks(source, clean, start, line_at(starts, start), time_s, codes)
 
 
 def dialect_of(text: str) -> str | None:
@@ -139,17 +158,20 @@ def dialect_of(text: str) -> str | None:
     >>> dialect_of("[latitude: 69.189116] [longitude: 35.259334] [rel_alt: 1.100 abs_alt: -2.927]")
     'dji-srt-bracket'
     """
-    if re.search(r"\b[FG]\.PRY\s*\(", text):
+    head = text[:_SNIFF_CHARS]
+    if re.search(r"[FG]\.PRY\s*\(", head):
         return "dji-srt-pry"
-    if re.search(_BRACKET["latitude"], text):
+    if re.search(_BRACKET["latitude"], head):
         return "dji-srt-bracket"
-    if re.search(_GPS, text):
+    if re.search(_GPS, head):
         return "dji-srt-comma"
     return None
 
 
-def parse_srt(text: str, source: Path) -> Telemetry:
+def parse_srt(text: str, source: Path, zone: tzinfo = ASSUMED_ZONE) -> Telemetry:
     """A :class:`Telemetry` from the text of a DJI subtitle file (any of the module's layouts).
+
+    ``zone``: the time zone of the blocks' date-times (DJI writes the phone's, unmarked).
 
     Raises:
         InputError: no timecodes, no known layout, a block without position or height, a value that
@@ -178,8 +200,8 @@ def parse_srt(text: str, source: Path) -> Telemetry:
     if dialect == "dji-srt-bracket" and _seems_radians(lat, lon):
         lat, lon, step = np.degrees(lat), np.degrees(lon), math.degrees(step)
     heading = angles[0] % 360.0 if angles[0] is not None else None
-    tel = Telemetry(source, dialect, b.time_s, lat, lon, alt, heading, angles[1], angles[2], focal, _start_utc(b),
-                    b.line, step)
+    tel = Telemetry(source, dialect, b.time_s, lat, lon, alt, heading, angles[1], angles[2], focal,
+                    _start_utc(b, zone), b.line, step)
     check_altitude_range(tel)
     return tel
 
@@ -230,20 +252,18 @@ def _seems_radians(lat: np.ndarray, lon: np.ndarray) -> bool:
     return small and tight and bool(np.any(lat != 0) or np.any(lon != 0))
 
 
-def _start_utc(b: _Blocks) -> datetime | None:
-    """UTC at video time 0, from the first block that has a date-time (read as UTC: see the module)."""
-    found = b.find(_DATE)
-    if found is None:
+def _start_utc(b: _Blocks, zone: tzinfo) -> datetime | None:
+    """UTC at video time 0, from the first block's date-time (in ``zone``: see the module)."""
+    match = _DATE.search(b.text, int(b.start[0]))
+    if match is None:
         return None
-    groups, present = found
-    k = int(np.flatnonzero(present)[0])
-    year, month, day, hour, minute, second, frac, extra = groups[k]
+    k = int(np.searchsorted(b.start, match.start(), side="right") - 1)
+    year, month, day, hour, minute, second, frac, extra = match.groups()
     micro = int((frac or "0").ljust(6, "0")[:6])
     if frac is not None and len(frac) == 3 and extra is not None:
         micro += int(extra.ljust(3, "0"))  # "40,774,808": 40 s, 774 ms and 808 us
     try:
-        when = datetime(int(year), int(month), int(day), int(hour), int(minute), int(second), micro, tzinfo=UTC)
+        when = datetime(int(year), int(month), int(day), int(hour), int(minute), int(second), micro, tzinfo=zone)
     except ValueError:
-        raise InputError(b.source, f"the date-time {'-'.join(groups[k][:3])} {':'.join(groups[k][3:6])} is not a "
-                                   "valid date", line=int(b.line[k])) from None
-    return when - timedelta(seconds=float(b.time_s[k]))
+        raise InputError(b.source, f"{match.group(0)!r} is not a valid date-time", line=int(b.line[k])) from None
+    return when.astimezone(UTC) - timedelta(seconds=float(b.time_s[k]))
