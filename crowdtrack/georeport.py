@@ -26,6 +26,10 @@ from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.camera import Intrinsics
 from crowdtrack.geo.georef import FramePoses, GroundTracks, ground_tracks, poses_from_telemetry
 
+#: The report's footprint is redrawn this often (the exports keep ``footprint_every_s``): a
+#: climbing drone's view grows visibly within a second.
+REPORT_FOOTPRINT_EVERY_S = 0.2
+
 
 @dataclass(frozen=True, slots=True)
 class GeoOptions:
@@ -292,7 +296,7 @@ def report_data(geo: Georeferenced, stats: Analytics, options: GeoOptions, video
 
     poses, tracks = geo.poses, geo.tracks
     lat, lon = poses.lat_lon()
-    every = max(1, round(options.footprint_every_s * poses.fps))
+    every = max(1, round(REPORT_FOOTPRINT_EVERY_S * poses.fps))
     rings = lon_lat(footprints(poses)[::every], poses)
     grid = stats.density
     observed = np.isfinite(grid.density)

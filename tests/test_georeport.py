@@ -1,0 +1,92 @@
+"""``crowdtrack geo`` end to end on a ``crowdtrack sim`` clip with telemetry: the true tracks land on
+the simulator's ground truth, every file is written, and bad input gets one clear error."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from crowdtrack.cli.app import app
+from crowdtrack.georeport import GeoOptions, georeference_files, video_facts
+from crowdtrack.sim.clip import simulate_clip
+from crowdtrack.sim.config import load_preset
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny preset: 60 frames of a drone flying and turning over 40 people."""
+    config, base = load_preset("tiny")
+    return simulate_clip(config, 3, tmp_path_factory.mktemp("geo"), base)
+
+
+def ground_truth(clip: Path) -> dict[tuple[int, int], tuple[float, float]]:
+    with open(clip / "ground.csv") as fh:
+        return {(int(r["frame"]), int(r["id"])): (float(r["east_m"]), float(r["north_m"])) for r in csv.DictReader(fh)}
+
+
+def test_the_true_tracks_land_on_the_simulated_ground_truth(clip: Path) -> None:
+    gt = clip / "gt" / "gt.txt"
+    facts = video_facts(gt, clip / "telemetry.csv")
+    assert (facts.fps, facts.num_frames, facts.width, facts.height) == (25.0, 60, 320, 180)
+    geo = georeference_files(gt, clip / "telemetry.csv", clip / "camera.json", facts, GeoOptions())
+    truth = ground_truth(clip)
+    want = np.array([truth[(f, i)] for f, i in zip(geo.tracks.frame.tolist(), geo.tracks.track_id.tolist(),
+                                                   strict=True)])
+    assert len(want) == len(truth) > 500
+    assert np.abs(np.column_stack([geo.tracks.east_m, geo.tracks.north_m]) - want).max() < 1e-6
+    assert geo.assumed == ("roll_deg", "start_utc") and geo.telemetry_dialect == "crowdtrack-csv"
+
+
+def test_geo_writes_every_file(clip: Path, tmp_path: Path) -> None:
+    lines = tmp_path / "lines.yaml"
+    with open(clip / "ground.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    lat = np.median([float(r["lat"]) for r in rows])
+    lon = np.array([float(r["lon"]) for r in rows])
+    lines.write_text(f"lines:\n  - name: middle\n    points: [[{lat - 0.00005}, {np.median(lon)}], "
+                     f"[{lat + 0.00005}, {np.median(lon)}]]\n"
+                     f"zones:\n  - name: all\n    points: [[{lat - 0.01}, {lon.min() - 0.01}], "
+                     f"[{lat - 0.01}, {lon.max() + 0.01}], [{lat + 0.01}, {lon.max() + 0.01}], "
+                     f"[{lat + 0.01}, {lon.min() - 0.01}]]\n")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["geo", str(clip / "gt" / "gt.txt"), "--telemetry", str(clip / "telemetry.csv"),
+                                      "--camera", str(clip / "camera.json"), "--out", str(out), "--lines", str(lines),
+                                      "--video", str(clip / "tiny.mp4"), "--start-utc", "2026-05-01T10:00:00Z"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "geo_summary.json").read_text())
+    assert summary["assumed"] == ["roll_deg"]
+    assert set(summary["files"]) == {"tracks.geojson", "tracks.csv", "drone.geojson", "density.geojson",
+                                     "lines_zones.geojson", "report.html"}
+    assert summary["unique_count"] == len({i for _, i in ground_truth(clip)})
+    (middle,) = summary["lines"]
+    assert middle["in"] + middle["out"] > 0 and middle["observed_fraction"] > 0.5
+    (zone,) = summary["zones"]
+    assert zone["unique_visitors"] == summary["unique_count"]
+    points = json.loads((out / "tracks.geojson").read_text())["features"]
+    assert points[0]["properties"]["time"] == "2026-05-01T10:00:00.000Z"
+    assert (out / "video.mp4").stat().st_size > 1000
+    assert "report-data" in (out / "report.html").read_text()
+
+
+def test_bad_input_gets_one_clear_error(clip: Path, tmp_path: Path) -> None:
+    runner = CliRunner()
+    gt, tel, cam = (str(p) for p in (clip / "gt" / "gt.txt", clip / "telemetry.csv", clip / "camera.json"))
+    short = tmp_path / "short.csv"
+    short.write_text("".join((clip / "telemetry.csv").read_text().splitlines(keepends=True)[:21]))
+    wrong = runner.invoke(app, ["geo", gt, "--telemetry", str(short), "--camera", cam, "--out", str(tmp_path / "o"),
+                                "--fps", "25"])
+    assert wrong.exit_code == 2 and "short.csv" in wrong.output and "20 rows for 60 frames" in wrong.output
+    no_camera = runner.invoke(app, ["geo", gt, "--telemetry", tel, "--out", str(tmp_path / "o")])
+    assert no_camera.exit_code == 2 and "--camera" in no_camera.output
+    (tmp_path / "t.txt").write_text((clip / "gt" / "gt.txt").read_text())
+    no_fps = runner.invoke(app, ["geo", str(tmp_path / "t.txt"), "--telemetry", str(short), "--camera", cam,
+                                 "--out", str(tmp_path / "o")])
+    assert no_fps.exit_code == 2 and "--fps" in no_fps.output
+    bad_time = runner.invoke(app, ["geo", gt, "--telemetry", tel, "--camera", cam, "--out", str(tmp_path / "o"),
+                                   "--start-utc", "yesterday"])
+    assert bad_time.exit_code == 2 and "ISO 8601" in bad_time.output
