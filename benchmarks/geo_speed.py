@@ -3,7 +3,8 @@
 Scene: a nadir camera at 60 m (1920 x 1080, HFOV 69 deg, 25 fps) drifting at 0.3 m/s along a
 slowly turning heading (0.02 deg per frame), and 2,000 people, each tracked for 600-3,000 frames
 from a random start, milling about at 0.3-1.5 m/s with a wandering heading; only points in view
-are kept, as the tracker would. Timed (best of ``--repeat``): ``count_people``, ``ground_speeds``,
+are kept, as the tracker would. Timed (best of ``--repeat``): ``ground_tracks`` (the points'
+pixels back onto the ground and into WGS84), ``count_people``, ``ground_speeds``,
 ``speed_histogram``, ``density_grid`` (2 m cells, default coverage budget), ``count_lines`` over 4
 lines and ``zone_stats`` over 3 zones.
 
@@ -25,7 +26,7 @@ import pymap3d
 from crowdtrack._arrays import concat_ranges
 from crowdtrack.geo.analytics import count_people, density_grid, ground_speeds, speed_histogram, visible
 from crowdtrack.geo.camera import Intrinsics
-from crowdtrack.geo.georef import FramePoses, GroundTracks
+from crowdtrack.geo.georef import FramePoses, GroundTracks, ground_to_pixel, ground_tracks
 from crowdtrack.geo.lines import CountingLine, Zone, count_lines, zone_stats
 
 LAT0, LON0, FPS = 52.4064, 16.9252, 25.0
@@ -97,6 +98,10 @@ def main() -> None:
     zones = [Zone(f"zone {k}", tuple(ll(ce + dx + x, cn + dy + y) for x, y in ((0, 0), (15, 0), (15, 10), (0, 10))))
              for k, (dx, dy) in enumerate([(0, 0), (-30, 5), (200, 200)])]
     print(f"{len(tracks):,} points of {len(np.unique(tracks.track_id)):,} tracks over {args.frames:,} frames")
+    uv = ground_to_pixel(poses, tracks.frame, np.column_stack([tracks.east_m, tracks.north_m]), 1.7)
+    t, back = best(lambda: ground_tracks(tracks.frame, tracks.track_id, uv, tracks.score, poses), args.repeat)
+    print(f"ground_tracks     {t:6.2f} s  (pixels -> ground -> WGS84; largest error "
+          f"{np.abs(back.east_m - tracks.east_m).max():.1e} m)")
     t, _ = best(lambda: count_people(tracks), args.repeat)
     print(f"count_people      {t:6.2f} s")
     t, speeds = best(lambda: ground_speeds(tracks), args.repeat)
