@@ -52,7 +52,7 @@ CASES = [
                  "the first column must be time in seconds, increasing strictly", id="upcount-time"),
     pytest.param("seq.txt", "0.0,52.4064,16.9252,0.0\n", 1, "altitude above ground must be positive",
                  id="upcount-altitude"),
-    pytest.param("DJI.SRT", _srt(("16.9252, 52.4064, 18", "98.00"), ("16.9252, 52.4064, 18", "n/a")), 6,
+    pytest.param("DJI.SRT", _srt(("16.9252, 52.4064, 18", "98.00"), ("16.9252, 52.4064, 18", "n/a")), 7,
                  r"height \(H\) is 'n/a', not a number", id="srt-non-numeric"),
     pytest.param("DJI.SRT", _srt(("16.9252, 52.4064, 18", "98.00")) + "2\n00:00:00,033 --> 00:00:00,066\nH 98m\n", 6,
                  r"subtitle block 2 has no GPS", id="srt-missing-gps"),

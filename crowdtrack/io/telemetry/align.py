@@ -54,8 +54,8 @@ def align(tel: Telemetry, num_frames: int, fps: float, *, offset_s: float = 0.0,
         offset_s: telemetry time of frame 1, s (positive when the log runs ahead of the video).
         heading_deg, pitch_deg, roll_deg: constants that replace the file's values; required for the
             heading only when the file has none; pitch defaults to -90 (nadir) and roll to 0.
-        smooth_gps_s: GPS smoothing window, s: None smooths only quantised files (over 2 s), 0 never,
-            > 0 always with that window.
+        smooth_gps_s: GPS smoothing window, s: None smooths only quantised files (5 or fewer decimals;
+            the window from :func:`smoothing_window_s`, 2-10 s), 0 never, > 0 always with that window.
 
     Returns:
         A :class:`FrameTelemetry`; ``assumed`` names the fields the file did not have.

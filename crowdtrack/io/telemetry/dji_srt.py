@@ -25,8 +25,9 @@ the phone's UTC offset; a caller that knows the zone passes it to :func:`parse_s
 
 Parsing is one regular-expression pass over the whole text per field, matches assigned to blocks by
 ``np.searchsorted`` (Python touches each match once, never each block's fields one by one). Measured
-on generated 10,000-block files on the 2-core development machine: bracket layout with gimbal
-angles (3.4 MB) 0.19 s best of 7, 0.29 s median under load; comma layout (1.6 MB) 0.2-0.3 s.
+on generated 10,000-block files on the 2-core development machine (best / median of 9): bracket
+layout with gimbal angles (3.4 MB) 0.17 / 0.21 s, comma layout (1.6 MB) 0.14 / 0.18 s; up to about
+twice that while other jobs load the machine.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
-from crowdtrack.io.telemetry.text import decimal_step, line_at, to_floats
+from crowdtrack.io.telemetry.text import codepoints, decimal_step, line_at, line_starts, to_floats
 
 #: The zone DJI's zone-less subtitle date-times are read in (see the module docstring).
 ASSUMED_ZONE: tzinfo = UTC
@@ -76,6 +77,16 @@ _SNIFF_CHARS = 65536
 
 
 @dataclass(frozen=True, slots=True)
+class _Found:
+    """One field in every block: the groups of its first match ((B, G) object array, None where a block
+    has none), a (B,) presence mask and the (B,) file line of each match."""
+
+    groups: np.ndarray
+    present: np.ndarray
+    line: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class _Blocks:
     """Where the blocks are: the text (font tags removed), block start offsets and lines, times."""
 
@@ -85,20 +96,20 @@ class _Blocks:
     line: np.ndarray
     time_s: np.ndarray
     codes: np.ndarray = field(repr=False)
-    found: dict[str, tuple[np.ndarray, np.ndarray] | None] = field(default_factory=dict, repr=False)
+    line_starts: np.ndarray = field(repr=False)
+    found: dict[str, _Found | None] = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
         return len(self.start)
 
-    def find(self, pattern: str) -> tuple[np.ndarray, np.ndarray] | None:
-        """The groups of the first match of ``pattern`` in each block ((B, G) object array, None where
-        the block has none) and a (B,) presence mask; None when nothing in the file matches. A match
-        right after a letter, digit, ``_`` or ``.`` does not count (``H`` in ``DH``, ``H.S``)."""
+    def find(self, pattern: str) -> _Found | None:
+        """Where ``pattern`` matches in each block; None when nothing in the file matches. A match right
+        after a letter, digit, ``_`` or ``.`` does not count (``H`` in ``DH``, ``H.S``)."""
         if pattern not in self.found:
             self.found[pattern] = self._find(pattern)
         return self.found[pattern]
 
-    def _find(self, pattern: str) -> tuple[np.ndarray, np.ndarray] | None:
+    def _find(self, pattern: str) -> _Found | None:
         matches = list(re.finditer(pattern, self.text))
         pos = np.fromiter((m.start() for m in matches), dtype=np.int64, count=len(matches))
         before = self.codes[np.maximum(pos - 1, 0)]
@@ -112,24 +123,31 @@ class _Blocks:
         groups[blocks] = [matches[i].groups() for i in keep[first]]
         present = np.zeros(len(self), dtype=bool)
         present[blocks] = True
-        return groups, present
+        line = self.line.copy()
+        line[blocks] = line_at(self.line_starts, pos[keep[first]])
+        return _Found(groups, present, line)
 
-    def require(self, pattern: str, what: str) -> np.ndarray:
+    def require(self, pattern: str, what: str) -> _Found:
         """Like :meth:`find`, but every block must match."""
         found = self.find(pattern)
         if found is None:
             raise InputError(self.source, f"no {what} in any subtitle block")
-        groups, present = found
-        missing = np.flatnonzero(~present)
+        missing = np.flatnonzero(~found.present)
         if len(missing):
             raise InputError(self.source, f"subtitle block {missing[0] + 1} has no {what}",
                              line=int(self.line[missing[0]]))
-        return groups
+        return found
 
-    def numbers(self, values: np.ndarray, what: str) -> np.ndarray:
-        """(B,) floats of one column of :meth:`require`'s groups, a unit (m, M, ft, °) allowed after them."""
-        stripped = np.char.rstrip(np.asarray(values, dtype=str), _UNIT_CHARS)
-        return to_floats(stripped.tolist(), self.line, self.source, what)
+    def numbers(self, found: _Found, column: int, what: str) -> np.ndarray:
+        """(B,) floats of one group of a :meth:`require` result, a unit (m, M, ft, °) allowed after them."""
+        stripped = np.char.rstrip(np.asarray(found.groups[:, column], dtype=str), _UNIT_CHARS)
+        return to_floats(stripped.tolist(), found.line, self.source, what)
+
+
+#: One group of a field's matches: (where it was found, which group).
+_Column = tuple[_Found, int]
+#: Heading (yaw), pitch and roll, each (B,) or None.
+_Angles = tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]
 
 
 def blocks(text: str, source: Path) -> _Blocks:
@@ -145,9 +163,9 @@ def blocks(text: str, source: Path) -> _Blocks:
     start = np.fromiter((m.start() for m in codes), dtype=np.int64, count=len(codes))
     hms = np.array([(m[1], m[2], m[3], m[4].ljust(3, "0")) for m in codes], dtype=np.float64)
     time_s = hms[:, 0] * 3600 + hms[:, 1] * 60 + hms[:, 2] + hms[:, 3] / 1000
-    codes = np.frombuffer(clean.encode("utf-32-le"), dtype=np.uint32)
-    starts = np.concatenate([[0], np.flatnonzero(codes == 10) + 1])  # as text.line_starts, from the codes
-    return _Blocks(source, clean, start, line_at(starts, start), time_s, codes)
+    codes = codepoints(clean)
+    starts = line_starts(codes)
+    return _Blocks(source, clean, start, line_at(starts, start), time_s, codes, starts)
 
 
 def dialect_of(text: str) -> str | None:
@@ -191,12 +209,12 @@ def parse_srt(text: str, source: Path, zone: tzinfo = ASSUMED_ZONE) -> Telemetry
     if dialect is None:
         raise InputError(source, "subtitles without DJI telemetry: no GPS (...) and no [latitude: ...]")
     if dialect == "dji-srt-bracket":
-        lat_raw, lon_raw, alt, angles, focal = _bracket(b)
+        (lat_f, lat_k), (lon_f, lon_k), alt, angles, focal = _bracket(b)
     else:
-        lat_raw, lon_raw, alt = _comma(b)
+        (lat_f, lat_k), (lon_f, lon_k), alt = _comma(b)
         angles, focal = (_pry(b) if dialect == "dji-srt-pry" else (None, None, None)), None
-    lat, lon = b.numbers(lat_raw, "latitude"), b.numbers(lon_raw, "longitude")
-    step = decimal_step([*lat_raw, *lon_raw])
+    lat, lon = b.numbers(lat_f, lat_k, "latitude"), b.numbers(lon_f, lon_k, "longitude")
+    step = decimal_step([*lat_f.groups[:, lat_k], *lon_f.groups[:, lon_k]])
     if dialect == "dji-srt-bracket" and _seems_radians(lat, lon):
         lat, lon, step = np.degrees(lat), np.degrees(lon), math.degrees(step)
     heading = angles[0] % 360.0 if angles[0] is not None else None
@@ -206,43 +224,43 @@ def parse_srt(text: str, source: Path, zone: tzinfo = ASSUMED_ZONE) -> Telemetry
     return tel
 
 
-def _bracket(b: _Blocks) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple, np.ndarray | None]:
-    lat_raw = b.require(_BRACKET["latitude"], "latitude")[:, 0]
-    lon_raw = b.require(_BRACKET["longitude"], "longitude")[:, 0]
+def _bracket(b: _Blocks) -> tuple[_Column, _Column, np.ndarray, _Angles, np.ndarray | None]:
+    lat = b.require(_BRACKET["latitude"], "latitude"), 0
+    lon = b.require(_BRACKET["longitude"], "longitude"), 0
     if b.find(_BRACKET["rel_alt"]) is None and b.find(_BRACKET["altitude"]) is not None:
         raise InputError(b.source, "these subtitles give only [altitude: ...], above sea level, not rel_alt (above "
                                    "take-off); use the flight log (AirData or FlightReader CSV) instead")
-    alt = b.numbers(b.require(_BRACKET["rel_alt"], "rel_alt (height above take-off)")[:, 0], "rel_alt")
-    angles = tuple(b.numbers(b.require(_BRACKET[key], key)[:, 0], key) if b.find(_BRACKET[key]) is not None else None
-                   for key in ("gb_yaw", "gb_pitch", "gb_roll"))
+    alt = b.numbers(b.require(_BRACKET["rel_alt"], "rel_alt (height above take-off)"), 0, "rel_alt")
+    yaw, pitch, roll = (b.numbers(b.require(_BRACKET[key], key), 0, key) if b.find(_BRACKET[key]) else None
+                        for key in ("gb_yaw", "gb_pitch", "gb_roll"))
     focal = None
     if b.find(_BRACKET["focal_len"]) is not None:
-        raw = b.require(_BRACKET["focal_len"], "focal_len")[:, 0]
-        focal = b.numbers(raw, "focal_len")
-        legacy = np.array(["." not in v for v in raw]) & (focal >= 100)  # firmware that wrote 240 for 24.0 mm
+        found = b.require(_BRACKET["focal_len"], "focal_len")
+        focal = b.numbers(found, 0, "focal_len")
+        legacy = np.array(["." not in v for v in found.groups[:, 0]]) & (focal >= 100)  # 240 for 24.0 mm
         focal = np.where(legacy, focal / 10, focal)
-    return lat_raw, lon_raw, alt, angles, focal
+    return lat, lon, alt, (yaw, pitch, roll), focal
 
 
-def _comma(b: _Blocks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _comma(b: _Blocks) -> tuple[_Column, _Column, np.ndarray]:
     gps = b.require(_GPS, "GPS (...)")
-    third = gps[0, 2] or ""
+    third = gps.groups[0, 2] or ""
     lat_first = third.upper().endswith("M")  # Matrice 300: GPS(lat,lon,0.0M); the others: GPS (lon, lat, sats)
-    lat_raw, lon_raw = (gps[:, 0], gps[:, 1]) if lat_first else (gps[:, 1], gps[:, 0])
+    lat, lon = ((gps, 0), (gps, 1)) if lat_first else ((gps, 1), (gps, 0))
     for key, pattern in _HEIGHTS.items():
         if b.find(pattern) is not None:
-            return lat_raw, lon_raw, b.numbers(b.require(pattern, f"height ({key})")[:, 0], f"height ({key})")
+            return lat, lon, b.numbers(b.require(pattern, f"height ({key})"), 0, f"height ({key})")
     raise InputError(b.source, "no height above take-off (H ...m, BAROMETER or Hb) in any subtitle block")
 
 
-def _pry(b: _Blocks) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+def _pry(b: _Blocks) -> _Angles:
     """Heading, pitch and roll: the gimbal's (G.PRY) where logged, else only the aircraft's yaw (F.PRY)."""
     if b.find(_PRY.format("G")) is not None:
         g = b.require(_PRY.format("G"), "G.PRY (...)")
-        pitch, roll, yaw = (b.numbers(g[:, k], f"G.PRY {name}") for k, name in enumerate(("pitch", "roll", "yaw")))
+        pitch, roll, yaw = (b.numbers(g, k, f"G.PRY {name}") for k, name in enumerate(("pitch", "roll", "yaw")))
         return yaw, pitch, roll
     f = b.require(_PRY.format("F"), "F.PRY (...)")
-    return b.numbers(f[:, 2], "F.PRY yaw"), None, None
+    return b.numbers(f, 2, "F.PRY yaw"), None, None
 
 
 def _seems_radians(lat: np.ndarray, lon: np.ndarray) -> bool:

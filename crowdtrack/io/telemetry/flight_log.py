@@ -87,8 +87,7 @@ class _Table:
     def strings(self, name: str) -> list[str]:
         """The cells of a column that must be there."""
         if name not in self.columns:
-            raise InputError(self.source, f"no {name!r} column (the {self.header[0]!r}... header is not a complete "
-                                          "flight log)", line=1)
+            raise InputError(self.source, f"no {name!r} column; is this a complete flight-log export?", line=1)
         i = self.columns[name][0]
         return [row[i] for row in self.rows]
 

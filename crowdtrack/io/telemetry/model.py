@@ -53,7 +53,7 @@ class Telemetry:
         roll_deg: (N,) gimbal roll, or None.
         focal_mm: (N,) lens focal length as the file gives it (DJI ``focal_len``), or None.
         start_utc: UTC time at ``time_s == 0`` where the file gives an absolute time, else None.
-        line: (N,) 1-based file line of each sample, for error messages.
+        line: (N,) 1-based file line of each sample, for error messages (subtitles: the block's timecode).
         lat_resolution_deg: the coarsest step the file's digits allow (1e-4 for 4 decimals).
 
     Raises:

@@ -70,9 +70,14 @@ def read_text(path: Path) -> str:
     return text
 
 
-def line_starts(text: str) -> np.ndarray:
-    """Offsets in ``text`` at which its lines start, for :func:`line_at`."""
-    codes = np.frombuffer(text.encode("utf-32-le"), dtype=np.uint32)
+def codepoints(text: str) -> np.ndarray:
+    """(len(text),) uint32 code points of ``text``, for vectorised looks at its characters."""
+    return np.frombuffer(text.encode("utf-32-le"), dtype=np.uint32)
+
+
+def line_starts(text: str | np.ndarray) -> np.ndarray:
+    """Offsets at which the lines of ``text`` (or of its :func:`codepoints`) start, for :func:`line_at`."""
+    codes = codepoints(text) if isinstance(text, str) else text
     return np.concatenate([[0], np.flatnonzero(codes == 10) + 1])
 
 
