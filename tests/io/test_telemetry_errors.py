@@ -144,6 +144,9 @@ def test_read_altitudes_keeps_its_behaviour(tmp_path: Path) -> None:
     path.write_text("frame,alt_m\n1,abc\n")
     with pytest.raises(InputError, match="not numbers"):
         read_altitudes(path)
+    path.write_text("frame,alt_m\n1,40,7\n")
+    with pytest.raises(InputError, match=r":2: not numbers \(3 fields, the header has 2\)"):
+        read_altitudes(path)
     path.write_text("frame,alt_m\n2,40\n")
     with pytest.raises(InputError, match=r"frames must be numbered 1, 2, 3"):
         read_altitudes(path)

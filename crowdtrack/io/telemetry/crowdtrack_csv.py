@@ -90,7 +90,10 @@ def read_altitudes(path: str | Path, num_frames: int | None = None) -> np.ndarra
     if not path.is_file():
         raise InputError(path, "no such telemetry file")
     text = decode(path.read_bytes())
-    header, rows, lines = csv_table(text, path) if text.strip() else ([], [], np.zeros(0, np.int64))
+    try:
+        header, rows, lines = csv_table(text, path) if text.strip() else ([], [], np.zeros(0, np.int64))
+    except InputError as err:  # a row of the wrong length: what np.loadtxt called "not numbers" before
+        raise InputError(path, f"not numbers ({err.problem})", line=err.line) from None
     for column in ("frame", "alt_m"):
         if column not in header:
             raise InputError(path, f"no {column!r} column ({_EXPECTED})")
