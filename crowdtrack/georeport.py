@@ -159,6 +159,8 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
     assumed = tuple(dict.fromkeys((*frames.assumed, *assumed, *(("hfov_deg",) if camera_path is None else ()))))
     if options.start_utc is not None:
         assumed = tuple(a for a in assumed if a != "start_utc")
+    elif tel.dialect.startswith("dji-srt") and frames.start_utc is not None:
+        assumed = (*assumed, "start_utc_zone")  # DJI subtitles give the phone's local time, read as UTC
     return Georeferenced(ground, poses, start, assumed, tel.dialect)
 
 

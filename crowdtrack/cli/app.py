@@ -467,7 +467,7 @@ def _geo_after_track(source: str, out: Path, telemetry: Path, summary: dict, geo
     facts = VideoFacts(summary["frames"], summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
     result = geo_report(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
-                        lines=geo.lines, video=video, report=geo.report)
+                        lines=geo.lines, video=video, report=geo.report, title=f"crowdtrack: {summary['source']}")
     typer.echo(f"on the map: {', '.join(result['files'])} in {out}"
                + (f" (assumed: {', '.join(result['assumed'])})" if result["assumed"] else ""))
     return {"files": result["files"], "assumed": result["assumed"]}
