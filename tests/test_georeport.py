@@ -90,3 +90,40 @@ def test_bad_input_gets_one_clear_error(clip: Path, tmp_path: Path) -> None:
     bad_time = runner.invoke(app, ["geo", gt, "--telemetry", tel, "--camera", cam, "--out", str(tmp_path / "o"),
                                    "--start-utc", "yesterday"])
     assert bad_time.exit_code == 2 and "ISO 8601" in bad_time.output
+
+
+def srt_of(clip: Path, path: Path) -> Path:
+    """The clip's telemetry as a DJI subtitle file (bracket layout with gimbal angles, DJI's rounding)."""
+    with open(clip / "telemetry.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    blocks = []
+    for k, r in enumerate(rows):
+        t0, t1 = float(r["time_s"]), float(r["time_s"]) + 0.04
+        stamp = [f"{int(t // 3600):02d}:{int(t // 60) % 60:02d}:{int(t) % 60:02d},{round(t * 1000) % 1000:03d}"
+                 for t in (t0, t1)]
+        yaw = (float(r["heading_deg"]) + 180) % 360 - 180  # DJI writes yaw in (-180, 180]
+        blocks.append(f"{k + 1}\n{stamp[0]} --> {stamp[1]}\n<font size=\"28\">FrameCnt: {k + 1}, DiffTime: 40ms\n"
+                      f"2026-05-01 10:00:{t0:06.3f}\n[iso: 100] [focal_len: 24.00] [latitude: {float(r['lat']):.6f}] "
+                      f"[longitude: {float(r['lon']):.6f}] [rel_alt: {float(r['alt_m']):.3f} abs_alt: 99.000] "
+                      f"[gb_yaw: {yaw:.1f} gb_pitch: {float(r['gimbal_pitch_deg']):.1f} gb_roll: 0.0] </font>\n")
+    path.write_text("\n".join(blocks), encoding="utf-8")
+    return path
+
+
+def test_a_dji_subtitle_file_puts_the_tracks_on_the_ground_within_its_rounding(clip: Path, tmp_path: Path) -> None:
+    """DJI rounds to 1e-6 degrees (0.11 m), 1 mm of height and 0.1 degree of yaw and pitch: the true
+    tracks then land within the error those roundings allow."""
+    srt = srt_of(clip, tmp_path / "DJI_0001.SRT")
+    gt = clip / "gt" / "gt.txt"
+    facts = video_facts(gt, clip / "telemetry.csv")
+    geo = georeference_files(gt, srt, clip / "camera.json", facts, GeoOptions())
+    assert geo.telemetry_dialect == "dji-srt-bracket" and "start_utc_zone" in geo.assumed
+    assert geo.start_utc is not None and geo.start_utc.isoformat() == "2026-05-01T10:00:00+00:00"
+    truth = ground_truth(clip)
+    want = np.array([truth[(f, i)] for f, i in zip(geo.tracks.frame.tolist(), geo.tracks.track_id.tolist(),
+                                                   strict=True)])
+    got = np.column_stack([geo.tracks.east_m, geo.tracks.north_m])
+    err = np.hypot(*(got - want).T)  # camera.json names the sim's origin, so no offset to remove
+    # bound: half a 1e-6 degree step of GPS (0.06 m) + 0.05 degrees of yaw at 25 m and of pitch at 30 m
+    # (0.02 m and 0.03 m); measured 0.04 m median, 0.07 m at most
+    assert err.max() < 0.12
