@@ -14,7 +14,6 @@ Every value that had to be assumed (heading, pitch, field of view, start time) i
 
 from __future__ import annotations
 
-import configparser
 import json
 from dataclasses import asdict, dataclass, field
 from datetime import datetime
@@ -25,6 +24,7 @@ import numpy as np
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.camera import Intrinsics
 from crowdtrack.geo.georef import FramePoses, GroundTracks, ground_tracks, poses_from_telemetry
+from crowdtrack.io.camera_file import CameraFile
 
 #: The report's footprint is redrawn this often (the exports keep ``footprint_every_s``): a
 #: climbing drone's view grows visibly within a second.
@@ -78,54 +78,44 @@ def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | No
     """The video's frame count, fps and size from the options, ``summary.json`` or ``seqinfo.ini``.
 
     Raises:
-        InputError: when no source gives the frame rate.
+        InputError: when no source gives the frame rate, or a ``seqinfo.ini`` beside the
+            telemetry is unreadable.
     """
+    from crowdtrack.io.sequences import read_seqinfo
+
     summary = _read_json(tracks_path.parent / "summary.json")
-    info = _read_seqinfo(telemetry_path.parent / "seqinfo.ini")
-    fps = fps or summary.get("source_fps") or info.get("framerate")
+    seqinfo = telemetry_path.parent / "seqinfo.ini"
+    info = read_seqinfo(seqinfo) if seqinfo.is_file() else None
+    fps = fps or summary.get("source_fps") or (info.frame_rate if info else None)
     if not fps:
         raise InputError(tracks_path, "the video's frame rate is unknown: give --fps (no summary.json or "
                                       "seqinfo.ini beside the files)")
     size = frame_size or summary.get("frame_size") or (
-        (int(info["imwidth"]), int(info["imheight"])) if "imwidth" in info else None)
-    frames = num_frames or summary.get("frames") or (int(info["seqlength"]) if "seqlength" in info else None)
+        (info.width, info.height) if info and info.width and info.height else None)
+    frames = num_frames or summary.get("frames") or (info.length if info else None)
     return VideoFacts(int(frames or 0), float(fps), *(size if size else (None, None)))
 
 
 def _read_json(path: Path) -> dict:
+    """A ``summary.json`` as a dict; an unreadable one is as good as none (it only fills defaults)."""
     try:
         doc = json.loads(path.read_text()) if path.is_file() else {}
-    except (OSError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return {}
     return doc if isinstance(doc, dict) else {}
 
 
-def _read_seqinfo(path: Path) -> dict[str, str]:
-    if not path.is_file():
-        return {}
-    parser = configparser.ConfigParser()
-    try:
-        parser.read(path)
-        return dict(parser["Sequence"]) if parser.has_section("Sequence") else {}
-    except configparser.Error:
-        return {}
-
-
-def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | None
-               ) -> tuple[Intrinsics, tuple[float, float] | None, float, tuple[str, ...]]:
-    """Intrinsics, ENU origin (when the camera file names one), head height and what was assumed."""
-    from crowdtrack.geo.camera import HEAD_HEIGHT_M
+def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | None) -> CameraFile:
+    """The camera file's intrinsics (and origin, for sim clips), or a field of view on the video's size."""
     from crowdtrack.io.camera_file import read_camera
 
     if camera_path is not None:
-        cam = read_camera(camera_path)
-        origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None else None
-        return cam.intr, origin, cam.head_height_m, ()
+        return read_camera(camera_path)
     if facts.width is None or facts.height is None:
         raise ConfigError("--camera", "give a camera file (or --hfov with a summary.json that knows the frame size)")
     if hfov_deg is None:
         raise ConfigError("--camera", "give a camera file or the horizontal field of view (--hfov)")
-    return Intrinsics.from_hfov(facts.width, facts.height, hfov_deg), None, HEAD_HEIGHT_M, ()
+    return CameraFile(Intrinsics.from_hfov(facts.width, facts.height, hfov_deg))
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,17 +136,18 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
     from crowdtrack.io.telemetry import align, read_telemetry
 
     table = read_mot(tracks_path, what="tracks")
-    intr, origin, head_m, assumed = camera_for(camera_path, facts, options.hfov_deg)
+    cam = camera_for(camera_path, facts, options.hfov_deg)
+    origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None and cam.origin_lon is not None else None
     tel = read_telemetry(telemetry_path, options.telemetry_format)
     num_frames = max(facts.num_frames, int(table.frame.max()) if len(table) else 0)
     if num_frames == 0:
         raise InputError(tracks_path, "no frames: the tracks are empty and the frame count is unknown (--frames)")
     frames = align(tel, num_frames, facts.fps, offset_s=options.offset_s, heading_deg=options.heading_deg,
                    pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
-    poses = poses_from_telemetry(frames, intr, facts.fps, origin)
-    ground = ground_tracks(table.frame, table.id, table.xy, table.conf, poses, head_m)
+    poses = poses_from_telemetry(frames, cam.intr, facts.fps, origin)
+    ground = ground_tracks(table.frame, table.id, table.xy, table.conf, poses, cam.head_height_m)
     start = options.start_utc or frames.start_utc
-    assumed = tuple(dict.fromkeys((*frames.assumed, *assumed, *(("hfov_deg",) if camera_path is None else ()))))
+    assumed = (*frames.assumed, *(("hfov_deg",) if camera_path is None else ()))
     if options.start_utc is not None:
         assumed = tuple(a for a in assumed if a != "start_utc")
     elif tel.dialect.startswith("dji-srt") and frames.start_utc is not None:
@@ -211,7 +202,7 @@ def _finite(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
-def density_features(stats: Analytics, poses: FramePoses) -> list[dict]:
+def density_features(stats: Analytics) -> list[dict]:
     """One Polygon per observed density cell with its persons/m2, observed seconds and mean flow."""
     grid = stats.density
     observed = np.isfinite(grid.density)
@@ -260,7 +251,7 @@ def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: Ge
     export.write_tracks_geojson(out_dir / "tracks.geojson", geo.tracks, speed, geo.start_utc)
     export.write_tracks_csv(out_dir / "tracks.csv", geo.tracks, speed, geo.start_utc)
     export.write_drone_geojson(out_dir / "drone.geojson", geo.poses, rings, every, geo.start_utc)
-    export.write_features(out_dir / "density.geojson", density_features(stats, geo.poses))
+    export.write_features(out_dir / "density.geojson", density_features(stats))
     names = ["tracks.geojson", "tracks.csv", "drone.geojson", "density.geojson"]
     if stats.lines or stats.zones:
         export.write_features(out_dir / "lines_zones.geojson", line_zone_features(stats, geo.poses))

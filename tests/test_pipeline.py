@@ -46,6 +46,27 @@ def test_track_writes_tracks_summary_and_video(clip: Path, tmp_path: Path) -> No
     capture = cv2.VideoCapture(str(out / "tracks.mp4"))
     assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 30
     capture.release()
+    # the clip's camera.json sits beside the video: the tracks are put on the map as well
+    assert summary["frame_size"] == [960, 540] and summary["source_fps"] == 25.0
+    geo = json.loads((out / "geo_summary.json").read_text())
+    assert geo["unique_count"] == summary["unique_count"] and geo["points"] == len(tracks)
+    assert {"tracks.geojson", "report.html"} <= set(geo["files"]) and (out / "video.mp4").is_file()
+
+
+def test_without_a_camera_the_tracks_are_not_mapped_and_it_says_so(clip: Path, tmp_path: Path) -> None:
+    import shutil
+
+    shutil.copy(clip / "telemetry.csv", tmp_path / "telemetry.csv")
+    (tmp_path / "frames").mkdir()
+    for jpg in sorted((clip / "img1").glob("*.jpg"))[:12]:
+        shutil.copy(jpg, tmp_path / "frames" / jpg.name)
+    short = tmp_path / "t.csv"
+    short.write_text("".join((clip / "telemetry.csv").read_text().splitlines(keepends=True)[:13]))
+    result = CliRunner().invoke(app, ["track", str(tmp_path / "frames"), "--telemetry", str(short), "--out",
+                                      str(tmp_path / "out"), "--set", "min_hits=5"])
+    assert result.exit_code == 0, result.output
+    assert "not put on the map" in result.output and not (tmp_path / "out" / "report.html").exists()
+    assert (tmp_path / "out" / "tracks.txt").is_file()
 
 
 def test_every_module_can_be_switched_off(clip: Path, tmp_path: Path) -> None:
