@@ -40,7 +40,6 @@ _OPTIONAL_LIST = ("lines", "zones")
 _POINT_FIELDS = ("frame", "track", "lon", "lat", "speed_mps")
 _META_DEFAULTS: dict[str, Any] = {"start_utc": None, "assumed": [], "tile_url": None, "tile_attribution": None,
                                   "video": None, "unique_count": None, "origin": None}
-_FRAME_SUFFIXES = (".jpg", ".jpeg", ".png")
 #: Pixel formats of H.264 that Chromium decodes; High 10 or 4:2:2/4:4:4 streams are transcoded.
 _PLAYABLE_PIX_FMTS = ("yuv420p", "yuvj420p")
 
@@ -262,7 +261,9 @@ def ensure_h264(src: Path, dst: Path, *, fps: float = 25.0) -> Path:
     """
     src, dst = Path(src), Path(dst)
     if src.is_dir():
-        _encode(_read_images(src), dst, fps, src)
+        from crowdtrack.io.source import open_source  # the tracker's own frame order and checks
+
+        _encode((rgb for _, rgb in open_source(src)), dst, fps, src)
     elif not src.is_file():
         raise InputError(src, "no such video file or frames folder")
     elif _plays_in_chromium(src):
@@ -315,30 +316,6 @@ def _transcode(src: Path, dst: Path) -> None:
             _encode(frames, dst, fps, src)
     except av.error.FFmpegError as err:
         raise InputError(src, f"the video could not be decoded ({err})") from err
-
-
-def _read_images(folder: Path) -> Iterator[np.ndarray]:
-    """The JPEG/PNG files of a folder as RGB, in the order of the last number in their names."""
-    import cv2
-
-    files = [p for p in folder.iterdir() if p.suffix.lower() in _FRAME_SUFFIXES]
-    if not files:
-        raise InputError(folder, "no JPEG or PNG frames in the folder")
-    for path in sorted(files, key=_frame_number):
-        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise InputError(path, "not a readable image")
-        yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
-def _frame_number(path: Path) -> tuple[int, str]:
-    """Sort key: the last number in the name (``img_9`` before ``img_10``), then the name.
-
-    >>> sorted(["a10.jpg", "a9.jpg", "b.jpg"], key=lambda n: _frame_number(Path(n)))
-    ['b.jpg', 'a9.jpg', 'a10.jpg']
-    """
-    numbers = re.findall(r"\d+", path.stem)
-    return (int(numbers[-1]) if numbers else -1, path.name)
 
 
 def _encode(frames: Iterator[np.ndarray], dst: Path, fps: float, source: Path) -> None:

@@ -209,7 +209,7 @@ def test_frames_folder_is_encoded_with_even_size(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("make", "problem"), [
     pytest.param(lambda p: p.write_text("not a video"), "FFmpeg", id="text-file"),
-    pytest.param(lambda p: p.mkdir(), "no JPEG or PNG", id="empty-folder"),
+    pytest.param(lambda p: p.mkdir(), "no frames", id="empty-folder"),
 ])
 def test_unreadable_video_is_refused(tmp_path: Path, make, problem: str) -> None:
     src = tmp_path / "clip.mp4"
