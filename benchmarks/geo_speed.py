@@ -24,8 +24,9 @@ import numpy as np
 import pymap3d
 
 from crowdtrack._arrays import concat_ranges
-from crowdtrack.geo.analytics import count_people, density_grid, ground_speeds, speed_histogram, visible
+from crowdtrack.geo.analytics import count_people, ground_speeds, speed_histogram, visible
 from crowdtrack.geo.camera import Intrinsics
+from crowdtrack.geo.density import density_grid
 from crowdtrack.geo.georef import FramePoses, GroundTracks, ground_to_pixel, ground_tracks
 from crowdtrack.geo.lines import CountingLine, Zone, count_lines, zone_stats
 

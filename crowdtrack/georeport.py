@@ -185,7 +185,8 @@ class Analytics:
 
 def analyse(geo: Georeferenced, options: GeoOptions, lines_path: Path | None) -> Analytics:
     """Counts, speeds, density and flow, and the counting lines and zones of ``lines_path``."""
-    from crowdtrack.geo.analytics import DensityConfig, count_people, density_grid, ground_speeds, speed_histogram
+    from crowdtrack.geo.analytics import count_people, ground_speeds, speed_histogram
+    from crowdtrack.geo.density import DensityConfig, density_grid
     from crowdtrack.geo.lines import LineConfig, count_lines, zone_stats
     from crowdtrack.io.zones import read_lines_and_zones
 

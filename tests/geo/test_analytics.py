@@ -11,17 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crowdtrack.errors import ConfigError, InputError
-from crowdtrack.geo.analytics import (
-    DensityConfig,
-    SpeedConfig,
-    Speeds,
-    count_people,
-    density_grid,
-    ground_speeds,
-    speed_histogram,
-    visible,
-)
+from crowdtrack.geo.analytics import SpeedConfig, Speeds, count_people, ground_speeds, speed_histogram, visible
 from crowdtrack.geo.camera import Intrinsics, in_view, project
+from crowdtrack.geo.density import DensityConfig, density_grid
 from crowdtrack.geo.georef import FramePoses, GroundTracks
 
 K = Intrinsics.from_hfov(1920, 1080, 69.0)
