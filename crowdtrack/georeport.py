@@ -46,6 +46,10 @@ class GeoOptions:
         bin_s: time bins of the counting lines, s.
         min_frames: points a track must stay on a line's new side for a crossing to count.
         tile_url: an optional map tile URL template for the report (none: an offline metre grid).
+        raster, raster_bounds: an optional local background picture for the report (north-up PNG
+            or JPEG) and its (south, west, north, east) in degrees.
+        head_height_m: height above the ground of the points (None: the camera file's, else 1.7 m,
+            since annotations and tracks mark heads; 0 for feet).
     """
 
     telemetry_format: str = "auto"
@@ -60,6 +64,15 @@ class GeoOptions:
     bin_s: float = 10.0
     min_frames: int = 3
     tile_url: str | None = None
+    raster: Path | None = None
+    raster_bounds: tuple[float, float, float, float] | None = None
+    head_height_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if (self.raster is None) != (self.raster_bounds is None):
+            raise ConfigError("--raster", "give the background image and its bounds (--raster-bounds) together")
+        if self.head_height_m is not None and not 0 <= self.head_height_m < 10:
+            raise ConfigError("--head-height", f"must be in [0, 10) m, got {self.head_height_m}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +158,8 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
     frames = align(tel, num_frames, facts.fps, offset_s=options.offset_s, heading_deg=options.heading_deg,
                    pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
     poses = poses_from_telemetry(frames, cam.intr, facts.fps, origin)
-    ground = ground_tracks(table.frame, table.id, table.xy, table.conf, poses, cam.head_height_m)
+    height = cam.head_height_m if options.head_height_m is None else options.head_height_m
+    ground = ground_tracks(table.frame, table.id, table.xy, table.conf, poses, height)
     start = options.start_utc or frames.start_utc
     assumed = (*frames.assumed, *(("hfov_deg",) if camera_path is None else ()))
     if options.start_utc is not None:
@@ -159,6 +173,7 @@ def options_dict(options: GeoOptions) -> dict:
     """The options as JSON-able values, for ``geo_summary.json``."""
     doc = asdict(options)
     doc["start_utc"] = options.start_utc.isoformat() if options.start_utc else None
+    doc["raster"] = str(options.raster) if options.raster else None
     return doc
 
 
@@ -287,6 +302,7 @@ def report_data(geo: Georeferenced, stats: Analytics, options: GeoOptions, video
                 title: str) -> dict:
     """The data the report page embeds (its schema is ``crowdtrack.viz.report``'s)."""
     from crowdtrack.geo.georef import footprints
+    from crowdtrack.viz.report import raster_layer
 
     poses, tracks = geo.poses, geo.tracks
     lat, lon = poses.lat_lon()
@@ -301,7 +317,9 @@ def report_data(geo: Georeferenced, stats: Analytics, options: GeoOptions, video
                  "height": poses.intr.height, "start_utc": geo.start_utc.isoformat().replace("+00:00", "Z")
                  if geo.start_utc else None, "origin": {"lat": poses.origin_lat, "lon": poses.origin_lon},
                  "assumed": list(geo.assumed), "tile_url": options.tile_url, "tile_attribution": None,
-                 "video": video_name, "unique_count": int(stats.counts.unique)},
+                 "video": video_name, "unique_count": int(stats.counts.unique),
+                 "raster": raster_layer(options.raster, options.raster_bounds)
+                 if options.raster is not None and options.raster_bounds is not None else None},
         "drone": {"lon": _round(lon, 7), "lat": _round(lat, 7), "alt_m": _round(poses.alt_m, 2),
                   "heading_deg": _round(poses.heading_deg, 2)},
         "footprints": {"frames": list(range(1, len(poses) + 1, every)),

@@ -54,9 +54,15 @@ def test_geo_writes_every_file(clip: Path, tmp_path: Path) -> None:
                      f"[{lat - 0.01}, {lon.max() + 0.01}], [{lat + 0.01}, {lon.max() + 0.01}], "
                      f"[{lat + 0.01}, {lon.min() - 0.01}]]\n")
     out = tmp_path / "out"
+    png = tmp_path / "ortho.png"
+    import cv2
+
+    cv2.imwrite(str(png), np.full((8, 8, 3), 128, np.uint8))
     result = CliRunner().invoke(app, ["geo", str(clip / "gt" / "gt.txt"), "--telemetry", str(clip / "telemetry.csv"),
                                       "--camera", str(clip / "camera.json"), "--out", str(out), "--lines", str(lines),
-                                      "--video", str(clip / "tiny.mp4"), "--start-utc", "2026-05-01T10:00:00Z"])
+                                      "--video", str(clip / "tiny.mp4"), "--start-utc", "2026-05-01T10:00:00Z",
+                                      "--raster", str(png), "--raster-bounds", f"{lat - 1e-3},{lon.min()},{lat + 1e-3},"
+                                                                               f"{lon.max()}"])
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "geo_summary.json").read_text())
     assert summary["assumed"] == ["roll_deg"]
@@ -70,7 +76,22 @@ def test_geo_writes_every_file(clip: Path, tmp_path: Path) -> None:
     points = json.loads((out / "tracks.geojson").read_text())["features"]
     assert points[0]["properties"]["time"] == "2026-05-01T10:00:00.000Z"
     assert (out / "video.mp4").stat().st_size > 1000
-    assert "report-data" in (out / "report.html").read_text()
+    page = (out / "report.html").read_text()
+    assert "report-data" in page and "data:image/png;base64," in page
+
+
+def test_points_can_be_put_at_another_height(clip: Path) -> None:
+    """Feet instead of heads (--head-height 0): every point moves out from nadir by H / (H - 1.7)."""
+    gt, tel, cam = clip / "gt" / "gt.txt", clip / "telemetry.csv", clip / "camera.json"
+    facts = video_facts(gt, tel)
+    heads = georeference_files(gt, tel, cam, facts, GeoOptions())
+    feet = georeference_files(gt, tel, cam, facts, GeoOptions(head_height_m=0.0))
+    i = heads.tracks.frame - 1
+    nadir = np.column_stack([heads.poses.east_m[i], heads.poses.north_m[i]])
+    out_heads = np.column_stack([heads.tracks.east_m, heads.tracks.north_m]) - nadir
+    out_feet = np.column_stack([feet.tracks.east_m, feet.tracks.north_m]) - nadir
+    ratio = (heads.poses.alt_m[i] / (heads.poses.alt_m[i] - 1.7))[:, None]
+    np.testing.assert_allclose(out_feet, out_heads * ratio, atol=1e-9)
 
 
 def test_bad_input_gets_one_clear_error(clip: Path, tmp_path: Path) -> None:

@@ -23,15 +23,31 @@ def parse_utc(text: str | None) -> datetime | None:
     return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
 
 
+def parse_bounds(text: str | None) -> tuple[float, float, float, float] | None:
+    """``S,W,N,E`` in degrees -> a tuple of four floats."""
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise ConfigError("--raster-bounds", f"expected SOUTH,WEST,NORTH,EAST in degrees, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
 def geo_options(telemetry_format: str = "auto", telemetry_offset: float = 0.0, heading: float | None = None,
                 pitch: float | None = None, roll: float | None = None, hfov: float | None = None,
-                start_utc: str | None = None, cell: float = 2.0, bin_s: float = 10.0, tile_url: str | None = None):
+                start_utc: str | None = None, cell: float = 2.0, bin_s: float = 10.0, tile_url: str | None = None,
+                raster: Path | None = None, raster_bounds: str | None = None, head_height: float | None = None):
     """The :class:`crowdtrack.georeport.GeoOptions` of the command-line options."""
     from crowdtrack.georeport import GeoOptions
 
     return GeoOptions(telemetry_format=telemetry_format, offset_s=telemetry_offset, heading_deg=heading,
                       pitch_deg=pitch, roll_deg=roll, hfov_deg=hfov, start_utc=parse_utc(start_utc), cell_m=cell,
-                      bin_s=bin_s, tile_url=tile_url)
+                      bin_s=bin_s, tile_url=tile_url, raster=raster, raster_bounds=parse_bounds(raster_bounds),
+                      head_height_m=head_height)
 
 
 @app.command("geo")
@@ -65,6 +81,11 @@ def geo_command(
     bin_s: Annotated[float, typer.Option("--bin", help="Time bin of the counting lines, s.")] = 10.0,
     tile_url: Annotated[str | None, typer.Option(help="Map tile URL template for the report (default: none, "
                                                       "an offline metre grid).")] = None,
+    raster: Annotated[Path | None, typer.Option(help="A north-up PNG/JPEG of the ground for the report's "
+                                                     "background (embedded; with --raster-bounds).")] = None,
+    raster_bounds: Annotated[str | None, typer.Option(help="SOUTH,WEST,NORTH,EAST of --raster, degrees.")] = None,
+    head_height: Annotated[float | None, typer.Option(help="Height of the tracked points above the ground, m "
+                                                           "(default 1.7: heads; 0 for feet).")] = None,
     no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
 ) -> None:
     """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
@@ -72,7 +93,7 @@ def geo_command(
 
     try:
         options = geo_options(telemetry_format, telemetry_offset, heading, pitch, roll, hfov, start_utc, cell, bin_s,
-                              tile_url)
+                              tile_url, raster, raster_bounds, head_height)
         facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
         summary = geo_report(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
                              video=video, report=not no_report)

@@ -39,7 +39,7 @@ _OPTIONAL_NULL = ("density", "flow", "speed_hist")
 _OPTIONAL_LIST = ("lines", "zones")
 _POINT_FIELDS = ("frame", "track", "lon", "lat", "speed_mps")
 _META_DEFAULTS: dict[str, Any] = {"start_utc": None, "assumed": [], "tile_url": None, "tile_attribution": None,
-                                  "video": None, "unique_count": None, "origin": None}
+                                  "video": None, "unique_count": None, "origin": None, "raster": None}
 #: Pixel formats of H.264 that Chromium decodes; High 10 or 4:2:2/4:4:4 streams are transcoded.
 _PLAYABLE_PIX_FMTS = ("yuv420p", "yuvj420p")
 
@@ -74,11 +74,12 @@ def write_report(out_dir: Path, data: dict, video: Path | None = None, *, title:
         out_dir: folder of the report; made when missing.
         data: ``meta`` (``fps``, ``num_frames``, ``origin`` {lat, lon}, and optionally ``title``,
             ``width``, ``height``, ``start_utc``, ``assumed``, ``tile_url``, ``tile_attribution``,
-            ``video``, ``unique_count``), ``drone`` (per-frame ``lon``, ``lat``, ``alt_m``,
-            ``heading_deg``), ``footprints`` (``frames``, ``rings``), ``points`` (parallel ``frame``,
-            ``track``, ``lon``, ``lat``, ``speed_mps``), ``counts`` (``per_frame``), and the optional
-            ``density``, ``flow``, ``lines``, ``zones``, ``speed_hist``. Arrays may be lists or numpy
-            arrays; non-finite numbers become ``null``. ``data`` itself is not changed.
+            ``video``, ``unique_count``, and ``raster``, a local background picture as
+            :func:`raster_layer` makes it), ``drone`` (per-frame ``lon``, ``lat``, ``alt_m``,
+            ``heading_deg``), ``footprints`` (``frames``, ``rings``), ``points`` (parallel
+            ``frame``, ``track``, ``lon``, ``lat``, ``speed_mps``), ``counts`` (``per_frame``), and
+            the optional ``density``, ``flow``, ``lines``, ``zones``, ``speed_hist``. Arrays may be
+            lists or numpy arrays; non-finite numbers become ``null``. ``data`` itself is not changed.
         video: the clip the tracks come from (a video file, or a folder of numbered frames encoded at
             ``meta.fps``); written beside the page as H.264 by :func:`ensure_h264`. Without it
             ``meta.video`` is kept as given (a file the caller put beside the page, or null).
@@ -112,6 +113,32 @@ def write_report(out_dir: Path, data: dict, video: Path | None = None, *, title:
     page = out_dir / PAGE_NAME
     page.write_text(render_page(page_data, page_title), encoding="utf-8")
     return page
+
+
+def raster_layer(image: Path, bounds: tuple[float, float, float, float]) -> dict[str, Any]:
+    """``meta.raster`` for a north-up PNG or JPEG of the ground (an orthophoto, a map export) spanning
+    ``bounds`` = (south, west, north, east) in degrees: embedded as a ``data:`` URL, so the page stays
+    one offline file.
+
+    Raises:
+        InputError: a missing file, not a PNG or JPEG, or bounds out of order or range.
+    """
+    import base64
+
+    kinds = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
+    image = Path(image)
+    if not image.is_file():
+        raise InputError(image, "no such background image")
+    if image.suffix.lower() not in kinds:
+        raise InputError(image, "the background image must be a PNG or JPEG (north up)")
+    data = image.read_bytes()
+    if not data.startswith((b"\x89PNG", b"\xff\xd8")):
+        raise InputError(image, "not a PNG or JPEG file (its first bytes say otherwise)")
+    south, west, north, east = bounds
+    if not (-90 <= south < north <= 90 and -180 <= west < east <= 180):
+        raise InputError(image, f"bounds must be south < north in [-90, 90], west < east in [-180, 180], got {bounds}")
+    uri = f"data:{kinds[image.suffix.lower()]};base64,{base64.b64encode(data).decode('ascii')}"
+    return {"image": uri, "bounds": [[south, west], [north, east]]}
 
 
 def prepare_data(data: dict, config: ReportConfig) -> dict[str, Any]:

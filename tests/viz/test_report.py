@@ -226,3 +226,21 @@ def test_report_with_video_writes_it_beside_the_page(tmp_path: Path) -> None:
     page = write_report(tmp_path / "report", synthetic_data(), src)
     assert (page.parent / "video.mp4").is_file()
     assert embedded(page)["meta"]["video"] == "video.mp4"
+
+
+def test_a_background_image_is_embedded_and_checked(tmp_path: Path) -> None:
+    import cv2
+
+    from crowdtrack.viz import raster_layer
+
+    png = tmp_path / "ortho.png"
+    cv2.imwrite(str(png), np.full((8, 8, 3), 200, np.uint8))
+    layer = raster_layer(png, (52.40, 16.92, 52.41, 16.93))
+    assert layer["image"].startswith("data:image/png;base64,") and layer["bounds"] == [[52.40, 16.92], [52.41, 16.93]]
+    (tmp_path / "fake.png").write_text("not an image")
+    for path, bounds, problem in [(tmp_path / "none.png", (0, 0, 1, 1), "no such"),
+                                  (tmp_path / "fake.png", (0, 0, 1, 1), "not a PNG"),
+                                  (png, (1, 0, 0, 1), "south < north"),
+                                  (tmp_path / "x.tif", (0, 0, 1, 1), "no such")]:
+        with pytest.raises(InputError, match=problem):
+            raster_layer(path, bounds)

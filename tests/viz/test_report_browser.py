@@ -20,7 +20,7 @@ import pytest
 
 from crowdtrack.io.video import VideoWriter
 from crowdtrack.viz import ReportConfig, write_report
-from tests.viz.test_report import synthetic_data
+from tests.viz.test_report import ORIGIN, synthetic_data
 
 CHROMIUM = Path("/usr/bin/chromium")
 #: Root in a container with no network: no sandbox, no GPU, nothing that phones home.
@@ -214,5 +214,21 @@ def test_an_unplayable_video_leaves_the_map_working(browser: object, tmp_path: P
     visit.page.wait_for_selector("#video-error:not([hidden])", timeout=10000)
     visit.page.locator("#slider").fill("10")
     assert visit.eval("window.__report.markerCount()") == 2
+    assert visit.errors == [] and visit.outside == []
+    visit.close()
+
+
+def test_a_background_image_is_drawn_without_a_request(browser: object, tmp_path: Path) -> None:
+    import cv2
+
+    from crowdtrack.viz import raster_layer
+
+    cv2.imwrite(str(tmp_path / "ortho.jpg"), np.full((16, 16, 3), 90, np.uint8))
+    raster = raster_layer(tmp_path / "ortho.jpg", (ORIGIN["lat"] - 0.0002, ORIGIN["lon"] - 0.0003,
+                                                   ORIGIN["lat"] + 0.0002, ORIGIN["lon"] + 0.0003))
+    page = write_report(tmp_path / "r", synthetic_data(raster=raster))
+    visit = Visit(browser, page.as_uri())
+    assert visit.eval("document.querySelectorAll('img.ct-raster').length") == 1
+    assert visit.eval("document.querySelector('img.ct-raster').naturalWidth") == 16  # decoded
     assert visit.errors == [] and visit.outside == []
     visit.close()

@@ -578,6 +578,13 @@
       const attribution = (META.tile_attribution || "").replace(/[&<>"]/g, function (c) { return "&#" + c.charCodeAt(0) + ";"; });
       overlays["map tiles"] = L.tileLayer(META.tile_url, { maxZoom: 24, maxNativeZoom: 19, attribution: attribution }).addTo(map);
     }
+    if (META.raster) {
+      // a local picture of the ground (an orthophoto or a map export), embedded as a data: URL so it
+      // needs no request; drawn in the tile pane, under the grid, density and people
+      overlays["background image"] = L.imageOverlay(META.raster.image, META.raster.bounds, {
+        pane: "tilePane", opacity: 0.9, interactive: false, className: "ct-raster",
+      }).addTo(map);
+    }
     overlays["metre grid (" + step + " m)"] = gridLayer(map, step).addTo(map);
     if (DATA.density && DATA.density.cells.length) {
       const renderer = DATA.density.cells.length > VIEW.canvas_above ? L.canvas({ pane: "density" }) : L.svg({ pane: "density" });
