@@ -264,9 +264,10 @@ def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: Ge
     every = max(1, round(options.footprint_every_s * geo.poses.fps))
     rings = lon_lat(footprints(geo.poses), geo.poses)
     speed = stats.speeds.speed_mps
-    export.write_tracks_geojson(out_dir / "tracks.geojson", geo.tracks, speed, geo.start_utc)
+    about = {"assumed": list(geo.assumed), "telemetry_dialect": geo.telemetry_dialect}
+    export.write_tracks_geojson(out_dir / "tracks.geojson", geo.tracks, speed, geo.start_utc, about)
     export.write_tracks_csv(out_dir / "tracks.csv", geo.tracks, speed, geo.start_utc)
-    export.write_drone_geojson(out_dir / "drone.geojson", geo.poses, rings, every, geo.start_utc)
+    export.write_drone_geojson(out_dir / "drone.geojson", geo.poses, rings, every, geo.start_utc, about)
     export.write_features(out_dir / "density.geojson", density_features(stats))
     names = ["tracks.geojson", "tracks.csv", "drone.geojson", "density.geojson"]
     if stats.lines or stats.zones:
@@ -276,9 +277,9 @@ def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: Ge
 
 
 def _round(values: np.ndarray, digits: int) -> list:
-    """Rounded values as a list, NaN as None (JSON has no NaN)."""
+    """Rounded values as a list, NaN and infinities as None (JSON has neither)."""
     rounded = np.round(np.asarray(values, dtype=float), digits)
-    return [None if v != v else v for v in rounded.tolist()]
+    return np.where(np.isfinite(rounded), rounded, None).tolist()
 
 
 def flow_arrows(stats: Analytics, poses: FramePoses, min_points: int = 10) -> list[dict]:
@@ -384,12 +385,18 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
         "points": len(geo.tracks), "unique_count": int(stats.counts.unique), "peak_count": int(stats.counts.peak),
         "count_per_frame": stats.counts.per_frame.tolist(),
         "lines": [{"name": ln.name, "in": ln.in_total, "out": ln.out_total, "net": ln.net,
-                   "observed_fraction": ln.observed_fraction} for ln in stats.lines],
+                   "observed_fraction": ln.observed_fraction, "bin_s": ln.bin_s, "bin_in": ln.bin_in.tolist(),
+                   "bin_out": ln.bin_out.tolist(), "bin_observed": _round(ln.bin_observed, 4)}
+                  for ln in stats.lines],
         "zones": [{"name": z.name, "unique_visitors": z.unique_visitors, "mean_dwell_s": _finite(z.mean_dwell_s),
                    "peak_occupancy": int(z.occupancy.max(initial=0)), "observed_fraction": z.observed_fraction}
                   for z in stats.zones],
         "density_max_persons_per_m2": _finite(float(np.nanmax(stats.density.density)))
         if np.isfinite(stats.density.density).any() else None,
+        "speed_mps": {"median": _finite(float(np.nanmedian(stats.speeds.speed_mps)))
+                      if np.isfinite(stats.speeds.speed_mps).any() else None,
+                      "histogram_edges": _round(stats.histogram.edges, 3),
+                      "histogram_points": stats.histogram.counts.tolist()},
         "files": files, "options": options_dict(options), "seconds": {k: round(v, 3) for k, v in seconds.items()},
     }
 

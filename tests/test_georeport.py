@@ -71,9 +71,13 @@ def test_geo_writes_every_file(clip: Path, tmp_path: Path) -> None:
     assert summary["unique_count"] == len({i for _, i in ground_truth(clip)})
     (middle,) = summary["lines"]
     assert middle["in"] + middle["out"] > 0 and middle["observed_fraction"] > 0.5
+    assert sum(middle["bin_in"]) == middle["in"] and len(middle["bin_in"]) == 1  # 60 frames: one 10 s bin
+    assert sum(summary["speed_mps"]["histogram_points"]) == summary["points"]
     (zone,) = summary["zones"]
     assert zone["unique_visitors"] == summary["unique_count"]
-    points = json.loads((out / "tracks.geojson").read_text())["features"]
+    collection = json.loads((out / "tracks.geojson").read_text())
+    assert collection["crowdtrack"]["assumed"] == ["roll_deg"]  # the file says what it assumed
+    points = collection["features"]
     assert points[0]["properties"]["time"] == "2026-05-01T10:00:00.000Z"
     assert (out / "video.mp4").stat().st_size > 1000
     page = (out / "report.html").read_text()

@@ -34,8 +34,11 @@ def iso_times(time_s: np.ndarray, start_utc: datetime | None) -> np.ndarray:
     return np.char.add(np.datetime_as_string(stamps, unit="ms"), "Z")
 
 
-def _collection(features: Iterable[str]) -> Iterator[str]:
-    yield '{"type": "FeatureCollection", "features": [\n'
+def _collection(features: Iterable[str], about: dict | None) -> Iterator[str]:
+    """The collection's text; ``about`` becomes a foreign member ``"crowdtrack"`` (RFC 7946 6.1 allows
+    them), so that the file itself says what was assumed in making it."""
+    head = f', "crowdtrack": {json.dumps(about, allow_nan=False)}' if about else ""
+    yield f'{{"type": "FeatureCollection"{head}, "features": [\n'
     first = True
     for feature in features:
         yield ("" if first else ",\n") + feature
@@ -43,10 +46,10 @@ def _collection(features: Iterable[str]) -> Iterator[str]:
     yield "\n]}\n"
 
 
-def _write(path: Path, features: Iterable[str]) -> Path:
+def _write(path: Path, features: Iterable[str], about: dict | None = None) -> Path:
     tmp = path.with_suffix(path.suffix + ".part")
     with open(tmp, "w", encoding="utf-8") as fh:
-        fh.writelines(_collection(features))
+        fh.writelines(_collection(features, about))
     tmp.replace(path)  # a reader never sees half a file
     return path
 
@@ -91,15 +94,18 @@ def track_features(tracks: GroundTracks, start_utc: datetime | None) -> Iterator
                f'"length_m": {length[b - 1] - length[a]:.2f}}}}}')
 
 
-def write_tracks_geojson(path: Path, tracks: GroundTracks, speed_mps: np.ndarray, start_utc: datetime | None) -> Path:
-    """``tracks.geojson``: every point (animatable) and every track's line."""
+def write_tracks_geojson(path: Path, tracks: GroundTracks, speed_mps: np.ndarray, start_utc: datetime | None,
+                         about: dict | None = None) -> Path:
+    """``tracks.geojson``: every point (animatable) and every track's line; ``about`` (e.g. what was
+    assumed) is written as the collection's ``"crowdtrack"`` member."""
     from itertools import chain
 
-    return _write(path, chain(point_features(tracks, speed_mps, start_utc), track_features(tracks, start_utc)))
+    return _write(path, chain(point_features(tracks, speed_mps, start_utc), track_features(tracks, start_utc)),
+                  about)
 
 
 def write_drone_geojson(path: Path, poses: FramePoses, rings: np.ndarray, every: int,
-                        start_utc: datetime | None) -> Path:
+                        start_utc: datetime | None, about: dict | None = None) -> Path:
     """``drone.geojson``: the drone's path (one LineString) and the camera's footprint every
     ``every`` frames (Polygons from ``rings`` (F, K, 2) lon/lat, counter-clockwise)."""
     lat, lon = poses.lat_lon()
@@ -111,7 +117,7 @@ def write_drone_geojson(path: Path, poses: FramePoses, rings: np.ndarray, every:
         features.append(f'{{"type": "Feature", "geometry": {{"type": "Polygon", "coordinates": '
                         f'[{_ring(rings[i, :, 0], rings[i, :, 1])}]}}, "properties": {{"kind": "footprint", '
                         f'"frame": {i + 1}, "time": "{times[i]}", "altitude_m": {poses.alt_m[i]:.2f}}}}}')
-    return _write(path, features)
+    return _write(path, features, about)
 
 
 def write_features(path: Path, features: list[dict]) -> Path:
