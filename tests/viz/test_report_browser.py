@@ -232,3 +232,44 @@ def test_a_background_image_is_drawn_without_a_request(browser: object, tmp_path
     assert visit.eval("document.querySelector('img.ct-raster').naturalWidth") == 16  # decoded
     assert visit.errors == [] and visit.outside == []
     visit.close()
+
+
+def test_the_report_of_a_sim_clip_shows_its_people_frame_by_frame(browser: object, tmp_path: Path) -> None:
+    """End to end: a ``crowdtrack sim`` clip, its true tracks through ``crowdtrack geo`` (telemetry,
+    camera, video), and the page in Chromium: every tracked point of a frame is a marker at its
+    geo-referenced place, the markers move with the video, nothing leaves the machine."""
+    import csv
+
+    from typer.testing import CliRunner
+
+    from crowdtrack.cli.app import app
+    from crowdtrack.sim.clip import simulate_clip
+    from crowdtrack.sim.config import load_preset
+
+    config, base = load_preset("tiny")
+    clip = simulate_clip(config, 3, tmp_path, base)
+    out = tmp_path / "map"
+    result = CliRunner().invoke(app, ["geo", str(clip / "gt" / "gt.txt"), "--telemetry", str(clip / "telemetry.csv"),
+                                      "--camera", str(clip / "camera.json"), "--out", str(out),
+                                      "--video", str(clip / "tiny.mp4")])
+    assert result.exit_code == 0, result.output
+    with open(out / "tracks.csv") as fh:
+        rows = [r for r in csv.DictReader(fh)]
+    with served(out) as url:
+        visit = Visit(browser, f"{url}/report.html")
+        # python's server cannot answer range requests: the page fetches the video whole before it seeks
+        visit.page.wait_for_function("document.querySelector('video').src.startsWith('blob:') && "
+                                     "document.querySelector('video').readyState >= 1", timeout=10000)
+        for frame in (10, 45):
+            visit.eval(f"window.__report.setFrame({frame})")
+            want = sorted((float(r["lat"]), float(r["lon"])) for r in rows if int(r["frame"]) == frame)
+            got = sorted(map(tuple, visit.markers().tolist()))
+            assert len(got) == len(want) > 10
+            np.testing.assert_allclose(got, want, atol=1e-7)
+        before = visit.markers()
+        visit.eval("(() => { const v = document.querySelector('video'); v.currentTime = 0.5; })()")
+        visit.page.wait_for_function("window.__report.frame !== 45", timeout=10000)
+        assert not np.array_equal(visit.markers(), before)
+        visit.page.screenshot(path=str(tmp_path / "sim_report.png"))
+        assert visit.errors == [] and visit.outside == []
+        visit.close()

@@ -679,9 +679,9 @@
       fetch(video.currentSrc)
         .then(function (response) { return response.ok ? response.blob() : Promise.reject(new Error(response.statusText)); })
         .then(function (blob) {
-          const at = video.currentTime;
+          // back to the frame the map shows: a seek asked for while the file was unseekable was lost
           video.src = URL.createObjectURL(blob);
-          video.currentTime = at;
+          video.currentTime = timeOfFrame(state.frame) + SEEK_OFFSET_FRAMES / FPS;
         })
         .catch(function (err) { console.warn("the video stays unseekable:", err); });
     }
