@@ -8,8 +8,10 @@ calls it on tracks made before.
 What the video itself does not say is looked up in this order: the options, the
 ``summary.json`` that ``crowdtrack track`` writes beside ``tracks.txt`` (the source's fps and
 frame size), then a ``seqinfo.ini`` beside the telemetry (MOT and ``crowdtrack sim`` folders).
-Every value that had to be assumed (heading, pitch, field of view, start time) is listed in
-``geo_summary.json`` and shown in the report.
+Every value the telemetry and the camera file did not give (heading, pitch, roll, field of view,
+start time) is listed as assumed in ``geo_summary.json``, the GeoJSON files and the report; the
+settings that are choices rather than guesses (the points' height, the GPS smoothing) are in
+``geo_summary.json``'s options.
 """
 
 from __future__ import annotations
@@ -23,12 +25,9 @@ import numpy as np
 
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.camera import Intrinsics
-from crowdtrack.geo.georef import FramePoses, GroundTracks, ground_tracks, poses_from_telemetry
+from crowdtrack.geo.features import Analytics, finite, lon_lat, rounded
+from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, ground_tracks, poses_from_telemetry
 from crowdtrack.io.camera_file import CameraFile
-
-#: The report's footprint is redrawn this often (the exports keep ``footprint_every_s``): a
-#: climbing drone's view grows visibly within a second.
-REPORT_FOOTPRINT_EVERY_S = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,20 +130,30 @@ def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | No
     return CameraFile(Intrinsics.from_hfov(facts.width, facts.height, hfov_deg))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Georeferenced:
-    """Tracks on the ground with everything that put them there."""
+    """Tracks on the ground with everything that put them there.
+
+    Attributes:
+        footprints_lonlat: (F, 32, 2) [lon, lat] of what each frame saw, counter-clockwise.
+    """
 
     tracks: GroundTracks
     poses: FramePoses
     start_utc: datetime | None
     assumed: tuple[str, ...]
     telemetry_dialect: str
+    footprints_lonlat: np.ndarray
 
 
 def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Path | None, facts: VideoFacts,
                        options: GeoOptions) -> Georeferenced:
-    """Read the tracks, the telemetry and the camera, align them and put every point on the ground."""
+    """Read the tracks, the telemetry and the camera, align them and put every point on the ground.
+
+    Raises:
+        InputError: besides the readers' own errors, a camera that is not above the points' plane
+            in some frame (naming the telemetry file and the frame).
+    """
     from crowdtrack.io.mot import read_mot
     from crowdtrack.io.telemetry import align, read_telemetry
 
@@ -157,8 +166,12 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
         raise InputError(tracks_path, "no frames: the tracks are empty and the frame count is unknown (--frames)")
     frames = align(tel, num_frames, facts.fps, offset_s=options.offset_s, heading_deg=options.heading_deg,
                    pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
-    poses = poses_from_telemetry(frames, cam.intr, facts.fps, origin)
     height = cam.head_height_m if options.head_height_m is None else options.head_height_m
+    low = np.flatnonzero(frames.alt_m <= height)
+    if len(low):
+        raise InputError(telemetry_path, f"the camera is {frames.alt_m[low[0]]:.2f} m up at frame {low[0] + 1}, not "
+                                         f"above the points' height of {height} m")
+    poses = poses_from_telemetry(frames, cam.intr, facts.fps, origin)
     ground = ground_tracks(table.frame, table.id, table.xy, table.conf, poses, height)
     start = options.start_utc or frames.start_utc
     assumed = (*frames.assumed, *(("hfov_deg",) if camera_path is None else ()))
@@ -166,7 +179,8 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
         assumed = tuple(a for a in assumed if a != "start_utc")
     elif tel.dialect.startswith("dji-srt") and frames.start_utc is not None:
         assumed = (*assumed, "start_utc_zone")  # DJI subtitles give the phone's local time, read as UTC
-    return Georeferenced(ground, poses, start, assumed, tel.dialect)
+    rings = lon_lat(footprints(poses), poses.origin_lat, poses.origin_lon)
+    return Georeferenced(ground, poses, start, assumed, tel.dialect, rings)
 
 
 def options_dict(options: GeoOptions) -> dict:
@@ -175,27 +189,6 @@ def options_dict(options: GeoOptions) -> dict:
     doc["start_utc"] = options.start_utc.isoformat() if options.start_utc else None
     doc["raster"] = str(options.raster) if options.raster else None
     return doc
-
-
-def lon_lat(east_north: np.ndarray, poses: FramePoses) -> np.ndarray:
-    """(..., 2) [lon, lat] of ENU east/north (..., 2) around the poses' origin."""
-    import pymap3d
-
-    lat, lon, _ = pymap3d.enu2geodetic(east_north[..., 0], east_north[..., 1], np.zeros(east_north.shape[:-1]),
-                                       poses.origin_lat, poses.origin_lon, 0.0)
-    return np.stack([lon, lat], axis=-1)
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Analytics:
-    """Everything computed on the ground, for the files and the page."""
-
-    counts: object  # analytics.PeopleCounts
-    speeds: object  # analytics.Speeds
-    histogram: object  # analytics.SpeedHistogram
-    density: object  # analytics.DensityGrid
-    lines: tuple
-    zones: tuple
 
 
 def analyse(geo: Georeferenced, options: GeoOptions, lines_path: Path | None) -> Analytics:
@@ -214,136 +207,37 @@ def analyse(geo: Georeferenced, options: GeoOptions, lines_path: Path | None) ->
                      zone_stats(geo.tracks, geo.poses, shapes.zones) if shapes else ())
 
 
-def _finite(value: float) -> float | None:
-    return float(value) if np.isfinite(value) else None
-
-
-def density_features(stats: Analytics) -> list[dict]:
-    """One Polygon per observed density cell with its persons/m2, observed seconds and mean flow."""
-    grid = stats.density
-    observed = np.isfinite(grid.density)
-    rings = grid.rings(observed)
-    values = [grid.density[observed], grid.observed_s[observed], grid.flow_east_mps[observed],
-              grid.flow_north_mps[observed], grid.count[observed]]
-    return [{"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [np.round(ring, 7).tolist()]},
-             "properties": {"persons_per_m2": round(float(d), 4), "observed_s": round(float(s), 2),
-                            "flow_east_mps": _finite(e), "flow_north_mps": _finite(n), "points": int(c)}}
-            for ring, d, s, e, n, c in zip(rings, *values, strict=True)]
-
-
-def line_zone_features(stats: Analytics, poses: FramePoses) -> list[dict]:
-    """Counting lines (LineStrings with in/out/net per bin) and zones (Polygons with visitors, dwell)."""
-    features = []
-    for line in stats.lines:
-        ends = lon_lat(np.stack([line.a_m, line.b_m]), poses)
-        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": ends.tolist()},
-                         "properties": {"kind": "counting_line", "name": line.name, "in": line.in_total,
-                                        "out": line.out_total, "net": line.net, "bin_s": line.bin_s,
-                                        "bin_in": line.bin_in.tolist(), "bin_out": line.bin_out.tolist(),
-                                        "observed_fraction": round(line.observed_fraction, 4),
-                                        "in_side": "left of the first point -> second point"}})
-    for zone in stats.zones:
-        ring = lon_lat(zone.polygon_m, poses)
-        area2 = np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1])
-        ring = ring if area2 > 0 else ring[::-1]  # RFC 7946: exterior rings counter-clockwise
-        features.append({"type": "Feature", "geometry": {"type": "Polygon",
-                                                         "coordinates": [[*ring.tolist(), ring[0].tolist()]]},
-                         "properties": {"kind": "zone", "name": zone.name, "unique_visitors": zone.unique_visitors,
-                                        "mean_dwell_s": _finite(zone.mean_dwell_s),
-                                        "peak_occupancy": int(zone.occupancy.max(initial=0)),
-                                        "area_m2": round(zone.area_m2, 2),
-                                        "observed_fraction": round(zone.observed_fraction, 4)}})
-    return features
-
-
 def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: GeoOptions) -> list[str]:
     """The GeoJSON and CSV files; returns their names."""
     from crowdtrack.geo import export
-    from crowdtrack.geo.georef import footprints
+    from crowdtrack.geo.features import density_features, line_zone_features
 
     every = max(1, round(options.footprint_every_s * geo.poses.fps))
-    rings = lon_lat(footprints(geo.poses), geo.poses)
     speed = stats.speeds.speed_mps
     about = {"assumed": list(geo.assumed), "telemetry_dialect": geo.telemetry_dialect}
     export.write_tracks_geojson(out_dir / "tracks.geojson", geo.tracks, speed, geo.start_utc, about)
     export.write_tracks_csv(out_dir / "tracks.csv", geo.tracks, speed, geo.start_utc)
-    export.write_drone_geojson(out_dir / "drone.geojson", geo.poses, rings, every, geo.start_utc, about)
-    export.write_features(out_dir / "density.geojson", density_features(stats))
+    export.write_drone_geojson(out_dir / "drone.geojson", geo.poses, geo.footprints_lonlat, every, geo.start_utc,
+                               about)
+    export.write_features(out_dir / "density.geojson", density_features(stats.density), about)
     names = ["tracks.geojson", "tracks.csv", "drone.geojson", "density.geojson"]
     if stats.lines or stats.zones:
-        export.write_features(out_dir / "lines_zones.geojson", line_zone_features(stats, geo.poses))
+        export.write_features(out_dir / "lines_zones.geojson",
+                              line_zone_features(stats.lines, stats.zones, geo.poses.origin_lat,
+                                                 geo.poses.origin_lon), about)
         names.append("lines_zones.geojson")
     return names
 
 
-def _round(values: np.ndarray, digits: int) -> list:
-    """Rounded values as a list, NaN and infinities as None (JSON has neither)."""
-    rounded = np.round(np.asarray(values, dtype=float), digits)
-    return np.where(np.isfinite(rounded), rounded, None).tolist()
-
-
-def flow_arrows(stats: Analytics, poses: FramePoses, min_points: int = 10) -> list[dict]:
-    """One arrow per density cell with enough points: from the cell's centre along its mean velocity,
-    the fastest cell's arrow 0.9 cells long."""
-    grid = stats.density
-    speed = np.hypot(grid.flow_east_mps, grid.flow_north_mps)
-    keep = (grid.count >= min_points) & np.isfinite(speed) & (speed > 0.05)
-    if not keep.any():
-        return []
-    rows, cols = np.nonzero(keep)
-    centre = np.column_stack([grid.east0_m + (cols + 0.5) * grid.cell_m, grid.north0_m + (rows + 0.5) * grid.cell_m])
-    scale = 0.9 * grid.cell_m / speed[keep].max()
-    tip = centre + scale * np.column_stack([grid.flow_east_mps[keep], grid.flow_north_mps[keep]])
-    start, end = lon_lat(centre, poses), lon_lat(tip, poses)
-    return [{"from": a, "to": b, "speed_mps": round(float(v), 3)}
-            for a, b, v in zip(np.round(start, 7).tolist(), np.round(end, 7).tolist(), speed[keep], strict=True)]
-
-
-def report_data(geo: Georeferenced, stats: Analytics, options: GeoOptions, video_name: str | None,
-                title: str) -> dict:
-    """The data the report page embeds (its schema is ``crowdtrack.viz.report``'s)."""
-    from crowdtrack.geo.georef import footprints
-    from crowdtrack.viz.report import raster_layer
-
-    poses, tracks = geo.poses, geo.tracks
-    lat, lon = poses.lat_lon()
-    every = max(1, round(REPORT_FOOTPRINT_EVERY_S * poses.fps))
-    rings = lon_lat(footprints(poses)[::every], poses)
-    grid = stats.density
-    observed = np.isfinite(grid.density)
-    hist = stats.histogram
-    edges = np.where(np.isfinite(hist.edges), hist.edges, hist.edges[-2] + (hist.edges[-2] - hist.edges[-3]))
-    return {
-        "meta": {"title": title, "fps": poses.fps, "num_frames": len(poses), "width": poses.intr.width,
-                 "height": poses.intr.height, "start_utc": geo.start_utc.isoformat().replace("+00:00", "Z")
-                 if geo.start_utc else None, "origin": {"lat": poses.origin_lat, "lon": poses.origin_lon},
-                 "assumed": list(geo.assumed), "tile_url": options.tile_url, "tile_attribution": None,
-                 "video": video_name, "unique_count": int(stats.counts.unique),
-                 "raster": raster_layer(options.raster, options.raster_bounds)
-                 if options.raster is not None and options.raster_bounds is not None else None},
-        "drone": {"lon": _round(lon, 7), "lat": _round(lat, 7), "alt_m": _round(poses.alt_m, 2),
-                  "heading_deg": _round(poses.heading_deg, 2)},
-        "footprints": {"frames": list(range(1, len(poses) + 1, every)),
-                       "rings": [np.round(np.vstack([r, r[:1]]), 7).tolist() for r in rings]},
-        "points": {"frame": tracks.frame.tolist(), "track": tracks.track_id.tolist(), "lon": _round(tracks.lon, 7),
-                   "lat": _round(tracks.lat, 7), "speed_mps": _round(stats.speeds.speed_mps, 2)},
-        "counts": {"per_frame": stats.counts.per_frame.tolist()},
-        "density": {"cell_m": grid.cell_m, "max": float(np.nanmax(grid.density)) if observed.any() else 0.0,
-                    "cells": [{"ring": np.round(r, 7).tolist(), "persons_per_m2": round(float(d), 4),
-                               "observed_s": round(float(s), 2)}
-                              for r, d, s in zip(grid.rings(observed), grid.density[observed],
-                                                 grid.observed_s[observed], strict=True)]},
-        "flow": flow_arrows(stats, poses),
-        "lines": [{"name": ln.name, "coords": np.round(lon_lat(np.stack([ln.a_m, ln.b_m]), poses), 7).tolist(),
-                   "in": ln.in_total, "out": ln.out_total, "observed_fraction": round(ln.observed_fraction, 4),
-                   "bin_s": ln.bin_s, "bins": {"start_s": (np.arange(len(ln.bin_in)) * ln.bin_s).tolist(),
-                                               "in": ln.bin_in.tolist(), "out": ln.bin_out.tolist()}}
-                  for ln in stats.lines],
-        "zones": [{"name": z.name, "ring": np.round(lon_lat(z.polygon_m, poses), 7).tolist(),
-                   "unique_visitors": z.unique_visitors, "mean_dwell_s": _finite(z.mean_dwell_s),
-                   "occupancy": z.occupancy.tolist()} for z in stats.zones],
-        "speed_hist": {"edges": _round(edges, 3), "counts": hist.counts.tolist()},
-    }
+def check_outputs(out_dir: Path, video: Path | None, options: GeoOptions) -> None:
+    """Refuse what would fail at the end, before any work: an output folder that is a file, a video
+    or background image that is not there."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(out_dir, "the output folder is a file; name a folder")
+    if video is not None and not video.exists():
+        raise InputError(video, "no such video file or frames folder")
+    if options.raster is not None and not options.raster.is_file():
+        raise InputError(options.raster, "no such background image")
 
 
 def geo_report(tracks_path: Path, telemetry_path: Path, out_dir: Path, *, camera: Path | None, facts: VideoFacts,
@@ -353,20 +247,25 @@ def geo_report(tracks_path: Path, telemetry_path: Path, out_dir: Path, *, camera
     ``report``) ``report.html`` into ``out_dir``; returns the summary."""
     import time
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_outputs(out_dir, video if report else None, options)
     t0 = time.perf_counter()
     geo = georeference_files(tracks_path, telemetry_path, camera, facts, options)
     t1 = time.perf_counter()
     stats = analyse(geo, options, lines)
     t2 = time.perf_counter()
+    out_dir.mkdir(parents=True, exist_ok=True)
     files = write_files(geo, stats, out_dir, options)
     t3 = time.perf_counter()
     if report:
-        from crowdtrack.viz.report import write_report
+        from crowdtrack.geo.features import report_data
+        from crowdtrack.viz.report import raster_layer, write_report
 
         name = title or f"crowdtrack: {tracks_path.parent.name}/{tracks_path.name}"
-        write_report(out_dir, report_data(geo, stats, options, "video.mp4" if video else None, name), video,
-                     title=name)
+        raster = raster_layer(options.raster, options.raster_bounds) \
+            if options.raster is not None and options.raster_bounds is not None else None
+        data = report_data(geo, stats, title=name, video_name="video.mp4" if video else None,
+                           tile_url=options.tile_url, raster=raster)
+        write_report(out_dir, data, video, title=name)
         files.append("report.html")
     summary = geo_summary(geo, stats, options, files, telemetry_path,
                           {"georeference": t1 - t0, "analytics": t2 - t1, "files": t3 - t2,
@@ -378,6 +277,7 @@ def geo_report(tracks_path: Path, telemetry_path: Path, out_dir: Path, *, camera
 def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files: list[str], telemetry_path: Path,
                 seconds: dict[str, float]) -> dict:
     """``geo_summary.json``: counts, the lines and zones, what was assumed, the settings and timings."""
+    density, speed = stats.density.density, stats.speeds.speed_mps
     return {
         "telemetry": str(telemetry_path), "telemetry_dialect": geo.telemetry_dialect, "assumed": list(geo.assumed),
         "origin": {"lat": geo.poses.origin_lat, "lon": geo.poses.origin_lon},
@@ -386,16 +286,14 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
         "count_per_frame": stats.counts.per_frame.tolist(),
         "lines": [{"name": ln.name, "in": ln.in_total, "out": ln.out_total, "net": ln.net,
                    "observed_fraction": ln.observed_fraction, "bin_s": ln.bin_s, "bin_in": ln.bin_in.tolist(),
-                   "bin_out": ln.bin_out.tolist(), "bin_observed": _round(ln.bin_observed, 4)}
+                   "bin_out": ln.bin_out.tolist(), "bin_observed": rounded(ln.bin_observed, 4)}
                   for ln in stats.lines],
-        "zones": [{"name": z.name, "unique_visitors": z.unique_visitors, "mean_dwell_s": _finite(z.mean_dwell_s),
+        "zones": [{"name": z.name, "unique_visitors": z.unique_visitors, "mean_dwell_s": finite(z.mean_dwell_s),
                    "peak_occupancy": int(z.occupancy.max(initial=0)), "observed_fraction": z.observed_fraction}
                   for z in stats.zones],
-        "density_max_persons_per_m2": _finite(float(np.nanmax(stats.density.density)))
-        if np.isfinite(stats.density.density).any() else None,
-        "speed_mps": {"median": _finite(float(np.nanmedian(stats.speeds.speed_mps)))
-                      if np.isfinite(stats.speeds.speed_mps).any() else None,
-                      "histogram_edges": _round(stats.histogram.edges, 3),
+        "density_max_persons_per_m2": finite(float(np.nanmax(density))) if np.isfinite(density).any() else None,
+        "speed_mps": {"median": finite(float(np.nanmedian(speed))) if np.isfinite(speed).any() else None,
+                      "histogram_edges": rounded(stats.histogram.edges, 3),
                       "histogram_points": stats.histogram.counts.tolist()},
         "files": files, "options": options_dict(options), "seconds": {k: round(v, 3) for k, v in seconds.items()},
     }
@@ -404,17 +302,30 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
 def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOptions = GeoOptions()) -> np.ndarray:
     """(F,) altitude of every frame from any telemetry format, for the tracker's altitude-aware parts.
 
-    A live stream (``num_frames`` 0) gets as many frames as the log covers. The heading does not
-    matter here, so a file without one is not refused for it.
+    crowdtrack's own CSV keeps :func:`~crowdtrack.io.telemetry.read_altitudes`' rules (one row per
+    frame, more rows than frames allowed, a ``frame,alt_m`` file enough), which the ablation uses
+    too. Other formats are aligned by time; the heading does not matter here, so a file without one
+    is not refused for it. A live stream (``num_frames`` 0) gets as many frames as the log covers.
     """
-    from crowdtrack.io.telemetry import align, read_telemetry
+    from crowdtrack.io.telemetry import ONE_ROW_PER_FRAME, align, read_altitudes, read_telemetry, sniff
+    from crowdtrack.io.telemetry.text import read_text
 
+    if options.telemetry_format in ("auto", "crowdtrack") and sniff(read_text(Path(path))) == "crowdtrack":
+        return read_altitudes(path, num_frames or None)
     tel = read_telemetry(path, options.telemetry_format)
     if num_frames <= 0:
-        num_frames = int(np.floor((tel.time_s[-1] - options.offset_s) * fps)) + 1
+        one_per_frame = tel.dialect in ONE_ROW_PER_FRAME
+        num_frames = len(tel) if one_per_frame else int(np.floor((tel.time_s[-1] - options.offset_s) * fps + 1e-6)) + 1
     heading = options.heading_deg if options.heading_deg is not None or tel.heading_deg is not None else 0.0
     return align(tel, num_frames, fps, offset_s=options.offset_s, heading_deg=heading,
                  pitch_deg=options.pitch_deg, roll_deg=options.roll_deg).alt_m
+
+
+def telemetry_has_heading(path: Path, options: GeoOptions) -> bool:
+    """Whether the map step will know the camera's heading: from the file or from ``--heading``."""
+    from crowdtrack.io.telemetry import read_telemetry
+
+    return options.heading_deg is not None or read_telemetry(path, options.telemetry_format).heading_deg is not None
 
 
 def find_camera(source: str) -> Path | None:

@@ -12,12 +12,14 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from crowdtrack.errors import ConfigError, CrowdtrackError, InputError
-from crowdtrack.georeport import GeoOptions
+
+if TYPE_CHECKING:
+    from crowdtrack.georeport import GeoOptions
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Track and count people in drone video.")
 
@@ -423,9 +425,12 @@ def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | 
     if weights is not None and not any((weights / f).is_file() for f in ("dot-lite.pt", "cls.pt")):
         raise InputError(weights, "holds neither dot-lite.pt (localiser) nor cls.pt (crop classifier)")
     frames = open_source(source)
-    geo = geo or GeoRequest()
+    geo = _with_defaults(geo)
     altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
         if telemetry is not None else None
+    unmapped = _why_not_mapped(source, telemetry, geo) if telemetry is not None else None
+    if unmapped:
+        typer.echo(f"{unmapped}: the tracks will not be put on the map", err=True)
     localiser = Localiser.from_checkpoint(weights / "dot-lite.pt" if weights and (weights / "dot-lite.pt").is_file()
                                           else None)
     classifier = None
@@ -439,19 +444,41 @@ def _run_track(source: str, out: Path, telemetry: Path | None, *, preset: str | 
             bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
 
         summary = run(frames, out, config, localiser, classifier, altitudes, progress)
-    if telemetry is not None:
+    if telemetry is not None and not unmapped:
         summary["geo"] = _geo_after_track(source, out, telemetry, summary, geo)
     return summary
 
 
+def _with_defaults(geo: GeoRequest | None) -> GeoRequest:
+    from dataclasses import replace
+
+    from crowdtrack.georeport import GeoOptions
+
+    geo = geo or GeoRequest()
+    return geo if geo.options is not None else replace(geo, options=GeoOptions())
+
+
 @dataclass(frozen=True)
 class GeoRequest:
-    """What ``crowdtrack track`` passes on to the geo-referencing after tracking."""
+    """What ``crowdtrack track`` passes on to the geo-referencing after tracking (options: a
+    ``crowdtrack.georeport.GeoOptions``, None for its defaults)."""
 
     camera: Path | None = None
-    options: GeoOptions = GeoOptions()
+    options: GeoOptions | None = None
     lines: Path | None = None
     report: bool = True
+
+
+def _why_not_mapped(source: str, telemetry: Path, geo: GeoRequest) -> str | None:
+    """Why the tracks of ``source`` cannot be put on the map, or None when they can: checked before
+    tracking, so that a long run does not end in an error."""
+    from crowdtrack.georeport import find_camera, telemetry_has_heading
+
+    if geo.camera is None and find_camera(source) is None and geo.options.hfov_deg is None:
+        return "no camera file (--camera) or field of view (--hfov)"
+    if not telemetry_has_heading(telemetry, geo.options):
+        return f"{telemetry} has no heading (--heading DEGREES)"
+    return None
 
 
 def _geo_after_track(source: str, out: Path, telemetry: Path, summary: dict, geo: GeoRequest) -> dict | None:
@@ -460,9 +487,6 @@ def _geo_after_track(source: str, out: Path, telemetry: Path, summary: dict, geo
     from crowdtrack.georeport import VideoFacts, find_camera, geo_report
 
     camera = geo.camera or find_camera(source)
-    if camera is None and geo.options.hfov_deg is None:
-        typer.echo("no camera file (--camera) or field of view (--hfov): the tracks were not put on the map", err=True)
-        return None
     w, h = summary["frame_size"] or (None, None)
     facts = VideoFacts(summary["frames"], summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None

@@ -115,7 +115,7 @@ def visible(poses: FramePoses, frame: np.ndarray, east_north: np.ndarray, height
     return (w > 0) & (u >= 0) & (u < width * w) & (v >= 0) & (v < height * w)  # u / w in [0, W), w > 0
 
 
-def observed_share(poses: FramePoses, samples: np.ndarray, num_frames: int) -> np.ndarray:
+def observed_share(poses: FramePoses, samples: np.ndarray, num_frames: int, height_m: float = 0.0) -> np.ndarray:
     """(num_frames,) share of the ground points ``samples`` (S, 2) in view in each frame: how much of
     a counting line or zone the camera watched (a line outside the image counts nobody).
 
@@ -125,13 +125,13 @@ def observed_share(poses: FramePoses, samples: np.ndarray, num_frames: int) -> n
     >>> observed_share(p, np.array([[0.0, 0.0], [100.0, 0.0]]), 2).tolist()
     [0.5, 0.0]
     """
-    h = plane_homographies(poses, 0.0)
+    h = plane_homographies(poses, height_m)
     s = len(samples)
     share = np.zeros(num_frames)
     step = max(1, CHUNK_PAIRS // max(s, 1))
     for start in range(0, num_frames, step):
         frames = np.arange(start, min(start + step, num_frames)) + 1
-        seen = visible(poses, np.repeat(frames, s), np.tile(samples, (len(frames), 1)), 0.0, h)
+        seen = visible(poses, np.repeat(frames, s), np.tile(samples, (len(frames), 1)), height_m, h)
         share[frames - 1] = seen.reshape(len(frames), s).mean(axis=1)
     return share
 

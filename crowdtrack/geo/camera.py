@@ -187,6 +187,16 @@ def footprint(intr: Intrinsics, pose: Pose, max_range_m: float = 1000.0) -> np.n
     with np.errstate(divide="ignore", invalid="ignore"):
         reach = np.where(world[:, 2] < 0, pose.alt_m * horizontal / -world[:, 2], np.inf)
         scale = np.minimum(reach, max_range_m) / np.where(horizontal > 0, horizontal, 1.0)
-    pts = np.stack([pose.east_m + world[:, 0] * scale, pose.north_m + world[:, 1] * scale], 1)
-    area2 = np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
-    return pts if area2 > 0 else pts[::-1]
+    return counter_clockwise(np.stack([pose.east_m + world[:, 0] * scale, pose.north_m + world[:, 1] * scale], 1))
+
+
+def counter_clockwise(rings: np.ndarray) -> np.ndarray:
+    """Polygons (..., K, 2) with their vertices reversed where they run clockwise (the shoelace sum's
+    sign), as RFC 7946 wants exterior rings; x east and y north, or lon and lat.
+
+    >>> counter_clockwise(np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]])).tolist()
+    [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]
+    """
+    x, y = rings[..., 0], rings[..., 1]
+    area2 = np.sum(x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y, axis=-1)
+    return np.where((area2 >= 0)[..., None, None], rings, rings[..., ::-1, :])

@@ -127,7 +127,8 @@ def density_grid(tracks: GroundTracks, poses: FramePoses, speeds: Speeds | None 
     f = tracks.num_frames
     fp = footprints(_first(poses, f))
     e0, n0, cell, rows, cols = _grid_geometry(fp, config)
-    observed, k = _coverage(poses, fp, (e0, n0, cell, rows, cols), config.coverage_budget, f)
+    observed, k = _coverage(poses, fp, (e0, n0, cell, rows, cols), config.coverage_budget, f,
+                              tracks.height_m)
     observed_s = (observed / tracks.fps).reshape(rows, cols)
 
     j = np.floor((tracks.east_m - e0) / cell)
@@ -172,8 +173,10 @@ def _grid_geometry(fp: np.ndarray, config: DensityConfig) -> tuple[float, float,
 
 
 def _coverage(poses: FramePoses, fp: np.ndarray, grid: tuple[float, float, float, int, int], budget: int,
-              f: int) -> tuple[np.ndarray, int]:
-    """(cells,) frames each cell centre was in view, and the sampling step k.
+              f: int, height_m: float) -> tuple[np.ndarray, int]:
+    """(cells,) frames each cell centre was in view (judged at ``height_m``, the points' plane: a
+    head at a cell is seen where the cell's point at head height projects into the image), and the
+    sampling step k.
 
     Frames are taken in blocks of k, each represented by its middle frame and weighted by the
     block's length; only the cells inside a frame's footprint bounding box are projected.
@@ -192,7 +195,7 @@ def _coverage(poses: FramePoses, fp: np.ndarray, grid: tuple[float, float, float
     starts = np.arange(0, f, k)
     lengths = np.minimum(k, f - starts)
     sampled = starts + (lengths - 1) // 2
-    h = plane_homographies(_first(poses, f), 0.0)
+    h = plane_homographies(_first(poses, f), height_m)
     observed = np.zeros(rows * cols)
     bounds = np.searchsorted(np.cumsum(pairs[sampled]), np.arange(CHUNK_PAIRS, int(pairs[sampled].sum()),
                                                                   CHUNK_PAIRS))
@@ -206,7 +209,7 @@ def _coverage(poses: FramePoses, fp: np.ndarray, grid: tuple[float, float, float
         frame = s[row_of[pair_row]] + 1
         r = row[pair_row]
         centre = np.column_stack([e0 + (col + 0.5) * cell, n0 + (r + 0.5) * cell])
-        seen = visible(poses, frame, centre, 0.0, h)
+        seen = visible(poses, frame, centre, height_m, h)
         observed += np.bincount((r * cols + col)[seen], weights=lengths[chunk][row_of[pair_row]][seen],
                                 minlength=rows * cols)
     return observed, k

@@ -76,6 +76,8 @@ def point_features(tracks: GroundTracks, speed_mps: np.ndarray, start_utc: datet
 
 def track_features(tracks: GroundTracks, start_utc: datetime | None) -> Iterator[str]:
     """One LineString feature per track of two points or more, with its time span and ground length."""
+    if len(tracks) == 0:
+        return
     order = np.lexsort((tracks.frame, tracks.track_id))
     ids = tracks.track_id[order]
     starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
@@ -106,12 +108,14 @@ def write_tracks_geojson(path: Path, tracks: GroundTracks, speed_mps: np.ndarray
 
 def write_drone_geojson(path: Path, poses: FramePoses, rings: np.ndarray, every: int,
                         start_utc: datetime | None, about: dict | None = None) -> Path:
-    """``drone.geojson``: the drone's path (one LineString) and the camera's footprint every
+    """``drone.geojson``: the drone's path (one LineString; a Point for one frame) and the camera's footprint every
     ``every`` frames (Polygons from ``rings`` (F, K, 2) lon/lat, counter-clockwise)."""
     lat, lon = poses.lat_lon()
     times = iso_times(np.arange(len(poses)) / poses.fps, start_utc)
     path_coords = ", ".join(_position(a, b) for a, b in zip(lon.tolist(), lat.tolist(), strict=True))
-    features = [f'{{"type": "Feature", "geometry": {{"type": "LineString", "coordinates": [{path_coords}]}}, '
+    geometry = (f'{{"type": "LineString", "coordinates": [{path_coords}]}}' if len(poses) > 1 else  # RFC 7946
+                f'{{"type": "Point", "coordinates": {path_coords}}}')  # a line needs two positions
+    features = [f'{{"type": "Feature", "geometry": {geometry}, '
                 f'"properties": {{"kind": "drone_path", "start_time": "{times[0]}", "end_time": "{times[-1]}"}}}}']
     for i in range(0, len(poses), every):  # one polygon a second: a loop over seconds, not points
         features.append(f'{{"type": "Feature", "geometry": {{"type": "Polygon", "coordinates": '
@@ -120,9 +124,9 @@ def write_drone_geojson(path: Path, poses: FramePoses, rings: np.ndarray, every:
     return _write(path, features, about)
 
 
-def write_features(path: Path, features: list[dict]) -> Path:
+def write_features(path: Path, features: list[dict], about: dict | None = None) -> Path:
     """A small FeatureCollection given as dicts (density cells, counting lines, zones)."""
-    return _write(path, (json.dumps(f, allow_nan=False) for f in features))
+    return _write(path, (json.dumps(f, allow_nan=False) for f in features), about)
 
 
 def write_tracks_csv(path: Path, tracks: GroundTracks, speed_mps: np.ndarray, start_utc: datetime | None) -> Path:

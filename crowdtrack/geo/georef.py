@@ -21,7 +21,7 @@ import numpy as np
 import pymap3d
 
 from crowdtrack.errors import InputError
-from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose
+from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, counter_clockwise
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,8 +53,8 @@ class FramePoses:
         for name in ("north_m", "alt_m", "heading_deg", "pitch_deg", "roll_deg"):
             if np.shape(getattr(self, name)) != (n,):
                 raise InputError("poses", f"{name} has shape {np.shape(getattr(self, name))}, expected ({n},)")
-        if not np.all(np.isfinite(self.alt_m)) or np.any(self.alt_m <= HEAD_HEIGHT_M):
-            raise InputError("poses", f"camera heights must be finite and above the head height {HEAD_HEIGHT_M} m")
+        if not np.all(np.isfinite(self.alt_m)) or np.any(self.alt_m <= 0):
+            raise InputError("poses", "camera heights must be finite and above the ground")
 
     def __len__(self) -> int:
         return len(self.east_m)
@@ -111,6 +111,9 @@ class GroundTracks:
         fps: frames per second (times are ``(frame - 1) / fps``).
         num_frames: frames of the video (some may hold no point).
         origin_lat, origin_lon: WGS84 of the ENU origin.
+        height_m: the plane the points were found on, m above the ground (1.7 for heads, as
+            :func:`ground_tracks` does by default; 0 for points given on the ground). What was
+            in view is judged on the same plane.
     """
 
     frame: np.ndarray
@@ -124,6 +127,7 @@ class GroundTracks:
     num_frames: int
     origin_lat: float
     origin_lon: float
+    height_m: float = 0.0
 
     def __len__(self) -> int:
         return len(self.frame)
@@ -175,11 +179,8 @@ def footprints(poses: FramePoses, max_range_m: float = 1000.0) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         reach = np.where(world[..., 2] < 0, poses.alt_m[:, None] * horizontal / -world[..., 2], np.inf)
         scale = np.minimum(reach, max_range_m) / np.where(horizontal > 0, horizontal, 1.0)
-    pts = np.stack([poses.east_m[:, None] + world[..., 0] * scale, poses.north_m[:, None] + world[..., 1] * scale],
-                   axis=2)
-    area2 = np.sum(pts[..., 0] * np.roll(pts[..., 1], -1, axis=1) - np.roll(pts[..., 0], -1, axis=1) * pts[..., 1],
-                   axis=1)
-    return np.where((area2 > 0)[:, None, None], pts, pts[:, ::-1])
+    return counter_clockwise(np.stack([poses.east_m[:, None] + world[..., 0] * scale,
+                                       poses.north_m[:, None] + world[..., 1] * scale], axis=2))
 
 
 def ground_to_pixel(poses: FramePoses, frame: np.ndarray, east_north: np.ndarray, height_m: float = HEAD_HEIGHT_M
@@ -236,4 +237,4 @@ def ground_tracks(frame: np.ndarray, track_id: np.ndarray, uv: np.ndarray, score
     frames, ids = np.asarray(frame, dtype=np.int64)[keep][order], np.asarray(track_id, dtype=np.int64)[keep][order]
     return GroundTracks(frames, ids, en[:, 0], en[:, 1], np.atleast_1d(lat), np.atleast_1d(lon),
                         np.asarray(score, dtype=float)[keep][order], poses.fps, len(poses), poses.origin_lat,
-                        poses.origin_lon)
+                        poses.origin_lon, height_m)

@@ -266,7 +266,8 @@ def count_lines(tracks: GroundTracks, poses: FramePoses, lines: Sequence[Countin
         when = np.argsort(pts.frame[idx], kind="stable")
         idx, went_in = idx[when], went_in[when]
         ev_bin = frame_bin[pts.frame[idx] - 1]
-        share = observed_share(poses, a + np.linspace(0.0, 1.0, config.samples)[:, None] * (b - a), f)
+        share = observed_share(poses, a + np.linspace(0.0, 1.0, config.samples)[:, None] * (b - a), f,
+                               tracks.height_m)
         out.append(LineCount(
             line.name, a, b, int(went_in.sum()), int((~went_in).sum()), config.bin_s,
             np.bincount(ev_bin[went_in], minlength=n_bins), np.bincount(ev_bin[~went_in], minlength=n_bins),
@@ -355,6 +356,6 @@ def zone_stats(tracks: GroundTracks, poses: FramePoses, zones: Sequence[Zone]) -
         inside = points_in_polygon(en, polygon)
         occupancy = np.bincount(np.asarray(tracks.frame, dtype=np.int64)[inside] - 1, minlength=tracks.num_frames)
         ids, frames_in = np.unique(tracks.track_id[inside], return_counts=True)
-        share = observed_share(poses, zone_samples(polygon), tracks.num_frames)
+        share = observed_share(poses, zone_samples(polygon), tracks.num_frames, tracks.height_m)
         out.append(ZoneStats(zone.name, polygon, occupancy, ids, frames_in / tracks.fps, float(share.mean())))
     return tuple(out)

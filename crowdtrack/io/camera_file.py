@@ -61,8 +61,11 @@ def read_camera(path: str | Path) -> CameraFile:
     if unknown:
         raise InputError(path, f"unknown keys {unknown}; known: {sorted(_KNOWN_KEYS)}")
     try:
-        return CameraFile(_intrinsics(doc), *_origin(doc), float(doc.get("head_height_m", HEAD_HEIGHT_M)))
-    except (CrowdtrackError, TypeError, ValueError, KeyError) as err:
+        head = float(doc.get("head_height_m", HEAD_HEIGHT_M))
+        if not 0.0 <= head < 10.0:  # NaN fails too
+            raise ConfigError("head_height_m", f"must be in [0, 10) m, got {head}")
+        return CameraFile(_intrinsics(doc), *_origin(doc), head)
+    except (CrowdtrackError, TypeError, ValueError) as err:  # a number given as text, a list for a number
         raise InputError(path, str(err)) from None
 
 
@@ -85,6 +88,8 @@ def _origin(doc: dict) -> tuple[float | None, float | None]:
     origin = doc.get("origin")
     if origin is None:
         return None, None
+    if not isinstance(origin, dict) or not {"lat", "lon"} <= origin.keys():
+        raise ConfigError("origin", 'expected {"lat": ..., "lon": ...}')
     lat, lon = float(origin["lat"]), float(origin["lon"])
     if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(lat) and math.isfinite(lon)):
         raise ConfigError("origin", f"lat {lat}, lon {lon} out of range")

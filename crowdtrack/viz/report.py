@@ -176,6 +176,10 @@ def _meta(meta: dict) -> dict[str, Any]:
     if not isinstance(origin, dict) or not {"lat", "lon"} <= origin.keys():
         raise InputError("report data", "meta.origin must be {'lat': ..., 'lon': ...} (the local metre grid's origin)")
     out["fps"], out["num_frames"], out["assumed"] = float(fps), int(frames), list(out["assumed"] or [])
+    if not out.get("metres_per_degree"):  # the page's local plane, on WGS84 (the page has no geodesy)
+        from crowdtrack.geo.georef import metres_per_degree
+
+        out["metres_per_degree"] = list(metres_per_degree(float(origin["lat"])))
     return out
 
 

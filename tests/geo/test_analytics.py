@@ -258,3 +258,25 @@ def test_no_points_gives_zeros_and_nan_not_errors() -> None:
     assert speed_histogram(ground_speeds(t)).counts.sum() == 0
     g = density_grid(t, hover(5))
     assert g.count.sum() == 0 and np.all(g.density[g.observed_s > 0] == 0) and np.isnan(g.flow_east_mps).all()
+
+
+@pytest.mark.parametrize("height", [0.0, 1.7])
+def test_a_moving_low_camera_sees_heads_and_cells_on_the_same_plane(height: float) -> None:
+    """A camera at 30 m drifting east over a 0.5 persons/m² crowd, people tracked while their head
+    (at ``height``) is in the image: density comes back at 0.5 in every cell seen for at least half
+    the time it could be, since the time in view is judged on the plane the points were found on."""
+    f, fps, step = 60, 5.0, 0.5
+    p = poses(np.arange(f) * step, fps=fps, alt=30.0)
+    ce, cn = np.meshgrid(np.arange(-40, 70, 2.0), np.arange(-20, 20, 2.0))
+    cells = np.column_stack([ce.ravel(), cn.ravel()])
+    people = np.concatenate([cells + 0.5, cells + 1.5])  # two per 4 m² cell, one in each of two quadrants
+    frame = np.repeat(np.arange(1, f + 1), len(people))
+    en = np.tile(people, (f, 1))
+    seen = visible(p, frame, en, height)
+    t = tracks(frame[seen], np.tile(np.arange(len(people)), f)[seen], en[seen, 0], en[seen, 1], fps, f)
+    t = GroundTracks(*(getattr(t, k) for k in ("frame", "track_id", "east_m", "north_m", "lat", "lon", "score")),
+                     fps, f, LAT0, LON0, height)
+    g = density_grid(t, p, config=DensityConfig(extent_m=(-40.0, -20.0, 70.0, 20.0)))
+    well_seen = g.observed_s >= 0.5 * np.nanmax(g.observed_s)
+    assert well_seen.sum() > 100
+    np.testing.assert_allclose(g.density[well_seen], 0.5, rtol=0.06)

@@ -51,11 +51,13 @@ def test_batched_footprints_equal_the_single_pose_ones() -> None:
         np.testing.assert_allclose(rings[i], footprint(K4, p, max_range_m=300.0), atol=1e-9)
 
 
-def test_a_camera_below_head_height_is_refused() -> None:
+def test_a_camera_below_the_ground_is_refused_and_rays_below_the_camera_miss() -> None:
     from crowdtrack.errors import InputError
 
-    with pytest.raises(InputError, match="above the head height"):
-        poses_of(K4, Pose(alt_m=1.0))
+    with pytest.raises(InputError, match="above the ground"):
+        poses_of(K4, Pose(alt_m=-1.0))
+    low = poses_of(K4, Pose(alt_m=1.0))  # under the head-height plane: no head seen from below
+    assert np.isnan(georeference(low, np.array([1]), np.array([[1920.0, 1080.0]]))).all()
 
 
 def sim_case(preset: str = "upcount-like", frames: int = 100, seed: int = 7):

@@ -32,10 +32,14 @@
 
   /* ---------- geometry: local metres east/north of the origin <-> lat/lon ---------- */
 
-  // The equirectangular approximation: below 0.1 % error over the few kilometres a flight covers,
-  // and no projection library to ship.
-  const M_PER_DEG_LAT = EARTH_RADIUS_M * Math.PI / 180;
-  const M_PER_DEG_LON = M_PER_DEG_LAT * Math.cos(META.origin.lat * Math.PI / 180);
+  // A local tangent plane at the origin: metres per degree on the WGS84 ellipsoid, as Python computes
+  // them (meta.metres_per_degree, from geo.georef.metres_per_degree); a sphere of the equator's
+  // radius otherwise, which is 0.2-0.7 % off. Over the few kilometres a flight covers the plane's own
+  // error stays below 0.1 %, and there is no projection library to ship.
+  const M_PER_DEG = META.metres_per_degree ||
+    [EARTH_RADIUS_M * Math.PI / 180 * Math.cos(META.origin.lat * Math.PI / 180), EARTH_RADIUS_M * Math.PI / 180];
+  const M_PER_DEG_LON = M_PER_DEG[0];
+  const M_PER_DEG_LAT = M_PER_DEG[1];
 
   function toMetres(lon, lat) {
     return [(lon - META.origin.lon) * M_PER_DEG_LON, (lat - META.origin.lat) * M_PER_DEG_LAT];
@@ -394,7 +398,6 @@
 
   /* ---------- charts on plain canvases ---------- */
 
-  // The largest finite value, at least 1 (a loop: spreading a long series into Math.max overflows the stack).
   // Ticks from 0 at a step of 1, 2 or 5 times a power of ten, about three of them up to max.
   function niceTicks(max) {
     const rough = max / 3, power = Math.pow(10, Math.floor(Math.log10(rough)));
@@ -404,6 +407,7 @@
     return ticks;
   }
 
+  // The largest finite value, at least 1 (a loop: spreading a long series into Math.max overflows the stack).
   function largest(values) {
     let max = 1;
     for (const v of values) if (Number.isFinite(v) && v > max) max = v;

@@ -1,0 +1,165 @@
+"""Analytics results in the shapes others read: GeoJSON features, and the report page's data.
+
+The numbers come from :mod:`crowdtrack.geo.analytics`, :mod:`~crowdtrack.geo.density` and
+:mod:`~crowdtrack.geo.lines`; this module only turns them into WGS84 ``[lon, lat]`` geometry
+(7 decimals, about 1 cm; RFC 7946's closed, counter-clockwise rings) and plain JSON values (NaN
+and infinities as ``null``, which JSON lacks).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pymap3d
+
+from crowdtrack.geo.camera import counter_clockwise
+
+if TYPE_CHECKING:
+    from crowdtrack.geo.analytics import PeopleCounts, SpeedHistogram, Speeds
+    from crowdtrack.geo.density import DensityGrid
+    from crowdtrack.geo.lines import LineCount, ZoneStats
+    from crowdtrack.georeport import Georeferenced
+
+#: The report redraws the footprint this often (the exports keep ``GeoOptions.footprint_every_s``):
+#: a climbing drone's view grows visibly within a second.
+REPORT_FOOTPRINT_EVERY_S = 0.2
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Analytics:
+    """Everything computed on the ground, for the files and the page."""
+
+    counts: PeopleCounts
+    speeds: Speeds
+    histogram: SpeedHistogram
+    density: DensityGrid
+    lines: tuple[LineCount, ...]
+    zones: tuple[ZoneStats, ...]
+
+
+def finite(value: float) -> float | None:
+    """``value`` as a float, or None where it is NaN or infinite."""
+    return float(value) if np.isfinite(value) else None
+
+
+def rounded(values: np.ndarray, digits: int) -> list:
+    """Rounded values as a list, NaN and infinities as None."""
+    r = np.round(np.asarray(values, dtype=float), digits)
+    return np.where(np.isfinite(r), r, None).tolist()
+
+
+def lon_lat(east_north: np.ndarray, origin_lat: float, origin_lon: float) -> np.ndarray:
+    """(..., 2) [lon, lat] of ENU east/north (..., 2) around the origin (on the ground)."""
+    lat, lon, _ = pymap3d.enu2geodetic(east_north[..., 0], east_north[..., 1], np.zeros(east_north.shape[:-1]),
+                                       origin_lat, origin_lon, 0.0)
+    return np.stack([lon, lat], axis=-1)
+
+
+def _closed(ring: np.ndarray) -> list:
+    """A ring as RFC 7946 wants it: counter-clockwise, the first position repeated at the end."""
+    ring = counter_clockwise(np.asarray(ring))
+    return np.round(np.vstack([ring, ring[:1]]), 7).tolist()
+
+
+def density_features(grid: DensityGrid) -> list[dict]:
+    """One Polygon per observed density cell with its persons/m2, observed seconds and mean flow."""
+    observed = np.isfinite(grid.density)
+    values = [grid.density[observed], grid.observed_s[observed], grid.flow_east_mps[observed],
+              grid.flow_north_mps[observed], grid.count[observed]]
+    return [{"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [np.round(ring, 7).tolist()]},
+             "properties": {"persons_per_m2": round(float(d), 4), "observed_s": round(float(s), 2),
+                            "flow_east_mps": finite(e), "flow_north_mps": finite(n), "points": int(c)}}
+            for ring, d, s, e, n, c in zip(grid.rings(observed), *values, strict=True)]
+
+
+def line_zone_features(lines: tuple[LineCount, ...], zones: tuple[ZoneStats, ...], origin_lat: float,
+                       origin_lon: float) -> list[dict]:
+    """Counting lines (LineStrings with in/out/net per bin) and zones (Polygons with visitors, dwell)."""
+    features = []
+    for line in lines:
+        ends = np.round(lon_lat(np.stack([line.a_m, line.b_m]), origin_lat, origin_lon), 7)
+        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": ends.tolist()},
+                         "properties": {"kind": "counting_line", "name": line.name, "in": line.in_total,
+                                        "out": line.out_total, "net": line.net, "bin_s": line.bin_s,
+                                        "bin_in": line.bin_in.tolist(), "bin_out": line.bin_out.tolist(),
+                                        "observed_fraction": round(line.observed_fraction, 4),
+                                        "in_side": "left of the first point -> second point"}})
+    for zone in zones:
+        ring = _closed(lon_lat(zone.polygon_m, origin_lat, origin_lon))
+        features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]},
+                         "properties": {"kind": "zone", "name": zone.name, "unique_visitors": zone.unique_visitors,
+                                        "mean_dwell_s": finite(zone.mean_dwell_s),
+                                        "peak_occupancy": int(zone.occupancy.max(initial=0)),
+                                        "peak_persons_per_m2": round(float(zone.density.max(initial=0.0)), 4),
+                                        "area_m2": round(zone.area_m2, 2),
+                                        "observed_fraction": round(zone.observed_fraction, 4)}})
+    return features
+
+
+def flow_arrows(grid: DensityGrid, min_points: int = 10) -> list[dict]:
+    """One arrow per density cell with enough points: from the cell's centre along its mean velocity,
+    the fastest cell's arrow 0.9 cells long."""
+    speed = np.hypot(grid.flow_east_mps, grid.flow_north_mps)
+    keep = (grid.count >= min_points) & np.isfinite(speed) & (speed > 0.05)
+    if not keep.any():
+        return []
+    rows, cols = np.nonzero(keep)
+    centre = np.column_stack([grid.east0_m + (cols + 0.5) * grid.cell_m, grid.north0_m + (rows + 0.5) * grid.cell_m])
+    scale = 0.9 * grid.cell_m / speed[keep].max()
+    tip = centre + scale * np.column_stack([grid.flow_east_mps[keep], grid.flow_north_mps[keep]])
+    start = np.round(lon_lat(centre, grid.origin_lat, grid.origin_lon), 7).tolist()
+    end = np.round(lon_lat(tip, grid.origin_lat, grid.origin_lon), 7).tolist()
+    return [{"from": a, "to": b, "speed_mps": round(float(v), 3)} for a, b, v in zip(start, end, speed[keep],
+                                                                                     strict=True)]
+
+
+def _density_layer(grid: DensityGrid) -> dict:
+    observed = np.isfinite(grid.density)
+    return {"cell_m": grid.cell_m, "max": float(np.nanmax(grid.density)) if observed.any() else 0.0,
+            "cells": [{"ring": np.round(r, 7).tolist(), "persons_per_m2": round(float(d), 4),
+                       "observed_s": round(float(s), 2)}
+                      for r, d, s in zip(grid.rings(observed), grid.density[observed], grid.observed_s[observed],
+                                         strict=True)]}
+
+
+def _lines_and_zones(stats: Analytics, origin: tuple[float, float]) -> dict:
+    return {
+        "lines": [{"name": ln.name, "coords": np.round(lon_lat(np.stack([ln.a_m, ln.b_m]), *origin), 7).tolist(),
+                   "in": ln.in_total, "out": ln.out_total, "observed_fraction": round(ln.observed_fraction, 4),
+                   "bin_s": ln.bin_s, "bins": {"start_s": (np.arange(len(ln.bin_in)) * ln.bin_s).tolist(),
+                                               "in": ln.bin_in.tolist(), "out": ln.bin_out.tolist()}}
+                  for ln in stats.lines],
+        "zones": [{"name": z.name, "ring": np.round(lon_lat(z.polygon_m, *origin), 7).tolist(),
+                   "unique_visitors": z.unique_visitors, "mean_dwell_s": finite(z.mean_dwell_s),
+                   "occupancy": z.occupancy.tolist()} for z in stats.zones],
+    }
+
+
+def report_data(geo: Georeferenced, stats: Analytics, *, title: str, video_name: str | None,
+                tile_url: str | None = None, raster: dict | None = None) -> dict:
+    """The data the report page embeds (its layout is ``crowdtrack.viz.report.write_report``'s)."""
+    poses, tracks = geo.poses, geo.tracks
+    lat, lon = poses.lat_lon()
+    every = max(1, round(REPORT_FOOTPRINT_EVERY_S * poses.fps))
+    hist = stats.histogram
+    edges = np.where(np.isfinite(hist.edges), hist.edges, hist.edges[-2] + (hist.edges[-2] - hist.edges[-3]))
+    return {
+        "meta": {"title": title, "fps": poses.fps, "num_frames": len(poses), "width": poses.intr.width,
+                 "height": poses.intr.height, "start_utc": geo.start_utc.isoformat().replace("+00:00", "Z")
+                 if geo.start_utc else None, "origin": {"lat": poses.origin_lat, "lon": poses.origin_lon},
+                 "assumed": list(geo.assumed), "tile_url": tile_url, "tile_attribution": None,
+                 "video": video_name, "unique_count": int(stats.counts.unique), "raster": raster},
+        "drone": {"lon": rounded(lon, 7), "lat": rounded(lat, 7), "alt_m": rounded(poses.alt_m, 2),
+                  "heading_deg": rounded(poses.heading_deg, 2)},
+        "footprints": {"frames": list(range(1, len(poses) + 1, every)),
+                       "rings": [_closed(r) for r in geo.footprints_lonlat[::every]]},
+        "points": {"frame": tracks.frame.tolist(), "track": tracks.track_id.tolist(), "lon": rounded(tracks.lon, 7),
+                   "lat": rounded(tracks.lat, 7), "speed_mps": rounded(stats.speeds.speed_mps, 2)},
+        "counts": {"per_frame": stats.counts.per_frame.tolist()},
+        "density": _density_layer(stats.density),
+        "flow": flow_arrows(stats.density),
+        **_lines_and_zones(stats, (poses.origin_lat, poses.origin_lon)),
+        "speed_hist": {"edges": rounded(edges, 3), "counts": hist.counts.tolist()},
+    }
