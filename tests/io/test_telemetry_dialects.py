@@ -215,3 +215,29 @@ def test_sniffing_agrees_with_the_forced_format(fixture: str, fmt: str) -> None:
     path = FIXTURES / fixture
     assert sniff(path.read_text(encoding="iso-8859-1")) == fmt
     np.testing.assert_array_equal(read_telemetry(path).lat, read_telemetry(path, fmt=fmt).lat)
+
+
+def _comma_block(k: int, gps: str, height: str) -> str:
+    t = k * 33
+    return (f"{k + 1}\n00:00:{t // 1000:02d},{t % 1000:03d} --> 00:00:{(t + 33) // 1000:02d},{(t + 33) % 1000:03d}\n"
+            f"F/2.8, SS 1667.11, ISO 100, EV 0, DZOOM 1.000, GPS ({gps}), D 10.00m, H {height}, H.S 0.00m/s\n")
+
+
+def test_heights_in_feet_become_metres() -> None:
+    from crowdtrack.io.telemetry.dji_srt import parse_srt
+
+    text = "\n".join(_comma_block(k, "16.9252, 52.4064, 12", "328.08ft") for k in range(3))
+    tel = parse_srt(text, Path("DJI_0002.SRT"))
+    np.testing.assert_allclose(tel.alt_m, 328.08 * 0.3048)  # 100.0 m
+
+
+def test_blocks_before_the_gps_fix_are_left_out() -> None:
+    """DJI writes 0, 0 until the GPS has a fix: those blocks are dropped, not put in the Gulf of Guinea."""
+    from crowdtrack.io.telemetry.dji_srt import parse_srt
+
+    text = "\n".join(_comma_block(k, "0.0, 0.0, 0" if k < 2 else "16.9252, 52.4064, 12", "98.00m") for k in range(5))
+    tel = parse_srt(text, Path("DJI_0003.SRT"))
+    assert len(tel) == 3 and tel.time_s[0] == pytest.approx(0.066) and (tel.lat == 52.4064).all()
+    none = "\n".join(_comma_block(k, "0.0, 0.0, 0", "98.00m") for k in range(3))
+    with pytest.raises(InputError, match="no GPS fix"):
+        parse_srt(none, Path("DJI_0004.SRT"))

@@ -17,7 +17,8 @@ of its block's timecode, which is video time. The text's layout depends on the m
   the aircraft and ``G.PRY (pitch, roll, yaw)`` of the gimbal; the gimbal's angles are the camera's.
 
 Files whose only height is ``[altitude: ..]`` (Mavic 2, Air 2: above sea level) are refused: the
-height above ground cannot be had from it without the take-off point's elevation.
+height above ground cannot be had from it without the take-off point's elevation. Heights in feet
+(``H 328.08ft``) are converted; blocks written before the GPS had a fix (position 0, 0) are left out.
 
 **Time zone.** DJI writes the block's date-time as the phone's local time with no zone. It is read
 as UTC (:data:`ASSUMED_ZONE`) because nothing in the file says otherwise, so ``start_utc`` is off by
@@ -139,9 +140,12 @@ class _Blocks:
         return found
 
     def numbers(self, found: _Found, column: int, what: str) -> np.ndarray:
-        """(B,) floats of one group of a :meth:`require` result, a unit (m, M, ft, °) allowed after them."""
-        stripped = np.char.rstrip(np.asarray(found.groups[:, column], dtype=str), _UNIT_CHARS)
-        return to_floats(stripped.tolist(), found.line, self.source, what)
+        """(B,) floats of one group of a :meth:`require` result, a unit (m, M, ft, °) allowed after
+        them; values in feet (``328.08ft``, as DJI Fly writes with imperial units) become metres."""
+        raw = np.asarray(found.groups[:, column], dtype=str)
+        values = to_floats(np.char.rstrip(raw, _UNIT_CHARS).tolist(), found.line, self.source, what)
+        feet = np.char.endswith(np.char.lower(np.char.rstrip(raw, " \t")), "ft")
+        return np.where(feet, values * 0.3048, values)
 
 
 #: One group of a field's matches: (where it was found, which group).
@@ -218,10 +222,26 @@ def parse_srt(text: str, source: Path, zone: tzinfo = ASSUMED_ZONE) -> Telemetry
     if dialect == "dji-srt-bracket" and _seems_radians(lat, lon):
         lat, lon, step = np.degrees(lat), np.degrees(lon), math.degrees(step)
     heading = angles[0] % 360.0 if angles[0] is not None else None
-    tel = Telemetry(source, dialect, b.time_s, lat, lon, alt, heading, angles[1], angles[2], focal,
-                    _start_utc(b, zone), b.line, step)
+    fix = _with_fix(source, lat, lon, b.line)
+    columns = [None if c is None else c[fix] for c in (alt, heading, angles[1], angles[2], focal)]
+    tel = Telemetry(source, dialect, b.time_s[fix], lat[fix], lon[fix], *columns, _start_utc(b, zone), b.line[fix],
+                    step)
     check_altitude_range(tel)
     return tel
+
+
+def _with_fix(source: Path, lat: np.ndarray, lon: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """(B,) True for the blocks with a GPS fix: DJI writes 0, 0 until it has one (interpolation between
+    the blocks kept bridges the gap; a video whose frames all fall before the first fix is refused
+    when aligned).
+
+    Raises:
+        InputError: when no block has a fix.
+    """
+    fix = (lat != 0.0) | (lon != 0.0)
+    if not fix.any():
+        raise InputError(source, "no GPS fix in any subtitle block (all positions are 0, 0)", line=int(line[0]))
+    return fix
 
 
 def _bracket(b: _Blocks) -> tuple[_Column, _Column, np.ndarray, _Angles, np.ndarray | None]:
