@@ -91,6 +91,9 @@ class Zone:
         if len(self.points) < 3:
             raise ConfigError("points", f"zone {self.name!r} needs at least 3 points, got {len(self.points)}")
         _check_positions(self.points)
+        lat, lon = (v - v.mean() for v in np.asarray(self.points, dtype=float).T)  # centred: no cancellation
+        if abs(np.sum(lon * np.roll(lat, -1) - np.roll(lon, -1) * lat)) < 1e-14:  # about 1 cm²
+            raise ConfigError("points", f"zone {self.name!r} has no area (its points lie on one line)")
 
     def enu(self, origin_lat: float, origin_lon: float) -> np.ndarray:
         """(K, 2) vertices in local ENU metres around the origin."""
@@ -254,6 +257,9 @@ def count_lines(tracks: GroundTracks, poses: FramePoses, lines: Sequence[Countin
     >>> c.in_total, c.out_total, c.net, c.in_direction.round(3).tolist(), c.observed_fraction
     (0, 1, -1, [-1.0, 0.0], 1.0)
     """
+    if config.bin_s * tracks.fps < 1:
+        raise ConfigError("bin_s", f"a time bin must hold at least one frame (1 / {tracks.fps:g} s), "
+                                   f"got {config.bin_s}")
     check_tracks(tracks, poses)
     pts = _sorted_points(tracks)
     f = tracks.num_frames

@@ -63,7 +63,10 @@ def read_lines_and_zones(path: str | Path) -> LinesAndZones:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such lines/zones file")
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"not UTF-8 text ({err.reason} at byte {err.start})") from None
     if path.suffix.lower() in (".geojson", ".json"):
         return _from_geojson(path, text)
     return _from_yaml(path, text)

@@ -289,3 +289,13 @@ def test_zone_samples_lie_inside() -> None:
     tri = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
     s = zone_samples(tri)
     assert len(s) == 64 and points_in_polygon(s, tri).all()
+
+
+def test_a_zone_without_area_and_bins_shorter_than_a_frame_are_refused() -> None:
+    with pytest.raises(ConfigError, match="no area"):
+        Zone("flat", ((52.4064, 16.9252), (52.4065, 16.9253), (52.4066, 16.9254)))
+    p = FramePoses(K, LAT0, LON0, *(np.zeros(2) for _ in range(2)), np.full(2, 60.0), np.zeros(2), np.full(2, -90.0),
+                   np.zeros(2), fps=FPS)
+    t = GroundTracks(np.array([1]), np.array([1]), *(np.zeros(1) for _ in range(4)), np.ones(1), FPS, 2, LAT0, LON0)
+    with pytest.raises(ConfigError, match="at least one frame"):
+        count_lines(t, p, [CountingLine("a", (52.4064, 16.9252), (52.4065, 16.9252))], LineConfig(bin_s=0.1))

@@ -241,3 +241,14 @@ def test_blocks_before_the_gps_fix_are_left_out() -> None:
     none = "\n".join(_comma_block(k, "0.0, 0.0, 0", "98.00m") for k in range(3))
     with pytest.raises(InputError, match="no GPS fix"):
         parse_srt(none, Path("DJI_0004.SRT"))
+
+
+def test_a_flight_log_that_starts_while_recording_aligns_to_its_first_row() -> None:
+    from crowdtrack.io.telemetry.flight_log import parse_airdata
+
+    header = ("time(millisecond),datetime(utc),latitude,longitude,height_above_takeoff(meters),"
+              "compass_heading(degrees),isVideo")
+    rows = [f"{100 * k},2024-08-07 12:34:20,52.4064,16.9252,{50 + k},90.0,{v}"
+            for k, v in enumerate([1, 1, 0, 0, 1, 1])]
+    tel = parse_airdata("\n".join([header, *rows]) + "\n", Path("log.csv"))
+    assert tel.time_s[0] == 0.0 and tel.alt_m[0] == 50.0  # not the second recording, at row 4

@@ -132,3 +132,10 @@ def test_invalid_json_names_its_line(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not valid JSON") as err:
         read_lines_and_zones(write(tmp_path, '{"type": "FeatureCollection",\n "features": [,]}', "a.geojson"))
     assert err.value.line == 2
+
+
+def test_a_file_that_is_not_utf8_is_refused(tmp_path: Path) -> None:
+    bad = tmp_path / "lines.yaml"
+    bad.write_bytes(b"lines:\n  - name: \xff\xfe gate\n")
+    with pytest.raises(InputError, match="not UTF-8"):
+        read_lines_and_zones(bad)

@@ -165,7 +165,8 @@ def _telemetry(table: _Table, layout: _Layout, ticks: np.ndarray, ticks_per_s: f
 
 
 def _recording_start(table: _Table, layout: _Layout) -> int:
-    """Row of the first ``isVideo`` 0 -> 1 edge; row 0 without the column or when it is always 1."""
+    """Row where the first recording starts: row 0 when the log begins recording (or has no column),
+    else the first ``isVideo`` 0 -> 1 edge."""
     if not table.has(layout.is_video):
         return 0
     cells = np.char.lower(np.char.strip(np.asarray(table.strings(layout.is_video), dtype=str)))
@@ -173,8 +174,9 @@ def _recording_start(table: _Table, layout: _Layout) -> int:
     if not recording.any():
         raise InputError(table.source, "isVideo is never 1: this log recorded no video (wrong log? delete the "
                                        "column to align from its first row)")
-    edges = np.flatnonzero(~recording[:-1] & recording[1:]) + 1
-    return int(edges[0]) if len(edges) else 0
+    if recording[0]:  # the log starts mid-recording: that recording is the video's
+        return 0
+    return int(np.flatnonzero(~recording[:-1] & recording[1:])[0] + 1)
 
 
 def _datetimes(table: _Table, name: str) -> np.ndarray:
