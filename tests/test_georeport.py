@@ -152,3 +152,53 @@ def test_a_dji_subtitle_file_puts_the_tracks_on_the_ground_within_its_rounding(c
     # bound: half a 1e-6 degree step of GPS (0.06 m) + 0.05 degrees of yaw at 25 m and of pitch at 30 m
     # (0.02 m and 0.03 m); measured 0.04 m median, 0.07 m at most
     assert err.max() < 0.12
+
+
+def test_the_trackers_altitudes_come_from_any_telemetry(clip: Path, tmp_path: Path) -> None:
+    """crowdtrack's CSV keeps its old rules (a frame,alt_m file is enough; more rows than frames are
+    fine, as a container's frame count is often a little off); a DJI subtitle is aligned by time."""
+    from crowdtrack.georeport import telemetry_altitudes
+
+    rows = (clip / "telemetry.csv").read_text().splitlines()
+    want = np.array([float(r.split(",")[4]) for r in rows[1:]])
+    np.testing.assert_array_equal(telemetry_altitudes(clip / "telemetry.csv", 50, 25.0), want)
+    minimal = tmp_path / "alt.csv"
+    minimal.write_text("frame,alt_m\n" + "".join(f"{k + 1},{a!r}\n" for k, a in enumerate(want.tolist())))
+    np.testing.assert_array_equal(telemetry_altitudes(minimal, 60, 25.0), want)
+    srt = srt_of(clip, tmp_path / "DJI_0001.SRT")
+    np.testing.assert_allclose(telemetry_altitudes(srt, 60, 25.0), want, atol=5e-4)  # mm rounding
+    np.testing.assert_allclose(telemetry_altitudes(srt, 0, 25.0), want, atol=5e-4)  # a live stream: all
+
+
+def test_no_tracks_at_all_still_make_every_file(clip: Path, tmp_path: Path) -> None:
+    empty = tmp_path / "tracks.txt"
+    empty.write_text("")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["geo", str(empty), "--telemetry", str(clip / "telemetry.csv"), "--camera",
+                                      str(clip / "camera.json"), "--out", str(out), "--fps", "25", "--frames", "60"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "geo_summary.json").read_text())
+    assert summary["points"] == 0 and summary["unique_count"] == 0 and summary["count_per_frame"] == [0] * 60
+    assert json.loads((out / "tracks.geojson").read_text())["features"] == []
+    assert not list(out.glob("*.part"))
+
+
+def test_the_counting_line_counts_what_the_true_ground_positions_cross(clip: Path, tmp_path: Path) -> None:
+    """The line's counts from the tracks in pixels equal those of the simulator's own ground positions."""
+    from crowdtrack.geo.georef import GroundTracks
+    from crowdtrack.geo.lines import CountingLine, count_lines
+
+    gt, tel, cam = clip / "gt" / "gt.txt", clip / "telemetry.csv", clip / "camera.json"
+    geo = georeference_files(gt, tel, cam, video_facts(gt, tel), GeoOptions())
+    truth = ground_truth(clip)
+    t = geo.tracks
+    en = np.array([truth[(f, i)] for f, i in zip(t.frame.tolist(), t.track_id.tolist(), strict=True)])
+    true_tracks = GroundTracks(t.frame, t.track_id, en[:, 0], en[:, 1], t.lat, t.lon, t.score, t.fps, t.num_frames,
+                               t.origin_lat, t.origin_lon, t.height_m)
+    lat, lon = np.median(t.lat), np.median(t.lon)
+    lines = [CountingLine("ns", (lat - 1e-4, lon), (lat + 1e-4, lon)), CountingLine("ew", (lat, lon - 1e-4),
+                                                                                   (lat, lon + 1e-4))]
+    got = count_lines(t, geo.poses, lines)
+    want = count_lines(true_tracks, geo.poses, lines)
+    assert [(c.in_total, c.out_total) for c in got] == [(c.in_total, c.out_total) for c in want]
+    assert sum(c.in_total + c.out_total for c in got) > 0
