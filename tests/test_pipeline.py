@@ -65,7 +65,7 @@ def test_without_a_camera_the_tracks_are_not_mapped_and_it_says_so(clip: Path, t
     result = CliRunner().invoke(app, ["track", str(tmp_path / "frames"), "--telemetry", str(short), "--out",
                                       str(tmp_path / "out"), "--set", "min_hits=5"])
     assert result.exit_code == 0, result.output
-    assert "not put on the map" in result.output and not (tmp_path / "out" / "report.html").exists()
+    assert "will not be put on the map" in result.output and not (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "tracks.txt").is_file()
 
 

@@ -175,3 +175,12 @@ def test_interpolated_heading_stays_on_the_shorter_arc(a: float, b: float, steps
     assert np.all((ft.heading_deg >= 0) & (ft.heading_deg < 360))
     np.testing.assert_allclose(_arc(a, ft.heading_deg) + _arc(ft.heading_deg, b), _arc(a, b), atol=1e-9)
     np.testing.assert_allclose(_arc(a, ft.heading_deg), np.arange(steps + 1) / steps * _arc(a, b), atol=1e-9)
+
+
+def test_a_crowdtrack_csv_at_another_frame_rate_is_refused(tmp_path: Path) -> None:
+    csv = tmp_path / "telemetry.csv"
+    csv.write_text("frame,time_s,lat,lon,alt_m,heading_deg,gimbal_pitch_deg\n"
+                   + "".join(f"{k + 1},{k / 30},52.4,16.9,50.0,0.0,-90.0\n" for k in range(10)))
+    assert len(align(read_telemetry(csv), 10, 30.0)) == 10
+    with pytest.raises(InputError, match="25 fps"):
+        align(read_telemetry(csv), 10, 25.0)

@@ -135,6 +135,11 @@ def _sample_times(tel: Telemetry, num_frames: int, fps: float) -> np.ndarray:
     if len(tel) != num_frames:
         raise InputError(tel.source, f"{len(tel)} rows for {num_frames} frames (this format has one row per "
                                      "video frame)")
+    step = _interval(tel.time_s)
+    if tel.dialect == "crowdtrack-csv" and step > 0 and abs(step * fps - 1) > 0.05:
+        # the file's own times say another frame rate: the video's fps (or the file) is wrong
+        raise InputError(tel.source, f"rows {step:.4g} s apart, but the video runs at {fps:g} fps ({1 / fps:.4g} s "
+                                     "a frame); give the right --fps")
     return np.arange(len(tel)) / fps
 
 

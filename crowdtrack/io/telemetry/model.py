@@ -21,7 +21,8 @@ from crowdtrack.errors import InputError
 DIALECTS = ("crowdtrack-csv", "upcount-gps", "dji-srt-comma", "dji-srt-bracket", "dji-srt-pry", "airdata-csv",
             "flightreader-csv")
 
-#: Dialects whose row N is video frame N by contract (their time column is only checked, not used to align).
+#: Dialects whose row N is video frame N by contract (their time column is not used to align; crowdtrack's
+#: must be increasing and step by the video's 1 / fps, UP-COUNT-TRACK's, whose meaning is a guess, increasing).
 ONE_ROW_PER_FRAME = frozenset({"crowdtrack-csv", "upcount-gps"})
 
 #: Highest altitude above ground accepted, m: anything above is a unit or a reference-point mistake.
