@@ -66,7 +66,7 @@ def people(poses: FramePoses, n_tracks: int, rng: np.random.Generator) -> Ground
     order = np.lexsort((tid, frame))
     frame, tid, east, north = frame[order], tid[order], east[order], north[order]
     lat, lon, _ = pymap3d.enu2geodetic(east, north, np.zeros(len(east)), LAT0, LON0, 0.0)
-    return GroundTracks(frame, tid, east, north, lat, lon, np.ones(len(east)), FPS, frames, LAT0, LON0)
+    return GroundTracks(frame, tid, east, north, lat, lon, np.ones(len(east)), FPS, frames, LAT0, LON0, 1.7)
 
 
 def ll(e: float, n: float) -> tuple[float, float]:
