@@ -141,7 +141,8 @@ class PeopleCounts:
     """How many people the tracks show.
 
     Attributes:
-        per_frame: (F,) points (confirmed tracks) in each frame 1..F.
+        per_frame: (F,) points in each frame 1..F (the tracks as given: crowdtrack track writes confirmed
+            tracks only).
         unique: distinct track ids over the video: an upper bound on distinct people, since an id
             switch splits one person into two tracks.
     """

@@ -178,16 +178,32 @@ def footprint(intr: Intrinsics, pose: Pose, max_range_m: float = 1000.0) -> np.n
     The image border is sampled (8 points per side) and each ray is clipped at ``max_range_m``
     from the point below the camera, so an oblique view that reaches the horizon stays finite.
     """
-    w, h = intr.width, intr.height
-    s = np.linspace(0.0, 1.0, 9)[:-1]
-    border = np.concatenate([np.stack([s * w, np.zeros(8)], 1), np.stack([np.full(8, w), s * h], 1),
-                             np.stack([(1 - s) * w, np.full(8, h)], 1), np.stack([np.zeros(8), (1 - s) * h], 1)])
-    world = pixel_rays(intr, pose, border)
-    horizontal = np.hypot(world[:, 0], world[:, 1])
+    world = pixel_rays(intr, pose, image_border(intr))
+    return ground_reach(world, np.array([pose.east_m, pose.north_m, pose.alt_m]), max_range_m)
+
+
+def image_border(intr: Intrinsics, per_side: int = 8) -> np.ndarray:
+    """(4 * per_side, 2) pixels around the image's edge, from the top-left corner along the top.
+
+    >>> image_border(Intrinsics.from_hfov(4, 2, 90.0), 1).tolist()
+    [[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0]]
+    """
+    w, h, n = intr.width, intr.height, per_side
+    s = np.linspace(0.0, 1.0, n + 1)[:-1]
+    return np.concatenate([np.stack([s * w, np.zeros(n)], 1), np.stack([np.full(n, w), s * h], 1),
+                           np.stack([(1 - s) * w, np.full(n, h)], 1), np.stack([np.zeros(n), (1 - s) * h], 1)])
+
+
+def ground_reach(world: np.ndarray, centre: np.ndarray, max_range_m: float) -> np.ndarray:
+    """(..., K, 2) counter-clockwise east/north where rays ``world`` (..., K, 3) from cameras at
+    ``centre`` (..., 1, 3) or (3,) (east, north, height) meet the ground, each clipped at ``max_range_m`` from
+    the point below its camera (rays at or above the horizon reach that far)."""
+    horizontal = np.hypot(world[..., 0], world[..., 1])
     with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.where(world[:, 2] < 0, pose.alt_m * horizontal / -world[:, 2], np.inf)
+        reach = np.where(world[..., 2] < 0, centre[..., 2] * horizontal / -world[..., 2], np.inf)
         scale = np.minimum(reach, max_range_m) / np.where(horizontal > 0, horizontal, 1.0)
-    return counter_clockwise(np.stack([pose.east_m + world[:, 0] * scale, pose.north_m + world[:, 1] * scale], 1))
+    return counter_clockwise(np.stack([centre[..., 0] + world[..., 0] * scale,
+                                       centre[..., 1] + world[..., 1] * scale], axis=-1))
 
 
 def counter_clockwise(rings: np.ndarray) -> np.ndarray:

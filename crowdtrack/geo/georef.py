@@ -21,7 +21,7 @@ import numpy as np
 import pymap3d
 
 from crowdtrack.errors import InputError
-from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, counter_clockwise
+from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, ground_reach, image_border
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,19 +168,11 @@ def footprints(poses: FramePoses, max_range_m: float = 1000.0) -> np.ndarray:
     The batched form of :func:`crowdtrack.geo.camera.footprint` (8 border samples a side, each ray
     clipped at ``max_range_m`` from the point below the camera).
     """
-    w, h = poses.intr.width, poses.intr.height
-    s = np.linspace(0.0, 1.0, 9)[:-1]
-    border = np.concatenate([np.stack([s * w, np.zeros(8)], 1), np.stack([np.full(8, w), s * h], 1),
-                             np.stack([(1 - s) * w, np.full(8, h)], 1), np.stack([np.zeros(8), (1 - s) * h], 1)])
-    intr = poses.intr
-    cam = np.stack([(border[:, 0] - intr.cx) / intr.fx, (border[:, 1] - intr.cy) / intr.fy, np.ones(32)], axis=1)
+    intr, border = poses.intr, image_border(poses.intr)
+    cam = np.stack([(border[:, 0] - intr.cx) / intr.fx, (border[:, 1] - intr.cy) / intr.fy, np.ones(len(border))],
+                   axis=1)
     world = np.einsum("fij,kj->fki", poses.rotations(), cam)
-    horizontal = np.hypot(world[..., 0], world[..., 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.where(world[..., 2] < 0, poses.alt_m[:, None] * horizontal / -world[..., 2], np.inf)
-        scale = np.minimum(reach, max_range_m) / np.where(horizontal > 0, horizontal, 1.0)
-    return counter_clockwise(np.stack([poses.east_m[:, None] + world[..., 0] * scale,
-                                       poses.north_m[:, None] + world[..., 1] * scale], axis=2))
+    return ground_reach(world, np.column_stack([poses.east_m, poses.north_m, poses.alt_m])[:, None, :], max_range_m)
 
 
 def ground_to_pixel(poses: FramePoses, frame: np.ndarray, east_north: np.ndarray, height_m: float = HEAD_HEIGHT_M
