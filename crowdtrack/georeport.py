@@ -295,8 +295,25 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
         "speed_mps": {"median": finite(float(np.nanmedian(speed))) if np.isfinite(speed).any() else None,
                       "histogram_edges": rounded(stats.histogram.edges, 3),
                       "histogram_points": stats.histogram.counts.tolist()},
+        "warnings": plausibility_warnings(stats),
         "files": files, "options": options_dict(options), "seconds": {k: round(v, 3) for k, v in seconds.items()},
     }
+
+
+#: People walk at about 1.4 m/s; a crowd's median ground speed above this says the map is moving
+#: under them: drone GPS jitter, a time offset or a wrong heading or altitude.
+PLAUSIBLE_MEDIAN_SPEED_MPS = 2.0
+
+
+def plausibility_warnings(stats: Analytics) -> list[str]:
+    """What in the results suggests the telemetry is off (the geo spec's check on walking speed)."""
+    speed = stats.speeds.speed_mps
+    median = float(np.nanmedian(speed)) if np.isfinite(speed).any() else 0.0
+    if median > PLAUSIBLE_MEDIAN_SPEED_MPS:
+        return [f"the people's median ground speed is {median:.1f} m/s (people walk at about 1.4): the "
+                "telemetry is probably jittery or out of sync (try --telemetry-offset), or the heading, "
+                "altitude or field of view is wrong"]
+    return []
 
 
 def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOptions = GeoOptions()) -> np.ndarray:

@@ -202,3 +202,26 @@ def test_the_counting_line_counts_what_the_true_ground_positions_cross(clip: Pat
     want = count_lines(true_tracks, geo.poses, lines)
     assert [(c.in_total, c.out_total) for c in got] == [(c.in_total, c.out_total) for c in want]
     assert sum(c.in_total + c.out_total for c in got) > 0
+
+
+def test_jittery_telemetry_is_flagged_by_the_walking_speed(clip: Path, tmp_path: Path) -> None:
+    """GPS jitter of about 2 m moves the whole crowd with the drone's reported position each frame:
+    people appear to rush about at several m/s, and the summary and the command say so."""
+    gt, tel, cam = (str(p) for p in (clip / "gt" / "gt.txt", clip / "telemetry.csv", clip / "camera.json"))
+    fine = CliRunner().invoke(app, ["geo", gt, "--telemetry", tel, "--camera", cam, "--out", str(tmp_path / "a"),
+                                    "--no-report"])
+    assert fine.exit_code == 0 and "warning" not in fine.output
+    assert json.loads((tmp_path / "a" / "geo_summary.json").read_text())["warnings"] == []
+    jittery = tmp_path / "jitter.csv"
+    rows = (clip / "telemetry.csv").read_text().splitlines()
+    rng = np.random.default_rng(1)
+    out_rows = [rows[0]]
+    for r in rows[1:]:
+        v = r.split(",")
+        v[2], v[3] = repr(float(v[2]) + rng.normal(0, 2e-5)), repr(float(v[3]) + rng.normal(0, 3e-5))  # ~2 m
+        out_rows.append(",".join(v))
+    jittery.write_text("\n".join(out_rows) + "\n")
+    (tmp_path / "seqinfo.ini").write_text((clip / "seqinfo.ini").read_text())
+    bad = CliRunner().invoke(app, ["geo", gt, "--telemetry", str(jittery), "--camera", cam, "--out",
+                                   str(tmp_path / "b"), "--no-report"])
+    assert bad.exit_code == 0 and "median ground speed" in bad.output

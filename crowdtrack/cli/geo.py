@@ -108,3 +108,5 @@ def echo_geo_summary(summary: dict, out: Path) -> None:
                f"{', '.join(summary['files'])} in {out}")
     if summary["assumed"]:
         typer.echo(f"assumed (not in the telemetry): {', '.join(summary['assumed'])}", err=True)
+    for warning in summary["warnings"]:
+        typer.echo(f"warning: {warning}", err=True)
