@@ -154,3 +154,10 @@ def test_read_altitudes_keeps_its_behaviour(tmp_path: Path) -> None:
         read_altitudes(tmp_path / "nope.csv")
     with pytest.raises(InputError, match=r"alt.txt:3: altitude must be a positive number of metres, got nan"):
         check_altitudes("alt.txt", np.array([1.0, np.nan]), first_line=2)
+
+
+def test_a_nan_in_the_first_row_of_a_gps_file_is_reported_at_its_line(tmp_path: Path) -> None:
+    gps = tmp_path / "0035.txt"
+    gps.write_text("0.0, nan, 16.9252, 50.0\n0.04, 52.4064, 16.9252, 50.0\n")
+    with pytest.raises(InputError, match=r"0035.txt:1: latitude is NaN"):
+        read_telemetry(gps)

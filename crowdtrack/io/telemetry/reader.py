@@ -27,7 +27,9 @@ FORMATS: dict[str, Callable[[str, Path], Telemetry]] = {
     "airdata": parse_airdata,
     "flightreader": parse_flightreader,
 }
-_NUMBER = re.compile(r"\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*")
+#: A number as the UP-COUNT-TRACK files write them; ``nan`` too, so that a gap is reported by the
+#: reader at its line rather than making the file unrecognisable.
+_NUMBER = re.compile(r"\s*(?:[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|NaN)\s*")
 _TIMECODE = re.compile(r"^\s*\d+:\d{1,2}:\d{1,2}[,.]\d{1,3}\s*-->", re.MULTILINE)
 
 
