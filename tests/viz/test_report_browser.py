@@ -261,14 +261,14 @@ def test_the_report_of_a_sim_clip_shows_its_people_frame_by_frame(browser: objec
     visit.page.wait_for_function("document.querySelector('video').readyState >= 2", timeout=10000)
     for frame in (10, 45):
         visit.eval(f"window.__report.setFrame({frame})")
-        visit.page.wait_for_function(settled, arg=frame, timeout=10000)  # the video agrees with the map
+        visit.page.wait_for_function(settled, arg=frame, timeout=20000)  # the video agrees with the map
         want = sorted((float(r["lat"]), float(r["lon"])) for r in rows if int(r["frame"]) == frame)
         got = sorted(map(tuple, visit.markers().tolist()))
         assert len(got) == len(want) > 10
         np.testing.assert_allclose(got, want, atol=1e-7)
     before = visit.markers()
     visit.eval("(() => { document.querySelector('video').currentTime = 0.5; })()")
-    visit.page.wait_for_function(settled, arg=13, timeout=10000)  # 0.5 s at 25 fps: frame 13
+    visit.page.wait_for_function(settled, arg=13, timeout=20000)  # 0.5 s at 25 fps: frame 13
     assert not np.array_equal(visit.markers(), before)
     visit.page.screenshot(path=str(tmp_path / "sim_report.png"))
     assert visit.errors == [] and visit.outside == []

@@ -69,8 +69,10 @@
     return Number.isFinite(k) ? Math.min(NUM_FRAMES, Math.max(1, k)) : 1;
   }
 
+  // The frame on screen at a time: the last one that started by then (a frame's timestamp is its
+  // start; the small allowance absorbs float error in timestamps that are exact frame starts)
   function frameOfTime(seconds) {
-    return clampFrame(Math.round(seconds * FPS) + 1);
+    return clampFrame(Math.floor(seconds * FPS + 1e-3) + 1);
   }
 
   function timeOfFrame(k) {
@@ -697,7 +699,9 @@
       if ("requestVideoFrameCallback" in HTMLVideoElement.prototype) {
         // the timestamp of the frame actually presented, not the clock's time, so map and image agree
         const onFrame = function (now, metadata) {
-          showFrame(frameOfTime(metadata.mediaTime));
+          // a paused video's own time is the truth: a callback for a frame shown before a seek
+          // finished would otherwise put the map back on the old frame, with nothing to correct it
+          showFrame(frameOfTime(video.paused ? video.currentTime : metadata.mediaTime));
           video.requestVideoFrameCallback(onFrame);
         };
         video.requestVideoFrameCallback(onFrame);
