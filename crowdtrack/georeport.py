@@ -25,8 +25,8 @@ import numpy as np
 
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.camera import Intrinsics
-from crowdtrack.geo.features import Analytics, finite, lon_lat, rounded
-from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, ground_tracks, poses_from_telemetry
+from crowdtrack.geo.features import Analytics, finite, rounded
+from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, ground_tracks, lon_lat, poses_from_telemetry
 from crowdtrack.io.camera_file import CameraFile
 
 

@@ -15,12 +15,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pymap3d
 
 from crowdtrack._arrays import concat_ranges
 from crowdtrack.errors import ConfigError, require
 from crowdtrack.geo.analytics import CHUNK_PAIRS, Speeds, check_tracks, ground_speeds, plane_homographies, visible
-from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints
+from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, lon_lat
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,11 +96,10 @@ class DensityGrid:
         rows, cols = self.shape
         ce = self.east0_m + self.cell_m * np.arange(cols + 1)
         cn = self.north0_m + self.cell_m * np.arange(rows + 1)
-        e, n = np.meshgrid(ce, cn)
-        lat, lon = pymap3d.enu2geodetic(e, n, np.zeros_like(e), self.origin_lat, self.origin_lon, 0.0)[:2]
+        ll = lon_lat(np.stack(np.meshgrid(ce, cn), axis=-1), self.origin_lat, self.origin_lon)
         i, j = np.nonzero(mask)
         corners = [(i, j), (i, j + 1), (i + 1, j + 1), (i + 1, j), (i, j)]  # SW SE NE NW SW: east = x, north = y
-        return np.stack([np.stack([lon[a, b], lat[a, b]], axis=1) for a, b in corners], axis=1)
+        return np.stack([ll[a, b] for a, b in corners], axis=1)
 
 
 def density_grid(tracks: GroundTracks, poses: FramePoses, speeds: Speeds | None = None,

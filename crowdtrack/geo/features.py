@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pymap3d
 
 from crowdtrack.geo.camera import counter_clockwise
+from crowdtrack.geo.georef import lon_lat
 
 if TYPE_CHECKING:
     from crowdtrack.geo.analytics import PeopleCounts, SpeedHistogram, Speeds
@@ -48,13 +48,6 @@ def rounded(values: np.ndarray, digits: int) -> list:
     """Rounded values as a list, NaN and infinities as None."""
     r = np.round(np.asarray(values, dtype=float), digits)
     return np.where(np.isfinite(r), r, None).tolist()
-
-
-def lon_lat(east_north: np.ndarray, origin_lat: float, origin_lon: float) -> np.ndarray:
-    """(..., 2) [lon, lat] of ENU east/north (..., 2) around the origin (on the ground)."""
-    lat, lon, _ = pymap3d.enu2geodetic(east_north[..., 0], east_north[..., 1], np.zeros(east_north.shape[:-1]),
-                                       origin_lat, origin_lon, 0.0)
-    return np.stack([lon, lat], axis=-1)
 
 
 def _closed(ring: np.ndarray) -> list:

@@ -71,9 +71,8 @@ class FramePoses:
 
     def lat_lon(self) -> tuple[np.ndarray, np.ndarray]:
         """(F,) WGS84 latitude and longitude of the camera."""
-        lat, lon, _ = pymap3d.enu2geodetic(self.east_m, self.north_m, np.zeros(len(self)), self.origin_lat,
-                                           self.origin_lon, 0.0)
-        return np.atleast_1d(lat), np.atleast_1d(lon)
+        ll = lon_lat(np.column_stack([self.east_m, self.north_m]), self.origin_lat, self.origin_lon)
+        return ll[:, 1], ll[:, 0]
 
 
 def rotations(heading_deg: np.ndarray, pitch_deg: np.ndarray, roll_deg: np.ndarray) -> np.ndarray:
@@ -210,8 +209,8 @@ def poses_from_telemetry(telemetry: object, intr: Intrinsics, fps: float,
     lat = np.asarray(telemetry.lat, dtype=float)  # type: ignore[attr-defined]
     lon = np.asarray(telemetry.lon, dtype=float)  # type: ignore[attr-defined]
     lat0, lon0 = origin if origin is not None else (float(lat[0]), float(lon[0]))
-    east, north, _ = pymap3d.geodetic2enu(lat, lon, np.zeros(len(lat)), lat0, lon0, 0.0)
-    return FramePoses(intr, lat0, lon0, np.atleast_1d(east), np.atleast_1d(north),
+    east_north = enu(lat, lon, lat0, lon0)
+    return FramePoses(intr, lat0, lon0, east_north[:, 0], east_north[:, 1],
                       *(np.asarray(getattr(telemetry, k), dtype=float)
                         for k in ("alt_m", "heading_deg", "pitch_deg", "roll_deg")), fps=fps)
 
@@ -224,9 +223,33 @@ def ground_tracks(frame: np.ndarray, track_id: np.ndarray, uv: np.ndarray, score
     keep = np.isfinite(east_north).all(axis=1)
     order = np.lexsort((track_id[keep], frame[keep]))
     en = east_north[keep][order]
-    lat, lon, _ = pymap3d.enu2geodetic(en[:, 0], en[:, 1], np.zeros(len(en)), poses.origin_lat, poses.origin_lon,
-                                       0.0)
+    ll = lon_lat(en, poses.origin_lat, poses.origin_lon)
     frames, ids = np.asarray(frame, dtype=np.int64)[keep][order], np.asarray(track_id, dtype=np.int64)[keep][order]
-    return GroundTracks(frames, ids, en[:, 0], en[:, 1], np.atleast_1d(lat), np.atleast_1d(lon),
+    return GroundTracks(frames, ids, en[:, 0], en[:, 1], ll[:, 1], ll[:, 0],
                         np.asarray(score, dtype=float)[keep][order], poses.fps, len(poses), poses.origin_lat,
                         poses.origin_lon, height_m)
+
+
+def lon_lat(east_north: np.ndarray, origin_lat: float, origin_lon: float) -> np.ndarray:
+    """(..., 2) WGS84 [lon, lat] of local east/north metres (..., 2) on the ground around the origin:
+    the one conversion out of ENU that everything here uses (``pymap3d``, heights 0).
+
+    >>> lon_lat(np.array([[0.0, 0.0]]), 52.4, 16.9).round(9).tolist()
+    [[16.9, 52.4]]
+    """
+    east_north = np.asarray(east_north, dtype=float)
+    lat, lon, _ = pymap3d.enu2geodetic(east_north[..., 0], east_north[..., 1], np.zeros(east_north.shape[:-1]),
+                                       origin_lat, origin_lon, 0.0)
+    return np.stack([lon, lat], axis=-1)
+
+
+def enu(lat: np.ndarray, lon: np.ndarray, origin_lat: float, origin_lon: float) -> np.ndarray:
+    """(N, 2) local east/north metres of WGS84 points (N,) on the ground around the origin: the
+    inverse of :func:`lon_lat`.
+
+    >>> enu(np.array([52.4]), np.array([16.9]), 52.4, 16.9).tolist()
+    [[0.0, 0.0]]
+    """
+    lat, lon = np.atleast_1d(np.asarray(lat, dtype=float)), np.atleast_1d(np.asarray(lon, dtype=float))
+    east, north, _ = pymap3d.geodetic2enu(lat, lon, np.zeros(len(lat)), origin_lat, origin_lon, 0.0)
+    return np.column_stack([east, north])

@@ -33,11 +33,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pymap3d
 
 from crowdtrack.errors import ConfigError, require
 from crowdtrack.geo.analytics import check_tracks, observed_share, track_order
-from crowdtrack.geo.georef import FramePoses, GroundTracks
+from crowdtrack.geo.georef import FramePoses, GroundTracks, enu
 
 
 def _check_positions(points: Sequence[tuple[float, float]]) -> None:
@@ -50,8 +49,7 @@ def _check_positions(points: Sequence[tuple[float, float]]) -> None:
 
 def _to_enu(points: Sequence[tuple[float, float]], origin_lat: float, origin_lon: float) -> np.ndarray:
     lat, lon = np.array(points, dtype=float).T
-    e, n, _ = pymap3d.geodetic2enu(lat, lon, np.zeros(len(lat)), origin_lat, origin_lon, 0.0)
-    return np.column_stack([e, n])
+    return enu(lat, lon, origin_lat, origin_lon)
 
 
 @dataclass(frozen=True, slots=True)
