@@ -17,7 +17,7 @@ settings that are choices rather than guesses (the points' height, the GPS smoot
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
 
@@ -27,7 +27,7 @@ from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.camera import Intrinsics
 from crowdtrack.geo.features import Analytics, finite, rounded
 from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, ground_tracks, lon_lat, poses_from_telemetry
-from crowdtrack.io.camera_file import CameraFile
+from crowdtrack.io.camera_file import CameraFile, read_camera
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,7 +82,6 @@ class VideoFacts:
     fps: float
     width: int | None = None
     height: int | None = None
-    assumed: tuple[str, ...] = field(default=())
 
 
 def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | None = None, fps: float | None = None,
@@ -119,8 +118,6 @@ def _read_json(path: Path) -> dict:
 
 def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | None) -> CameraFile:
     """The camera file's intrinsics (and origin, for sim clips), or a field of view on the video's size."""
-    from crowdtrack.io.camera_file import read_camera
-
     if camera_path is not None:
         return read_camera(camera_path)
     if facts.width is None or facts.height is None:
@@ -278,6 +275,7 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
                 seconds: dict[str, float]) -> dict:
     """``geo_summary.json``: counts, the lines and zones, what was assumed, the settings and timings."""
     density, speed = stats.density.density, stats.speeds.speed_mps
+    median_speed = finite(float(np.nanmedian(speed))) if np.isfinite(speed).any() else None
     return {
         "telemetry": str(telemetry_path), "telemetry_dialect": geo.telemetry_dialect, "assumed": list(geo.assumed),
         "origin": {"lat": geo.poses.origin_lat, "lon": geo.poses.origin_lon},
@@ -292,10 +290,10 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
                    "peak_occupancy": int(z.occupancy.max(initial=0)), "observed_fraction": z.observed_fraction}
                   for z in stats.zones],
         "density_max_persons_per_m2": finite(float(np.nanmax(density))) if np.isfinite(density).any() else None,
-        "speed_mps": {"median": finite(float(np.nanmedian(speed))) if np.isfinite(speed).any() else None,
+        "speed_mps": {"median": median_speed,
                       "histogram_edges": rounded(stats.histogram.edges, 3),
                       "histogram_points": stats.histogram.counts.tolist()},
-        "warnings": plausibility_warnings(stats),
+        "warnings": plausibility_warnings(median_speed),
         "files": files, "options": options_dict(options), "seconds": {k: round(v, 3) for k, v in seconds.items()},
     }
 
@@ -305,10 +303,9 @@ def geo_summary(geo: Georeferenced, stats: Analytics, options: GeoOptions, files
 PLAUSIBLE_MEDIAN_SPEED_MPS = 2.0
 
 
-def plausibility_warnings(stats: Analytics) -> list[str]:
+def plausibility_warnings(median_speed_mps: float | None) -> list[str]:
     """What in the results suggests the telemetry is off (the geo spec's check on walking speed)."""
-    speed = stats.speeds.speed_mps
-    median = float(np.nanmedian(speed)) if np.isfinite(speed).any() else 0.0
+    median = median_speed_mps or 0.0
     if median > PLAUSIBLE_MEDIAN_SPEED_MPS:
         return [f"the people's median ground speed is {median:.1f} m/s (people walk at about 1.4): the "
                 "telemetry is probably jittery or out of sync (try --telemetry-offset), or the heading, "
