@@ -29,9 +29,9 @@ import numpy as np
 
 from crowdtrack.io.mot import write_mot
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
+from crowdtrack.jobs.evaluate import evaluate_folders
 from crowdtrack.metrics.evaluate import EvalConfig
 from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
-from crowdtrack.workflows import evaluate_folders
 
 
 class _Clock:

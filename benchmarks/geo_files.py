@@ -27,8 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import geo_speed  # noqa: E402
 
 from crowdtrack.geo.georef import ground_to_pixel  # noqa: E402
-from crowdtrack.georeport import geo_report, video_facts  # noqa: E402
 from crowdtrack.io.mot import write_mot  # noqa: E402
+from crowdtrack.jobs.georeference import geo_report, video_facts  # noqa: E402
 from crowdtrack.types import MotTable  # noqa: E402
 
 

@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from sim_difficulty import dog_peaks, drop_near_hidden, read_gt  # noqa: E402
 
 from crowdtrack.io.video import read_frames  # noqa: E402
-from crowdtrack.localise.infer import Localiser  # noqa: E402
+from crowdtrack.io.weights import load_localiser  # noqa: E402
 from crowdtrack.metrics.localisation import localisation_ap  # noqa: E402
 from crowdtrack.sim.clip import simulate_clip  # noqa: E402
 from crowdtrack.sim.config import load_preset  # noqa: E402
@@ -48,7 +48,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--flight-stride", type=int, default=10)
     args = parser.parse_args()
-    localiser = Localiser.from_checkpoint(args.weights)
+    localiser = load_localiser(args.weights)
     scores: dict[str, dict[str, list]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, preset, seed in CLIPS:

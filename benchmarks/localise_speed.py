@@ -47,7 +47,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.manual_seed(0)
     model = fold_input_normalisation(fuse_for_inference(DotLite()), RGB_MEAN, RGB_STD)
-    localiser = Localiser(model, takes_raw_bgr=True)  # as Localiser.from_checkpoint builds it
+    localiser = Localiser(model, takes_raw_bgr=True)  # as crowdtrack.io.weights.load_localiser builds it
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (args.height, args.width, 3), dtype=np.uint8) for _ in range(args.frames)]
     for threads in (1, 2):

@@ -2,7 +2,7 @@
 
 A ``crowdtrack sim`` clip (``tiny``, 320 x 180, a moving drone over 40 people; 200 frames) is
 rendered once and played forwards and backwards again and again as one long source, so the
-people walk back and forth and the camera comes and goes; ``crowdtrack.pipeline.run`` tracks it
+people walk back and forth and the camera comes and goes; ``crowdtrack.jobs._online.run`` tracks it
 with every module (DOT-lite, CMC, CLS, DDCF) into a temporary folder. The resident memory of the
 process is read every ``--every`` frames (``/proc/self/status``, VmRSS): it must stay flat, since
 the tracker keeps only its tracks, the lost ids of the last ``relink_frames`` frames, the previous
@@ -25,11 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.io.source import FrameSource, open_source
-from crowdtrack.localise.infer import Localiser
-from crowdtrack.pipeline import Settings, run
+from crowdtrack.io.weights import load_classifier, load_localiser
+from crowdtrack.jobs._online import Settings, run
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
-from crowdtrack.track.classify import load_classifier
 
 
 def rss_mb() -> float:
@@ -62,7 +61,7 @@ def main() -> None:
                 readings.append((frame, rss_mb(), time.perf_counter() - started))
 
         source = FrameSource("long", 25.0, args.frames, _frames=stream())
-        summary = run(source, Path(tmp) / "out", Settings(video=True), Localiser.from_checkpoint(),
+        summary = run(source, Path(tmp) / "out", Settings(video=True), load_localiser(),
                       load_classifier(), progress=progress)
     print(f"{summary['frames']} frames, {summary['unique_count']} ids, {summary['fps']:.0f} fps")
     print("| frame | resident memory, MB | seconds |")

@@ -23,12 +23,11 @@ import cv2
 import numpy as np
 import torch
 
-from crowdtrack.localise.infer import Localiser
-from crowdtrack.pipeline import frame_context
+from crowdtrack.io.weights import load_classifier, load_localiser
+from crowdtrack.jobs._online import frame_context
 from crowdtrack.sim.clip import plan
 from crowdtrack.sim.config import load_preset
 from crowdtrack.sim.render import Appearance, Renderer
-from crowdtrack.track.classify import load_classifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import preset
 from crowdtrack.track.tracker import Tracker
@@ -48,7 +47,7 @@ def main() -> None:
     intr = config.camera.intrinsics
     renderer = Renderer(scene, intr, config.look, config.imaging, seed=args.seed)
     looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(args.seed))
-    localiser = Localiser.from_checkpoint()
+    localiser = load_localiser()
     frames = []
     for f in range(args.frames):
         here = crowd.present[f]

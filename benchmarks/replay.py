@@ -31,12 +31,13 @@ from authors_tracker import authors_tracks
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
+from crowdtrack.jobs.track_detections import sequence_altitude
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.metrics.localisation import localisation_ap
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
 from crowdtrack.track.config import PRESETS, TrackerConfig, parse_settings, preset, with_overrides
-from crowdtrack.track.run import sequence_altitude, track_sequence, tracks_table
+from crowdtrack.track.sequence import track_sequence, tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
 

@@ -68,3 +68,16 @@ def require(config: object, names: Iterable[str], ok: Callable[[float], bool], r
         value = getattr(config, name)
         if not ok(value):
             raise ConfigError(name, f"must be {rule}, got {value}")
+
+
+def check_seed(seed: int, option: str = "--seed") -> int:
+    """A random seed must be a whole number >= 0 (numpy's generators refuse negative ones).
+
+    >>> check_seed(-1)
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.ConfigError: --seed: must be a whole number >= 0, got -1
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(option, f"must be a whole number >= 0, got {seed}")
+    return seed

@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from crowdtrack.cli.app import app
-from crowdtrack.georeport import GeoOptions, georeference_files, video_facts
+from crowdtrack.jobs.georeference import GeoOptions, georeference_files, video_facts
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
 
@@ -157,7 +157,7 @@ def test_a_dji_subtitle_file_puts_the_tracks_on_the_ground_within_its_rounding(c
 def test_the_trackers_altitudes_come_from_any_telemetry(clip: Path, tmp_path: Path) -> None:
     """crowdtrack's CSV keeps its old rules (a frame,alt_m file is enough; more rows than frames are
     fine, as a container's frame count is often a little off); a DJI subtitle is aligned by time."""
-    from crowdtrack.georeport import telemetry_altitudes
+    from crowdtrack.jobs.georeference import telemetry_altitudes
 
     rows = (clip / "telemetry.csv").read_text().splitlines()
     want = np.array([float(r.split(",")[4]) for r in rows[1:]])

@@ -229,7 +229,7 @@ def test_demo_scores_its_clip_and_gives_the_same_numbers_every_run(tmp_path: Pat
 def test_ablation_rows_add_one_module_each_and_duplicate_removal_on_request() -> None:
     from dataclasses import replace
 
-    from crowdtrack.ablation import DUPLICATE_RADIUS, rows
+    from crowdtrack.jobs.ablation import DUPLICATE_RADIUS, rows
     from crowdtrack.track.config import preset
     from crowdtrack.track.dcf import AUTHORS_DCF
 

@@ -8,8 +8,7 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.cli.app import _fail, app
-from crowdtrack.errors import ConfigError, CrowdtrackError
+from crowdtrack.errors import ConfigError
 
 
 def parse_utc(text: str | None) -> datetime | None:
@@ -41,8 +40,8 @@ def geo_options(telemetry_format: str = "auto", telemetry_offset: float = 0.0, h
                 pitch: float | None = None, roll: float | None = None, hfov: float | None = None,
                 start_utc: str | None = None, cell: float = 2.0, bin_s: float = 10.0, tile_url: str | None = None,
                 raster: Path | None = None, raster_bounds: str | None = None, head_height: float | None = None):
-    """The :class:`crowdtrack.georeport.GeoOptions` of the command-line options."""
-    from crowdtrack.georeport import GeoOptions
+    """The :class:`crowdtrack.jobs.georeference.GeoOptions` of the command-line options."""
+    from crowdtrack.jobs.georeference import GeoOptions
 
     return GeoOptions(telemetry_format=telemetry_format, offset_s=telemetry_offset, heading_deg=heading,
                       pitch_deg=pitch, roll_deg=roll, hfov_deg=hfov, start_utc=parse_utc(start_utc), cell_m=cell,
@@ -50,7 +49,6 @@ def geo_options(telemetry_format: str = "auto", telemetry_offset: float = 0.0, h
                       head_height_m=head_height)
 
 
-@app.command("geo")
 def geo_command(
     tracks: Annotated[Path, typer.Argument(help="Tracks (MOT), e.g. the tracks.txt of crowdtrack track.")],
     telemetry: Annotated[Path, typer.Option(help="Flight telemetry: crowdtrack CSV, UP-COUNT-TRACK GPS txt, DJI "
@@ -89,16 +87,13 @@ def geo_command(
     no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
 ) -> None:
     """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
-    from crowdtrack.georeport import geo_report, video_facts
+    from crowdtrack.jobs.georeference import geo_report, video_facts
 
-    try:
-        options = geo_options(telemetry_format, telemetry_offset, heading, pitch, roll, hfov, start_utc, cell, bin_s,
-                              tile_url, raster, raster_bounds, head_height)
-        facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
-        summary = geo_report(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
-                             video=video, report=not no_report)
-    except CrowdtrackError as err:
-        _fail(err)
+    options = geo_options(telemetry_format, telemetry_offset, heading, pitch, roll, hfov, start_utc, cell, bin_s,
+                          tile_url, raster, raster_bounds, head_height)
+    facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
+    summary = geo_report(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
+                         video=video, report=not no_report)
     echo_geo_summary(summary, out)
 
 

@@ -7,7 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig
+from crowdtrack.metrics.evaluate import EvalConfig, Results
 
 #: Columns of the paper's Tables 2 and 3, then our additions.
 PAPER_COLUMNS = ("HOTA", "T-mAP", "T-AP@10", "IDSW", "Tr-MAE", "Tr-nMAE")
@@ -23,7 +23,7 @@ def _fmt(summary: dict[str, float | int], key: str) -> str:
     return f"{value:.2f}" if key.startswith("T-") else f"{value:.4f}"
 
 
-def render_eval(result: CombinedResult, *, per_sequence: bool = False, console: Console | None = None) -> None:
+def render_eval(result: Results, *, per_sequence: bool = False, console: Console | None = None) -> None:
     """Print the combined row (and optionally one row per sequence)."""
     console = console or Console(width=max(Console().width, 120))
     summary = result.summary()
@@ -42,7 +42,7 @@ def render_eval(result: CombinedResult, *, per_sequence: bool = False, console: 
         console.print(seq_table)
 
 
-def eval_json(result: CombinedResult, config: EvalConfig) -> dict[str, Any]:
+def eval_json(result: Results, config: EvalConfig) -> dict[str, Any]:
     """The ``--json`` document: the combined numbers, per-sequence numbers and HOTA curves."""
     doc: dict[str, Any] = {"protocol": "paper", "combined": result.summary(), "sequences": {}}
     for s in result.sequences:

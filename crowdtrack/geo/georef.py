@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import datetime
 
 import numpy as np
 import pymap3d
@@ -135,6 +136,28 @@ class GroundTracks:
     def time_s(self) -> np.ndarray:
         """(P,) video time of each point, s."""
         return (self.frame - 1) / self.fps
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Georeferenced:
+    """Tracks on the ground with everything that put them there.
+
+    Attributes:
+        tracks: every tracked point on the ground.
+        poses: the camera of every frame.
+        start_utc: UTC time of the first frame, when known.
+        assumed: the telemetry and camera values that were not given and had to be assumed
+            (``heading_deg``, ``hfov_deg``, ``start_utc``, ...).
+        telemetry_dialect: which telemetry format the poses came from.
+        footprints_lonlat: (F, 32, 2) [lon, lat] of what each frame saw, counter-clockwise.
+    """
+
+    tracks: GroundTracks
+    poses: FramePoses
+    start_utc: datetime | None
+    assumed: tuple[str, ...]
+    telemetry_dialect: str
+    footprints_lonlat: np.ndarray
 
 
 def georeference(poses: FramePoses, frame: np.ndarray, uv: np.ndarray, height_m: float = HEAD_HEIGHT_M

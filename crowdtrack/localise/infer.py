@@ -1,7 +1,7 @@
 """Running a trained localiser: frames in, people (points with confidences) and feature maps out.
 
-``Localiser.from_checkpoint(path)`` reads our DOT-lite checkpoints (``crowdtrack train
-localiser``) and the authors' DOT Lightning checkpoints (``checkpoint.py``). A call takes one BGR
+``crowdtrack.io.weights.load_localiser(path)`` builds one from our DOT-lite checkpoints (``crowdtrack
+train localiser``) or the authors' DOT Lightning checkpoints (``checkpoint.py``). A call takes one BGR
 uint8 frame (OpenCV's order, as videos decode) and returns ``(points (N, 3) x, y, confidence in
 frame pixels, features (16, H/2, W/2) float32)``. Frames are padded to the network's multiple of
 32 and the outputs cropped back; frames larger than ``tile`` (4K) are run in overlapping tiles
@@ -11,10 +11,8 @@ tiles) and the detections are the whole frame's.
 
 from __future__ import annotations
 
-import pickle
-from collections.abc import Sequence
-from pathlib import Path
-from typing import TextIO
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -24,9 +22,6 @@ from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
 from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
-
-#: The shipped DOT-lite weights (trained on crowdtrack sim frames; the README has the command).
-SHIPPED_WEIGHTS = Path(__file__).parent / "weights" / "dot-lite.pt"
 
 #: Overlap of neighbouring tiles, frame px (a multiple of 32): each tile keeps its part more than
 #: this far from its borders. At 192 px the detections of tiled and whole 1080p frames were the
@@ -49,33 +44,23 @@ class Localiser:
         self.takes_raw_bgr = takes_raw_bgr  # the normalisation is folded into the model (DOT-lite)
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path | None = None, **kwargs: object) -> Localiser:
-        """Our ``best.pt``/``last.pt`` (architecture dot-lite), an authors' DOT checkpoint, or (None)
-        the shipped DOT-lite weights.
+    def from_state(cls, state: Mapping[str, Any], source: str, **kwargs: Any) -> Localiser:
+        """A DOT-lite from what one of our checkpoints holds (``crowdtrack train localiser``'s
+        ``best.pt``: ``architecture``, ``model_config`` and ``model``), made fast for inference.
+
+        Reading the file is :func:`crowdtrack.io.weights.load_localiser`'s job.
 
         Raises:
-            InputError: for a missing file or a checkpoint of another architecture.
+            InputError: naming ``source`` for weights of another layout.
         """
-        path = Path(path) if path is not None else SHIPPED_WEIGHTS
-        if not path.is_file():
-            raise InputError(path, "no such weights file")
-        try:  # ours hold only tensors and plain values: the safe loader reads them
-            state = torch.load(path, map_location="cpu", weights_only=True)
-        except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError):
-            state = None  # not ours (the authors' files need the restricted unpickler), or not a checkpoint
-        if isinstance(state, dict) and state.get("architecture") == "dot-lite":
-            config = DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                      for k, v in state["model_config"].items()})
-            model = DotLite(config)
-            result = model.load_state_dict(state["model"], strict=False)
-            if result.missing_keys or result.unexpected_keys:
-                raise InputError(path, f"not a DOT-lite of this layout: missing {result.missing_keys[:10]}, "
-                                       f"unexpected {result.unexpected_keys[:10]}")
-            fast = fold_input_normalisation(fuse_for_inference(model), RGB_MEAN, RGB_STD)
-            return cls(fast, takes_raw_bgr=True, **kwargs)  # type: ignore[arg-type]
-        from crowdtrack.localise.checkpoint import load_authors_checkpoint
-
-        return cls(load_authors_checkpoint(path), **kwargs)  # type: ignore[arg-type]
+        config = dot_lite_config(state, source)
+        model = DotLite(config)
+        result = model.load_state_dict(state["model"], strict=False)
+        if result.missing_keys or result.unexpected_keys:
+            raise InputError(source, f"not a DOT-lite of this layout: missing {result.missing_keys[:10]}, "
+                                     f"unexpected {result.unexpected_keys[:10]}")
+        fast = fold_input_normalisation(fuse_for_inference(model), RGB_MEAN, RGB_STD)
+        return cls(fast, takes_raw_bgr=True, **kwargs)
 
     def __call__(self, frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) people (x, y, confidence) in frame pixels, and the (16, H/2, W/2) feature map."""
@@ -169,46 +154,17 @@ def _check_frame(frame: object) -> None:
         raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
 
 
-def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: bool = False,
-                   progress: object | None = None, batch: int = 1) -> Path:
-    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written as
-    each batch of ``batch`` frames is done; with ``features`` also ``<stem>_features.npz`` (one
-    float16 array per frame, compressed)."""
-    import zipfile
+def dot_lite_config(state: Mapping[str, Any], source: str) -> DotLiteConfig:
+    """The network layout a DOT-lite checkpoint records.
 
-    from crowdtrack.io.mot import format_mot_lines
-    from crowdtrack.io.video import read_frames
-    from crowdtrack.types import MotTable
-
-    if batch < 1:
-        raise ConfigError("batch", f"must be at least 1, got {batch}")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{video.stem}.txt"
-    archive = zipfile.ZipFile(out_dir / f"{video.stem}_features.npz", "w", zipfile.ZIP_DEFLATED) if features else None
-
-    def write(fh: TextIO, first: int, frames: list[np.ndarray]) -> None:
-        for f, (found, feats) in enumerate(localiser.batch(frames), start=first):
-            table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
-                                         found[:, 2])
-            fh.write("".join(format_mot_lines(table)))
-            if archive is not None:
-                with archive.open(f"frame_{f:06d}.npy", "w") as member:
-                    np.save(member, feats.astype(np.float16))
-        fh.flush()
-        if callable(progress):
-            progress(first + len(frames) - 1)
-
+    Raises:
+        InputError: naming ``source`` when the state is not a DOT-lite checkpoint's.
+    """
+    if not (isinstance(state, Mapping) and state.get("architecture") == "dot-lite" and "model" in state
+            and isinstance(state.get("model_config"), Mapping)):
+        raise InputError(source, "not a DOT-lite checkpoint (no architecture 'dot-lite' with its model and "
+                                 "model_config)")
     try:
-        with open(path, "w") as fh:
-            pending: list[np.ndarray] = []
-            for f, rgb in enumerate(read_frames(video), start=1):
-                pending.append(np.ascontiguousarray(rgb[..., ::-1]))
-                if len(pending) == batch:
-                    write(fh, f - batch + 1, pending)
-                    pending = []
-            if pending:
-                write(fh, f - len(pending) + 1, pending)
-    finally:
-        if archive is not None:
-            archive.close()
-    return path
+        return DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["model_config"].items()})
+    except (TypeError, ValueError) as err:
+        raise InputError(source, f"a DOT-lite checkpoint with an unknown layout ({err})") from None

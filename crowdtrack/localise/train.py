@@ -1,13 +1,12 @@
 """Training the localiser on frames with point labels, on a CPU (or CUDA when present).
 
-Data: sequence folders in the MOT layout that ``crowdtrack sim --images`` writes and that
-DroneCrowd and UP-COUNT-TRACK use once their frames are extracted: ``DIR/<seq>/img1/000001.jpg``
-... with ``DIR/<seq>/gt/gt.txt`` (rows with confidence 0, people hidden under canopies, are not
-targets). Each step draws random crops (side a multiple of 32) of random frames with flips,
-a random scale (0.8 - 1.25) and colour jitter, and trains with the DOT loss (``losses.py``) by
-AdamW and a cosine schedule. Every epoch ends with L-mAP and L-AP@10 on the validation
-sequences (whole frames) and a checkpoint (model, optimiser, schedule, epoch, random states), from
-which ``resume`` continues exactly. Deterministic for a seed on the CPU.
+Data: frames with their people's points (:class:`LabelledFrames`; ``crowdtrack.io.training_data``
+reads them from the MOT layout that ``crowdtrack sim --images`` writes and that DroneCrowd and
+UP-COUNT-TRACK use once their frames are extracted). Each step draws random crops (side a
+multiple of 32) of random frames with flips, a random scale (0.8 - 1.25) and colour jitter, and
+trains with the DOT loss (``losses.py``) by AdamW and a cosine schedule. Every epoch ends with
+L-mAP and L-AP@10 on the validation sequences (whole frames) and a checkpoint (model, optimiser,
+schedule, epoch), from which ``resume`` continues exactly. Deterministic for a seed on the CPU.
 
 The paper trains with lr 3e-4, batch 8 of whole frames, for up to 100 epochs on a GPU; on two CPU
 cores crops and a higher learning rate (2e-3 by default) are what fits in an hour.
@@ -17,15 +16,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import asdict, dataclass, field
 
 import cv2
 import numpy as np
 import torch
 
-from crowdtrack.errors import InputError, require
-from crowdtrack.io.mot import read_mot
+from crowdtrack.errors import require
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig
 from crowdtrack.localise.losses import dot_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
@@ -64,60 +61,34 @@ class TrainConfig:
         require(self, ("lr",), lambda v: v > 0, "> 0")
 
 
-#: Image files a training folder may hold.
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
-
-
 @dataclass(frozen=True, slots=True, eq=False)
 class LabelledFrames:
-    """Frames on disk and their points (frame pixels), one entry per frame."""
+    """Training frames and their labels, one entry per frame; the images come from ``read`` when they
+    are needed (a training set rarely fits in memory at once). ``crowdtrack.io.training_data``
+    builds one from the MOT layout on disk.
 
-    paths: list[Path]
+    Attributes:
+        names: ``<sequence>/<frame>`` of each frame, for messages.
+        points: (N, 2) people's points of each frame, frame px (people hidden under canopies left out).
+        read: the RGB uint8 image of frame ``i``.
+        altitude_m: each frame's flight altitude, where the sequence has telemetry (None otherwise).
+        clutter: (K, 2) head-like clutter of each frame (``crowdtrack sim``'s ``gt/clutter.txt``), or None.
+    """
+
+    names: list[str]
     points: list[np.ndarray]
-
-    @classmethod
-    def from_folders(cls, root: Path, skip_last: bool = False, only_last: bool = False) -> LabelledFrames:
-        """Every ``<seq>/img1/<frame>.jpg`` (or .jpeg, .png) under ``root`` with its ``gt/gt.txt`` points
-        (or all sequences but the last, or only the last: the split ``train`` makes when no
-        validation folder is given). This is the MOTChallenge layout in which the authors release
-        DroneCrowd and UP-COUNT-TRACK, and which ``crowdtrack sim --images`` writes; image names are
-        the 1-based frame numbers of ``gt.txt`` (``000001.jpg``)."""
-        seqs = sorted(p.parent for p in Path(root).glob("*/img1"))
-        if not seqs:
-            raise InputError(root, "no <seq>/img1/ frame folders (render with `crowdtrack sim --images`)")
-        if skip_last or only_last:
-            if len(seqs) < 2:
-                raise InputError(root, "holding out a validation sequence needs two sequences; give --val")
-            seqs = seqs[-1:] if only_last else seqs[:-1]
-        paths, points = [], []
-        for seq in seqs:
-            gt = read_mot(seq / "gt" / "gt.txt")
-            visible = gt.conf > 0
-            frames = sorted(p for p in (seq / "img1").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-            by_frame = {int(f): gt.xy[visible & (gt.frame == f)] for f in np.unique(gt.frame)}
-            for path in frames:
-                if not path.stem.isdigit():
-                    raise InputError(path, "image names must be frame numbers like 000001.jpg (gt.txt's frame column)")
-                paths.append(path)
-                points.append(by_frame.get(int(path.stem), np.zeros((0, 2))))
-        return cls(paths, points)
+    read: Callable[[int], np.ndarray]
+    altitude_m: list[float | None] = field(default_factory=list)
+    clutter: list[np.ndarray | None] = field(default_factory=list)
 
     def __len__(self) -> int:
-        return len(self.paths)
+        return len(self.names)
 
 
 def normalise(rgb: np.ndarray) -> torch.Tensor:
     """(H, W, 3) uint8 RGB -> (3, H, W) float32 normalised."""
     x = (rgb.astype(np.float32) / 255.0 - RGB_MEAN) / RGB_STD
     return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
-
-
-def read_rgb(path: Path) -> np.ndarray:
-    """A frame file as RGB uint8."""
-    bgr = cv2.imread(str(path))
-    if bgr is None:
-        raise InputError(path, "not a readable image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def _sample(data: LabelledFrames, cfg: TrainConfig, rng: np.random.Generator, cache: dict[int, np.ndarray]
@@ -127,7 +98,7 @@ def _sample(data: LabelledFrames, cfg: TrainConfig, rng: np.random.Generator, ca
     for _ in range(cfg.batch):  # a loop over the crops of a batch
         k = int(rng.integers(len(data)))
         if k not in cache:
-            cache[k] = read_rgb(data.paths[k])
+            cache[k] = data.read(k)
         img, pts = cache[k], data.points[k]
         scale = float(rng.uniform(0.8, 1.25))
         img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
@@ -158,8 +129,8 @@ def evaluate(model: DotLite, data: LabelledFrames, device: torch.device) -> tupl
     model.eval()
     gt_f, gt_xy, det_f, det_xy, det_c = [], [], [], [], []
     with torch.inference_mode():
-        for i, (path, pts) in enumerate(zip(data.paths, data.points, strict=True)):
-            img = read_rgb(path)
+        for i, pts in enumerate(data.points):
+            img = data.read(i)
             h, w = (img.shape[0] // 32) * 32, (img.shape[1] // 32) * 32
             logits, _ = model(normalise(img[:h, :w])[None].to(device))
             found = peaks(logits[0].cpu(), (w, h))[0]
@@ -174,33 +145,29 @@ def evaluate(model: DotLite, data: LabelledFrames, device: torch.device) -> tupl
     return float(np.mean(result.ap)), float(result.at(10.0))
 
 
-def train(train_dir: Path, val_dir: Path | None, out: Path, cfg: TrainConfig = TrainConfig(),
-          resume: Path | None = None, log: Callable[[str], None] = print,
-          progress: Callable[[int, int, dict[str, float]], None] | None = None) -> Path:
-    """Train DOT-lite; checkpoints go to ``out/last.pt`` each epoch and ``out/best.pt`` (best L-mAP).
+def train(data: LabelledFrames, val: LabelledFrames, cfg: TrainConfig = TrainConfig(), *,
+          save: Callable[[str, dict], None], resume: dict | None = None, log: Callable[[str], None] = print,
+          progress: Callable[[int, int, dict[str, float]], None] | None = None) -> float:
+    """Train DOT-lite on ``data``, validating on ``val`` after every epoch; returns the best L-mAP.
 
-    Without ``val_dir`` the last sequence of ``train_dir`` (in name order) is held out for validation.
+    Args:
+        save: called with ``("last", state)`` after every epoch (everything ``resume`` needs) and
+            ``("best", state)`` when the epoch's L-mAP is the best so far (the model alone); writing
+            them is the caller's job.
+        resume: a ``"last"`` state to continue from, exactly.
     """
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
-    if val_dir is None:
-        data = LabelledFrames.from_folders(train_dir, skip_last=True)
-        val = LabelledFrames.from_folders(train_dir, only_last=True)
-        log(f"validating on the held-out sequence {val.paths[0].parents[1].name}")
-    else:
-        data, val = LabelledFrames.from_folders(train_dir), LabelledFrames.from_folders(val_dir)
     model = DotLite(DotLiteConfig()).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total = cfg.epochs * cfg.steps_per_epoch
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, total) / total)))
     start, best = 0, -1.0
     if resume is not None:
-        state = torch.load(resume, map_location=device, weights_only=False)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        start, best = state["epoch"] + 1, state["best"]
-    out.mkdir(parents=True, exist_ok=True)
+        model.load_state_dict(resume["model"])
+        opt.load_state_dict(resume["optimizer"])
+        sched.load_state_dict(resume["scheduler"])
+        start, best = resume["epoch"] + 1, resume["best"]
     cache: dict[int, np.ndarray] = {}
     for epoch in range(start, cfg.epochs):
         rng = np.random.default_rng([cfg.seed, epoch])  # each epoch its own stream: resuming repeats it exactly
@@ -218,12 +185,11 @@ def train(train_dir: Path, val_dir: Path | None, out: Path, cfg: TrainConfig = T
                 progress(epoch * cfg.steps_per_epoch + step + 1, total, {"loss": float(loss.detach()), **parts})
         lmap, ap10 = evaluate(model, val, device)
         best = max(best, lmap)
-        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                 "epoch": epoch, "best": best, "config": asdict(cfg), "architecture": "dot-lite",
-                 "model_config": asdict(model.config), "val_lmap": lmap, "val_ap10": ap10}
-        torch.save(state, out / "last.pt")
+        save("last", {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                      "epoch": epoch, "best": best, "config": asdict(cfg), "architecture": "dot-lite",
+                      "model_config": asdict(model.config), "val_lmap": lmap, "val_ap10": ap10})
         if lmap >= best:
-            torch.save({"model": model.state_dict(), "architecture": "dot-lite", "model_config": asdict(model.config),
-                        "epoch": epoch, "val_lmap": lmap, "val_ap10": ap10}, out / "best.pt")
+            save("best", {"model": model.state_dict(), "architecture": "dot-lite",
+                          "model_config": asdict(model.config), "epoch": epoch, "val_lmap": lmap, "val_ap10": ap10})
         log(f"epoch {epoch + 1}/{cfg.epochs}: validation L-mAP {lmap:.1f}, L-AP@10 {ap10:.1f}")
-    return out / "best.pt"
+    return best

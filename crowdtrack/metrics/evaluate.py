@@ -74,7 +74,7 @@ class SequenceResult:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
-class CombinedResult:
+class Results:
     """The paper's columns over a set of sequences, plus our recommended extras."""
 
     sequences: tuple[SequenceResult, ...]
@@ -141,9 +141,9 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
     )
 
 
-def combine(results: list[SequenceResult], config: EvalConfig = EvalConfig()) -> CombinedResult:
+def combine(results: list[SequenceResult], config: EvalConfig = EvalConfig()) -> Results:
     """Combine per-sequence results in the given (sequence-list) order."""
     if not results:
         raise ValueError("no sequence to combine")
     tap = pooled_track_ap([r.track_ap for r in results], config.tap_distances, RATIO_THRESHOLDS)
-    return CombinedResult(tuple(results), tap)
+    return Results(tuple(results), tap)

@@ -23,6 +23,10 @@ from crowdtrack.sim.scene import SceneConfig
 PRESET_NAMES = ("dronecrowd-like", "upcount-like", "dense", "tiny", "demo")
 
 
+#: Frames a clip may have: ten hours at 25 fps (each frame is rendered, so a longer one is a typo).
+MAX_FRAMES = 900_000
+
+
 @dataclass(frozen=True, slots=True)
 class CameraConfig:
     """Image size and horizontal field of view (DJI Mini 2 video: about 69 degrees)."""
@@ -84,7 +88,7 @@ class SimConfig:
     video_crf: int = 23
 
     def __post_init__(self) -> None:
-        require(self, ("frames",), lambda v: v >= 1, ">= 1")
+        require(self, ("frames",), lambda v: 1 <= v <= MAX_FRAMES, f"between 1 and {MAX_FRAMES:,}")
         require(self, ("fps",), lambda v: v > 0, "> 0")
         require(self, ("ground_m_per_px",), lambda v: v >= 0, ">= 0")
         require(self, ("video_crf",), lambda v: 0 <= v <= 51, "in [0, 51]")

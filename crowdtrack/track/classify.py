@@ -21,7 +21,8 @@ fixed-point rounding: within one grey level, and the probabilities within 0.015 
 Weights: the authors' (``../shared/weights/cls_*_authors.pth``, a bare state dict with keys
 ``conv1.* conv2.* fc.*``; trained on OpenCV's BGR frames, so their crops are fed in BGR), or our
 own (``crowdtrack train classifier``: a dict with ``state_dict`` and ``channels``, RGB). The
-shipped weights (``SHIPPED_WEIGHTS``) were trained on simulated clips with the simulator's clutter
+shipped weights (``crowdtrack/track/weights/cls-sim.pt``, read by
+:func:`crowdtrack.io.weights.load_classifier`) were trained on simulated clips with the simulator's clutter
 as hard negatives: validation accuracy 0.965 on background, 0.945 on people (0.955 overall; the
 paper's weights reach 0.939 on DroneCrowd and 0.987 on UP-COUNT-TRACK, on real video).
 """
@@ -29,7 +30,6 @@ paper's weights reach 0.939 on DroneCrowd and 0.987 on UP-COUNT-TRACK, on real v
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -38,8 +38,6 @@ from torch import nn
 
 from crowdtrack.errors import InputError
 
-#: The shipped weights, trained on ``crowdtrack sim`` clips (``training/make_classifier.sh``).
-SHIPPED_WEIGHTS = Path(__file__).parent / "weights" / "cls-sim.pt"
 #: Side of the classifier's input, px.
 CROP_PX = 48
 #: The crop's half-side as a multiple of the object radius.
@@ -139,41 +137,34 @@ def crops(image: np.ndarray, xy: np.ndarray, radius: float, bgr: bool = False) -
     return out / 255.0
 
 
-def load_classifier(path: str | Path = SHIPPED_WEIGHTS) -> CropClassifier:
-    """The classifier in ``path`` (default: the shipped one): the authors' bare state dict (BGR) or a
-    crowdtrack checkpoint.
+def classifier_from_state(blob: object, source: str) -> CropClassifier:
+    """The classifier of a loaded weights object: the authors' bare state dict (BGR) or a crowdtrack
+    checkpoint (a dict with ``state_dict`` and ``channels``).
 
     Raises:
-        InputError: when the file is missing, not a PyTorch file, or holds other weights.
+        InputError: naming ``source`` when the object holds other weights.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such classifier weights file")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises pickle, zip and runtime errors alike for a bad file
-        raise InputError(path, f"not a PyTorch weights file ({type(err).__name__})") from None
     channels = "bgr"
     if isinstance(blob, dict) and "state_dict" in blob:
         channels = str(blob.get("channels", "rgb"))
         blob = blob["state_dict"]
     if not isinstance(blob, dict):
-        raise InputError(path, "expected a state dict of the crop classifier")
+        raise InputError(source, "expected a state dict of the crop classifier")
     shapes = {k: tuple(v.shape) for k, v in blob.items() if isinstance(v, torch.Tensor)}
     if shapes != _KEYS:
         missing = sorted(set(_KEYS) - set(shapes))
         wrong = sorted(k for k in set(_KEYS) & set(shapes) if shapes[k] != _KEYS[k])
         extra = sorted(set(shapes) - set(_KEYS))
-        raise InputError(path, f"not the crop classifier's weights (missing {missing}, wrong shape {wrong}, "
-                               f"unexpected {extra[:5]})")
+        raise InputError(source, f"not the crop classifier's weights (missing {missing}, wrong shape {wrong}, "
+                                 f"unexpected {extra[:5]})")
     if channels not in ("rgb", "bgr"):
-        raise InputError(path, f"channels must be rgb or bgr, got {channels!r}")
+        raise InputError(source, f"channels must be rgb or bgr, got {channels!r}")
     net = CropNet()
     net.load_state_dict(blob)
     net.eval().to(memory_format=torch.channels_last)  # the same numbers, several times faster on the CPU
-    return CropClassifier(net, channels, str(path))
+    return CropClassifier(net, channels, source)
 
 
-def save_classifier(classifier: CropClassifier, path: str | Path) -> None:
-    """Write ``classifier`` as a crowdtrack checkpoint (``load_classifier`` reads it back)."""
-    torch.save({"state_dict": classifier.net.state_dict(), "channels": classifier.channels}, Path(path))
+def classifier_state(classifier: CropClassifier) -> dict[str, object]:
+    """What a crowdtrack classifier checkpoint holds (``classifier_from_state`` reads it back)."""
+    return {"state_dict": classifier.net.state_dict(), "channels": classifier.channels}

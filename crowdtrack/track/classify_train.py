@@ -21,19 +21,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from crowdtrack.errors import InputError, require
-from crowdtrack.io.mot import read_mot
-from crowdtrack.io.telemetry import read_altitudes
-from crowdtrack.localise.train import LabelledFrames, read_rgb
+from crowdtrack.localise.train import LabelledFrames
 from crowdtrack.track.assign import gated_pairs
-from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius, save_classifier
-from crowdtrack.types import MotTable
+from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,35 +87,22 @@ def spread_negatives(people: np.ndarray, width: int, height: int, count: int, cl
     return candidates
 
 
-def _altitudes(seq: Path) -> np.ndarray | None:
-    """Per-frame altitude (index 0 = frame 1) from ``<seq>/telemetry.csv``, or None when there is none."""
-    path = seq / "telemetry.csv"
-    return read_altitudes(path) if path.is_file() else None
-
-
 def collect(frames: LabelledFrames, cfg: ClassifierTrainConfig, rng: np.random.Generator
             ) -> tuple[torch.Tensor, torch.Tensor]:
     """uint8 crops (N, 3, 48, 48) and labels (N,) of every ``cfg.every``-th frame: people, then background."""
     images, labels = [], []
-    altitude_of: dict[Path, np.ndarray | None] = {}
-    clutter_of: dict[Path, MotTable | None] = {}
     for index in range(0, len(frames), cfg.every):
-        path, people = frames.paths[index], frames.points[index]
-        seq = path.parent.parent
-        if seq not in altitude_of:
-            altitude_of[seq] = _altitudes(seq)
-            listed = seq / "gt" / "clutter.txt"
-            clutter_of[seq] = read_mot(listed) if cfg.hard_negatives and listed.is_file() else None
-        alt, clutter = altitude_of[seq], clutter_of[seq]
-        frame_no = int(path.stem)
-        radius = object_radius(float(alt[min(frame_no, len(alt)) - 1]) if alt is not None else None)
-        image = read_rgb(path)
+        people = frames.points[index]
+        alt = frames.altitude_m[index] if frames.altitude_m else None
+        clutter = frames.clutter[index] if cfg.hard_negatives and frames.clutter else None
+        radius = object_radius(alt)
+        image = frames.read(index)
         if len(people) > cfg.per_frame:
             people = people[rng.choice(len(people), cfg.per_frame, replace=False)]
         background = spread_negatives(frames.points[index], image.shape[1], image.shape[0], len(people),
                                       cfg.clearance_radii * radius, rng)
         if clutter is not None:
-            hard = clutter.xy[clutter.frame == frame_no]
+            hard = clutter
             if len(hard) > cfg.per_frame:
                 hard = hard[rng.choice(len(hard), cfg.per_frame, replace=False)]
             background = np.concatenate([background, hard])
@@ -129,7 +112,7 @@ def collect(frames: LabelledFrames, cfg: ClassifierTrainConfig, rng: np.random.G
         images.append((crops(image, points, radius) * 255.0).round().to(torch.uint8))
         labels.append(torch.cat([torch.ones(len(people)), torch.zeros(len(background))]))
     if not images:
-        raise InputError(frames.paths[0].parent.parent if frames.paths else "data", "no points to train on")
+        raise InputError(frames.names[0].split("/")[0] if frames.names else "data", "no points to train on")
     return torch.cat(images), torch.cat(labels)
 
 
@@ -145,19 +128,17 @@ def accuracy(classifier: CropClassifier, images: torch.Tensor, labels: torch.Ten
             "total": float(right.float().mean()), "crops": int(len(labels))}
 
 
-def train_classifier(data: Path, val: Path | None, out: Path, cfg: ClassifierTrainConfig = ClassifierTrainConfig(),
-                     log: Callable[[str], None] = print) -> dict[str, float]:
-    """Train on the sequences under ``data`` (MOT layout), validate on ``val`` (default: the last sequence
-    of ``data``, held out), write the weights to ``out`` and return the validation accuracy."""
+def train_classifier(train_frames: LabelledFrames, val_frames: LabelledFrames,
+                     cfg: ClassifierTrainConfig = ClassifierTrainConfig(), source: str = "",
+                     log: Callable[[str], None] = print) -> tuple[CropClassifier, dict[str, float]]:
+    """Train on ``train_frames``, validate on ``val_frames``; return the classifier (its ``source``
+    names where it will be saved) and its validation accuracy."""
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
-    train_frames = LabelledFrames.from_folders(data, skip_last=val is None)
-    val_frames = LabelledFrames.from_folders(val) if val is not None else LabelledFrames.from_folders(data,
-                                                                                                      only_last=True)
     x, y = collect(train_frames, cfg, rng)
     vx, vy = collect(val_frames, cfg, rng)
     log(f"training crops: {len(y)} ({int(y.sum())} people), validation crops: {len(vy)}")
-    classifier = CropClassifier(CropNet(), "rgb", str(out))
+    classifier = CropClassifier(CropNet(), "rgb", source)
     optimiser = torch.optim.Adam(classifier.net.parameters(), lr=cfg.lr)
     generator = torch.Generator().manual_seed(cfg.seed)
     for epoch in range(cfg.epochs):
@@ -175,6 +156,4 @@ def train_classifier(data: Path, val: Path | None, out: Path, cfg: ClassifierTra
         report = accuracy(classifier, vx, vy)
         log(f"epoch {epoch + 1}: loss {total / len(y):.4f}, validation accuracy background "
             f"{report['background']:.3f} person {report['person']:.3f} total {report['total']:.3f}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    save_classifier(classifier, out)
-    return accuracy(classifier, vx, vy)
+    return classifier, accuracy(classifier, vx, vy)

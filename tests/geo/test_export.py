@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.geo.camera import Intrinsics
-from crowdtrack.geo.export import write_drone_geojson, write_tracks_csv, write_tracks_geojson
 from crowdtrack.geo.georef import FramePoses, footprints, ground_tracks
+from crowdtrack.io.geo_files import write_drone_geojson, write_tracks_csv, write_tracks_geojson
 
 LAT0, LON0 = 52.4064, 16.9252
 

@@ -7,6 +7,7 @@ full-size geometry is checked through ``DotModel.mask_size``.
 from __future__ import annotations
 
 import collections
+import os
 import sys
 import types
 from collections.abc import Iterator
@@ -18,7 +19,9 @@ import torch
 import torch.nn.functional as F
 
 from crowdtrack.errors import ConfigError, InputError
-from crowdtrack.localise.checkpoint import LIGHTNING_PREFIX, InertPlaceholder, load_authors_checkpoint
+from crowdtrack.io.weights import InertPlaceholder, load_classifier, load_localiser, read_authors_checkpoint
+from crowdtrack.io.weights import load_authors_dot as load_authors_checkpoint
+from crowdtrack.localise.checkpoint import LIGHTNING_PREFIX
 from crowdtrack.localise.dot import DotModel
 from crowdtrack.localise.mit import EfficientSelfAttention
 
@@ -300,14 +303,14 @@ def test_wrong_shapes_are_reported(tmp_path: Path) -> None:
 
 
 def test_missing_file_is_an_input_error(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no such file"):
+    with pytest.raises(InputError, match="no such checkpoint file"):
         load_authors_checkpoint(tmp_path / "absent.ckpt")
 
 
 def test_not_a_checkpoint_is_an_input_error(tmp_path: Path) -> None:
     path = tmp_path / "notes.ckpt"
     path.write_text("not a checkpoint")
-    with pytest.raises(InputError, match="not a readable torch checkpoint"):
+    with pytest.raises(InputError, match="not a PyTorch file"):
         load_authors_checkpoint(path)
     torch.save({"epoch": 1}, path)
     with pytest.raises(InputError, match="no 'state_dict'"):
@@ -315,28 +318,50 @@ def test_not_a_checkpoint_is_an_input_error(tmp_path: Path) -> None:
 
 
 def test_placeholders_keep_what_the_pickle_gave_them(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from crowdtrack.localise.checkpoint import read_checkpoint
-
     path = tmp_path / "hparams.ckpt"
     _save_lightning_checkpoint(path, DotModel("mit_b0"), monkeypatch)
-    checkpoint = read_checkpoint(path)
+    checkpoint = read_authors_checkpoint(path)
     hyper_parameters = checkpoint["hyper_parameters"]
     assert isinstance(hyper_parameters, InertPlaceholder)
     assert hyper_parameters.mapping["image_size"].state == {"_content": [1920, 1088]}
     assert repr(hyper_parameters.mapping["mask_size"]) == "<placeholder for omegaconf.listconfig.ListConfig>"
     assert checkpoint["epoch"] == 41
-    np.testing.assert_array_equal(checkpoint["datamodule_hyper_parameters"]["histogram"], np.arange(4.0))
+    # numpy arrays are not tensors: they stay inert too (only the network's tensors are used)
+    assert isinstance(checkpoint["datamodule_hyper_parameters"]["histogram"], InertPlaceholder)
 
 
-def test_dangerous_builtins_are_refused(tmp_path: Path) -> None:
-    class Exploit:
-        def __reduce__(self) -> tuple[object, tuple[str]]:
-            return (eval, ("1 + 1",))
+class _Payload:
+    """Pickles as a call of ``function(*args)``: what a crafted checkpoint uses to run code."""
 
-    path = tmp_path / "exploit.ckpt"
-    torch.save({"state_dict": {}, "payload": Exploit()}, path)
-    with pytest.raises(InputError, match="refusing builtins.eval"):
-        load_authors_checkpoint(path)
+    def __init__(self, function: object, *args: object) -> None:
+        self.function, self.args = function, args
+
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        return (self.function, self.args)
+
+
+@pytest.mark.parametrize("make", [
+    pytest.param(lambda marker: _Payload(eval, f"open({str(marker)!r}, 'w')"), id="eval"),
+    pytest.param(lambda marker: _Payload(exec, f"open({str(marker)!r}, 'w')"), id="exec"),
+    pytest.param(lambda marker: _Payload(os.system, f"touch {marker}"), id="os.system"),
+    pytest.param(lambda marker: _Payload(np.testing.assert_, _Payload(Path.touch, marker)), id="nested"),
+    pytest.param(lambda marker: _Payload(getattr(np.testing, "runstring", exec),
+                                         f"open({str(marker)!r}, 'w')", {}), id="numpy.testing.runstring"),
+])
+def test_code_in_a_crafted_checkpoint_never_runs(tmp_path: Path, make: object) -> None:
+    marker = tmp_path / "ran"
+    for name in ("exploit.ckpt", "exploit.pt"):
+        path = tmp_path / name
+        torch.save({"state_dict": {}, "payload": make(marker)}, path)  # type: ignore[operator]
+        content = read_authors_checkpoint(path)
+        assert isinstance(content["payload"], InertPlaceholder)
+        with pytest.raises(InputError, match=str(path)):
+            load_authors_checkpoint(path)
+        with pytest.raises(InputError, match=str(path)):
+            load_localiser(path)
+        with pytest.raises(InputError, match="could run code"):
+            load_classifier(path)
+    assert not marker.exists()
 
 
 class TrainerFn:
@@ -350,7 +375,7 @@ class EnumMemberByName:
         return (getattr, (TrainerFn, "FITTING"))
 
 
-def test_getattr_is_allowed_on_placeholders_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_getattr_only_ever_builds_a_placeholder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = tmp_path / "enum.ckpt"
     with monkeypatch.context() as patch:
         for module_name in ("lightning", "lightning.trainer"):
@@ -359,14 +384,13 @@ def test_getattr_is_allowed_on_placeholders_only(tmp_path: Path, monkeypatch: py
             patch.setitem(sys.modules, module_name, module)
         patch.setattr(TrainerFn, "__module__", "lightning.trainer")
         torch.save({"loops": {"fn": EnumMemberByName()}}, path)
-    from crowdtrack.localise.checkpoint import read_checkpoint
-
-    assert repr(read_checkpoint(path)["loops"]["fn"]) == "<placeholder for lightning.trainer.TrainerFn.FITTING>"
+    member = read_authors_checkpoint(path)["loops"]["fn"]
+    assert repr(member) == "<placeholder for builtins.getattr>"
+    assert repr(member.args[0]) == "<class 'lightning.trainer.TrainerFn'>" and member.args[1] == "FITTING"
 
     class Sneaky:
         def __reduce__(self) -> tuple[object, tuple[type, str]]:
             return (getattr, (torch.Tensor, "add_"))
 
     torch.save({"payload": Sneaky()}, path)
-    with pytest.raises(InputError, match="refusing getattr"):
-        read_checkpoint(path)
+    assert isinstance(read_authors_checkpoint(path)["payload"], InertPlaceholder)

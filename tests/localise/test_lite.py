@@ -13,10 +13,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.io.training_data import read_labelled_frames
+from crowdtrack.io.weights import load_localiser
+from crowdtrack.jobs.train import train_localiser
 from crowdtrack.localise.dot_lite import DotLite, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.losses import _greedy, focal_loss
 from crowdtrack.localise.postprocess import heatmap_target, peak_mask, peak_pixels, peaks
-from crowdtrack.localise.train import RGB_MEAN, RGB_STD, LabelledFrames, TrainConfig, normalise, train
+from crowdtrack.localise.train import RGB_MEAN, RGB_STD, TrainConfig, normalise
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
 
@@ -89,10 +92,10 @@ def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
     config, base = load_preset("tiny")
     simulate_clip(config, 1, tmp_path / "train", base, images=True)
     simulate_clip(replace(config, frames=4), 2, tmp_path / "val", base, images=True)
-    assert len(LabelledFrames.from_folders(tmp_path / "train")) == 60
+    assert len(read_labelled_frames(tmp_path / "train")) == 60
     losses: list[dict[str, float]] = []
     cfg = TrainConfig(epochs=2, steps_per_epoch=12, batch=4, crop=128, seed=3)
-    best = train(tmp_path / "train", tmp_path / "val", tmp_path / "ckpt", cfg, log=lambda _: None,
+    best = train_localiser(tmp_path / "train", tmp_path / "val", tmp_path / "ckpt", cfg, log=lambda _: None,
                  progress=lambda step, total, parts: losses.append(parts))
     first, last = losses[:4], losses[-4:]
     assert np.mean([p["loss"] for p in last]) < 0.9 * np.mean([p["loss"] for p in first])
@@ -104,28 +107,28 @@ def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
 
 def test_training_data_must_exist_and_be_named_by_frame(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="img1"):
-        LabelledFrames.from_folders(tmp_path)
+        read_labelled_frames(tmp_path)
     (tmp_path / "seq" / "img1").mkdir(parents=True)
     (tmp_path / "seq" / "gt").mkdir()
     (tmp_path / "seq" / "gt" / "gt.txt").write_text("1,1,10,10,20,20,1,-1,-1,-1\n")
     (tmp_path / "seq" / "img1" / "000001.png").write_bytes(b"")  # png is read too
-    assert len(LabelledFrames.from_folders(tmp_path)) == 1
+    assert len(read_labelled_frames(tmp_path)) == 1
     (tmp_path / "seq" / "img1" / "cover.jpg").write_bytes(b"")
     with pytest.raises(InputError, match="frame numbers"):
-        LabelledFrames.from_folders(tmp_path)
+        read_labelled_frames(tmp_path)
 
 
 def test_without_a_validation_folder_the_last_sequence_is_held_out(tmp_path: Path) -> None:
     config, base = load_preset("tiny")
     for name in ("a", "b"):
         simulate_clip(replace(config, frames=3, name=name), 1, tmp_path, base, images=True)
-    train_part = LabelledFrames.from_folders(tmp_path, skip_last=True)
-    held_out = LabelledFrames.from_folders(tmp_path, only_last=True)
-    assert {p.parents[1].name for p in train_part.paths} == {"a"}
-    assert {p.parents[1].name for p in held_out.paths} == {"b"}
+    train_part = read_labelled_frames(tmp_path, skip_last=True)
+    held_out = read_labelled_frames(tmp_path, only_last=True)
+    assert {n.split("/")[0] for n in train_part.names} == {"a"}
+    assert {n.split("/")[0] for n in held_out.names} == {"b"}
     simulate_clip(replace(config, frames=2, name="c"), 1, tmp_path / "single", base, images=True)
     with pytest.raises(InputError, match="two sequences"):
-        LabelledFrames.from_folders(tmp_path / "single", skip_last=True)
+        read_labelled_frames(tmp_path / "single", skip_last=True)
 
 
 def _checkpoint(tmp_path: Path) -> Path:
@@ -143,7 +146,7 @@ def _checkpoint(tmp_path: Path) -> Path:
 def test_localiser_pads_tiles_and_refuses_bad_input(tmp_path: Path) -> None:
     from crowdtrack.localise.infer import Localiser
 
-    loc = Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0)
+    loc = load_localiser(_checkpoint(tmp_path), threshold=0.0)
     frame = np.random.default_rng(0).integers(0, 255, (200, 330, 3), dtype=np.uint8)  # not multiples of 32
     points, feats = loc(frame)
     assert feats.shape == (16, 100, 165) and feats.dtype == np.float32
@@ -155,17 +158,17 @@ def test_localiser_pads_tiles_and_refuses_bad_input(tmp_path: Path) -> None:
         Localiser(loc.model, tile=320, tile_overlap=192)
     with pytest.raises(InputError, match="uint8"):
         loc(frame.astype(np.float32))
-    with pytest.raises(InputError, match="no such weights"):
-        Localiser.from_checkpoint(tmp_path / "none.pt")
+    with pytest.raises(InputError, match="no such localiser weights"):
+        load_localiser(tmp_path / "none.pt")
 
 
 def test_localise_a_video_writes_detections_and_features(tmp_path: Path) -> None:
     from crowdtrack.io.mot import read_mot
-    from crowdtrack.localise.infer import Localiser, localise_video
+    from crowdtrack.jobs.localise_video import localise_video
 
     config, base = load_preset("tiny")
     clip = simulate_clip(replace(config, frames=3), 4, tmp_path, base)
-    path = localise_video(Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0), clip / "tiny.mp4",
+    path = localise_video(load_localiser(_checkpoint(tmp_path), threshold=0.0), clip / "tiny.mp4",
                           tmp_path / "dets", features=True, batch=2)  # batches of 2, then 1
     dets = read_mot(path)
     assert set(dets.frame.tolist()) == {1, 2, 3}
@@ -184,12 +187,10 @@ def test_localiser_runs_the_papers_dot_too() -> None:
 
 
 def test_a_file_that_is_no_checkpoint_is_refused(tmp_path: Path) -> None:
-    from crowdtrack.localise.infer import Localiser
-
     junk = tmp_path / "junk.pt"
     junk.write_text("not a checkpoint")
     with pytest.raises(InputError, match="junk.pt"):
-        Localiser.from_checkpoint(junk)
+        load_localiser(junk)
 
 
 def test_training_resumes_exactly(tmp_path: Path) -> None:
@@ -197,17 +198,16 @@ def test_training_resumes_exactly(tmp_path: Path) -> None:
     config, base = load_preset("tiny")
     simulate_clip(replace(config, frames=8), 1, tmp_path / "data", base, images=True)
     cfg = TrainConfig(epochs=2, steps_per_epoch=3, batch=2, crop=64, seed=5)
-    train(tmp_path / "data", tmp_path / "data", tmp_path / "whole", cfg, log=lambda _: None)
-
+    train_localiser(tmp_path / "data", tmp_path / "data", tmp_path / "whole", cfg, log=lambda _: None)
 
     def crash_in_epoch_two(step: int, total: int, parts: dict[str, float]) -> None:
         if step == cfg.steps_per_epoch + 1:
             raise KeyboardInterrupt  # the run dies after the first epoch's checkpoint
 
     with pytest.raises(KeyboardInterrupt):
-        train(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, log=lambda _: None,
+        train_localiser(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, log=lambda _: None,
               progress=crash_in_epoch_two)
-    train(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, resume=tmp_path / "half" / "last.pt",
+    train_localiser(tmp_path / "data", tmp_path / "data", tmp_path / "half", cfg, resume=tmp_path / "half" / "last.pt",
           log=lambda _: None)
     whole = torch.load(tmp_path / "whole" / "last.pt", weights_only=True)["model"]
     resumed = torch.load(tmp_path / "half" / "last.pt", weights_only=True)["model"]
@@ -226,9 +226,7 @@ def test_sparse_peaks_are_the_dense_max_pool_peaks(seed: int, batch: int, h: int
 
 
 def test_a_batch_gives_what_single_frames_give(tmp_path: Path) -> None:
-    from crowdtrack.localise.infer import Localiser
-
-    loc = Localiser.from_checkpoint(_checkpoint(tmp_path), threshold=0.0)
+    loc = load_localiser(_checkpoint(tmp_path), threshold=0.0)
     rng = np.random.default_rng(5)
     frames = [rng.integers(0, 255, (100, 170, 3), dtype=np.uint8) for _ in range(3)]
     together = loc.batch(frames)

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crowdtrack.localise.infer import SHIPPED_WEIGHTS, Localiser
+from crowdtrack.io.weights import SHIPPED_LOCALISER, load_localiser
+from crowdtrack.localise.infer import Localiser
 from crowdtrack.sim.clip import plan
 from crowdtrack.sim.config import load_preset
 from crowdtrack.sim.render import Appearance, Renderer
@@ -30,14 +31,14 @@ def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> n
     return np.ascontiguousarray(image[..., ::-1])
 
 
-@pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
+@pytest.mark.skipif(not SHIPPED_LOCALISER.exists(), reason="no shipped weights in this checkout")
 def test_shipped_weights_reproduce_the_stored_detections() -> None:
     """To within what another CPU or OpenCV release changes: the rendered frame's pixels can differ
     in the last grey level (numpy's and OpenCV's vector code differ by processor; on an AMD EPYC
     with OpenCV 5.1 the peaks were all where they were stored, confidences within 0.013; with
     OpenCV 4.14 one peak near the 0.2 threshold was gone), so each stored peak must be found
     within one mask pixel (2 px) at nearly its confidence, all but one of them."""
-    found, feats = Localiser.from_checkpoint()(rendered_frame_bgr())
+    found, feats = load_localiser()(rendered_frame_bgr())
     stored = np.loadtxt(STORED, ndmin=2)
     assert feats.shape == (16, 90, 160)
     assert abs(len(found) - len(stored)) <= 1
@@ -48,11 +49,11 @@ def test_shipped_weights_reproduce_the_stored_detections() -> None:
 
 
 
-@pytest.mark.skipif(not SHIPPED_WEIGHTS.exists(), reason="no shipped weights in this checkout")
+@pytest.mark.skipif(not SHIPPED_LOCALISER.exists(), reason="no shipped weights in this checkout")
 def test_tiles_give_the_whole_frames_detections() -> None:
     """A 1080p frame in 512 px tiles (eight seams) finds what the whole frame finds."""
     frame = rendered_frame_bgr("dronecrowd-like", 31, 3)
-    whole = Localiser.from_checkpoint()
+    whole = load_localiser()
     tiled = Localiser(whole.model, tile=512, takes_raw_bgr=True)
     w_points, w_feats = whole(frame)
     t_points, t_feats = tiled(frame)
@@ -63,6 +64,6 @@ def test_tiles_give_the_whole_frames_detections() -> None:
 
 
 if __name__ == "__main__":  # writes the stored detections (after training new shipped weights)
-    points, _ = Localiser.from_checkpoint()(rendered_frame_bgr())
+    points, _ = load_localiser()(rendered_frame_bgr())
     np.savetxt(STORED, points, fmt="%.17g", header="x y confidence of the shipped DOT-lite on tiny seed 7 frame 5")
     print(f"wrote {len(points)} detections to {STORED}")

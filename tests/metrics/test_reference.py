@@ -125,7 +125,7 @@ def test_matches_trackeval_on_perturbed_real_ground_truth(shared_gt: Path, datas
 
 
 def test_end_to_end_files_match_trackeval_evaluator(shared_gt: Path, tmp_path: Path) -> None:
-    from crowdtrack.workflows import evaluate_folders
+    from crowdtrack.jobs.evaluate import evaluate_folders
     from tests.helpers.reference import run_trackeval
 
     gt_dir = shared_gt / "upcount-track"

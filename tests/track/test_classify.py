@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from crowdtrack.errors import ConfigError, InputError
-from crowdtrack.track.classify import CropClassifier, CropNet, crops, load_classifier, object_radius, save_classifier
+from crowdtrack.io.weights import load_classifier, save_classifier
+from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius
 from crowdtrack.track.config import TrackerConfig
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext

@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 
 from crowdtrack.cli.app import app
 from crowdtrack.errors import ConfigError
+from crowdtrack.io.weights import load_classifier
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
-from crowdtrack.track.classify import load_classifier
 from crowdtrack.track.classify_train import ClassifierTrainConfig, spread_negatives
 
 
@@ -52,4 +52,4 @@ def test_training_on_simulated_clips_writes_weights_and_reports_per_class(tmp_pa
     assert report["total"] > 0.7  # six short epochs on one short clip: well above chance
     assert load_classifier(out).channels == "rgb"
     missing = CliRunner().invoke(app, ["train", "classifier", "--data", str(tmp_path / "none"), "--out", str(out)])
-    assert missing.exit_code == 2 and "no <seq>/img1/" in missing.output
+    assert missing.exit_code == 2 and "no such training folder" in missing.output

@@ -1,65 +1,21 @@
-"""Running the tracker over whole sequences: detections in, MOT predictions out, written as it goes."""
+"""``crowdtrack track-dets``: a folder of detection files in, one tracks file per sequence out, written as it goes."""
 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.mot import format_mot_lines, read_mot, write_mot
+from crowdtrack.io.mot import read_mot, write_mot
 from crowdtrack.io.telemetry import check_altitudes
+from crowdtrack.io.track_file import TrackFileWriter
 from crowdtrack.offline.gog import GOGConfig, gog_tracks
 from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
-from crowdtrack.track.tracker import Tracker
-from crowdtrack.types import FrameContext, MotTable, TrackedPoints
-
-
-def iter_frames(det: MotTable, num_frames: int, altitude_m: np.ndarray | None = None,
-                frame_size: tuple[int, int] | None = None) -> Iterator[FrameContext]:
-    """Every frame 1 .. num_frames (empty ones too: tracks age in them) as a tracker input."""
-    bounds = np.searchsorted(det.frame, np.arange(1, num_frames + 2))
-    xy, conf = det.xy, det.conf
-    for f in range(1, num_frames + 1):
-        lo, hi = bounds[f - 1], bounds[f]
-        alt = None if altitude_m is None else float(altitude_m[f - 1])
-        yield FrameContext(f, xy[lo:hi], conf[lo:hi], altitude_m=alt, frame_size=frame_size)
-
-
-def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitude_m: np.ndarray | None = None,
-                   sink: Callable[[TrackedPoints], None] | None = None,
-                   frame_size: tuple[int, int] | None = None) -> list[TrackedPoints]:
-    """Track one sequence; every frame's output also goes to ``sink`` as soon as it exists."""
-    tracker = Tracker(config)
-    out = []
-    for ctx in iter_frames(det, num_frames, altitude_m, frame_size):
-        result = tracker.step(ctx)
-        out.append(result)
-        if sink is not None:
-            sink(result)
-    return out
-
-
-def tracks_table(out: list[TrackedPoints]) -> MotTable:
-    """The frames' outputs of a tracker as one MOT table (points, ids, shown confidences)."""
-    if not out:
-        return MotTable.empty()
-    frame = np.concatenate([np.full(len(o), o.frame) for o in out])
-    return MotTable.from_points(frame, np.concatenate([o.id for o in out]),
-                                np.concatenate([o.xy for o in out]).reshape(-1, 2),
-                                np.concatenate([o.score for o in out]))
-
-
-def mot_lines(points: TrackedPoints) -> str:
-    """MOT rows (20 x 20 boxes around the points) for one frame's output.
-
-    The visibility column carries the track's state: 1 where a detection was matched in this
-    frame, 0 where the track is shown coasting at its prediction (the evaluation ignores it).
-    """
-    table = MotTable.from_points(np.full(len(points), points.frame), points.id, points.xy, points.score)
-    return "".join(format_mot_lines(table, visibility=~points.coasting))
+from crowdtrack.track.sequence import track_sequence
+from crowdtrack.types import TrackedPoints
 
 
 def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarray | None:
@@ -150,10 +106,10 @@ def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig
                 progress(name, n, n)
             written.append(target)
             continue
-        with target.open("w", encoding="utf-8") as fh:
+        with TrackFileWriter(target) as writer:
 
-            def sink(points: TrackedPoints, fh=fh, name=name, n=n) -> None:  # noqa: ANN001
-                fh.write(mot_lines(points))
+            def sink(points: TrackedPoints, writer: TrackFileWriter = writer, name: str = name, n: int = n) -> None:
+                writer.write(points)
                 if progress is not None:
                     progress(name, points.frame, n)
 

@@ -1,6 +1,6 @@
 """The online system, video to trajectories: decode, localise, compensate camera motion, track.
 
-``run(source, out_dir, settings)`` takes frames from a ``FrameSource`` (video file, frame folder
+``run(source, out_dir, settings, localiser)`` takes frames from a ``FrameSource`` (video file, frame folder
 or live stream) and, per frame: the localiser gives points and its 16-channel feature map; CMC
 estimates the camera's motion from the image (corners away from the detections); the tracker
 steps with the altitude-aware gate, the crop classifier and the correlation filters on those
@@ -20,28 +20,25 @@ trails of the last ``TRAIL_FRAMES`` frames and one count per frame are kept (``b
 
 from __future__ import annotations
 
-import json
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from crowdtrack.errors import ConfigError
+from crowdtrack.io.outputs import write_json
 from crowdtrack.io.source import FrameSource
+from crowdtrack.io.track_file import TrackFileWriter
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator, CmcConfig
 from crowdtrack.track.config import TrackerConfig, preset
-from crowdtrack.track.run import mot_lines
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, TrackedPoints
-
-#: Frames of trail drawn behind each person in the annotated video.
-TRAIL_FRAMES = 30
+from crowdtrack.viz.annotate import TRAIL_FRAMES, annotate
 
 
 @dataclass(frozen=True, slots=True)
@@ -176,14 +173,14 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
         if online.writer is not None:
             online.writer.close()  # type: ignore[attr-defined]
         result = online.summary(online.finished)
-        _write_json(out_dir / "summary.json", result)
+        write_json(out_dir / "summary.json", result)
     return result
 
 
 def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None
           ) -> None:
     settings, out_dir = online.settings, online.out_dir
-    with open(out_dir / "tracks.txt", "w") as tracks_file:
+    with TrackFileWriter(out_dir / "tracks.txt") as tracks_file:
         while True:
             t0 = time.perf_counter()
             item = next(frames, None)
@@ -193,47 +190,12 @@ def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: C
             index, rgb = item
             shown = online.frame(index, rgb)
             t1 = time.perf_counter()
-            tracks_file.write(mot_lines(shown))
-            tracks_file.flush()
+            tracks_file.write(shown)
             if settings.video:
                 online.draw(rgb, shown)
             online.seconds["write"] += time.perf_counter() - t1
             if index % settings.summary_every == 0:
-                _write_json(out_dir / "summary.json", online.summary(False))
+                write_json(out_dir / "summary.json", online.summary(False))
             if progress is not None:
                 progress(index, index / (time.perf_counter() - online.started))
     online.finished = True
-
-
-def _write_json(path: Path, doc: object) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(path)  # never a half-written summary
-
-
-def annotate(rgb: np.ndarray, trails: deque[TrackedPoints]) -> np.ndarray:
-    """The frame with each confirmed person's trail (older frames in ``trails``) and current point.
-
-    Colours come from the ids (a fixed hash), so a person keeps their colour; every point of every
-    trail is stamped at once, no loop over people.
-    """
-    out = rgb.copy()
-    h, w = out.shape[:2]
-    for age, points in enumerate(reversed(trails)):
-        if len(points) == 0:
-            continue
-        size = 3 if age == 0 else 1
-        xy = np.floor(points.xy).astype(np.int64)
-        colour = _colours(points.id)
-        dy, dx = np.mgrid[-size:size + 1, -size:size + 1]
-        ys, xs = (xy[:, 1, None] + dy.ravel()).ravel(), (xy[:, 0, None] + dx.ravel()).ravel()
-        keep = (ys >= 0) & (ys < h) & (xs >= 0) & (xs < w)
-        out[ys[keep], xs[keep]] = np.repeat(colour, dy.size, axis=0)[keep]
-    return out
-
-
-def _colours(ids: np.ndarray) -> np.ndarray:
-    """(N, 3) uint8 bright colours from ids (golden-ratio hues)."""
-    hue = ((ids.astype(np.float64) * 0.618033988749895) % 1.0 * 179).astype(np.uint8)
-    hsv = np.stack([hue, np.full_like(hue, 230), np.full_like(hue, 255)], axis=1)[None]
-    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]

@@ -40,15 +40,16 @@ from crowdtrack.errors import InputError
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.source import open_source
 from crowdtrack.io.telemetry import read_altitudes
+from crowdtrack.io.weights import load_classifier, load_localiser
+from crowdtrack.jobs._online import altitude_at, frame_context
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
-from crowdtrack.pipeline import altitude_at, frame_context
-from crowdtrack.track.classify import CropClassifier, load_classifier
+from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import TrackerConfig, preset
 from crowdtrack.track.dcf import AUTHORS_DCF
-from crowdtrack.track.run import tracks_table
+from crowdtrack.track.sequence import tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import MotTable, TrackedPoints
 
@@ -151,7 +152,7 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
              progress: Callable[[str], None] | None = None, remove_duplicates: bool = False
              ) -> dict[str, dict[str, dict[str, float]]]:
     """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``."""
-    localiser = localiser or Localiser.from_checkpoint()
+    localiser = localiser or load_localiser()
     classifier = classifier or load_classifier()
     configs = rows(remove_duplicates)
     report: dict[str, dict[str, dict[str, float]]] = {}

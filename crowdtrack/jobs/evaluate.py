@@ -1,4 +1,5 @@
-"""Library entry points that join file I/O and the pure metric functions (the CLI calls these)."""
+"""``crowdtrack eval`` and ``crowdtrack eval-loc``: folders of ground truth and predictions in, the paper's
+metrics out (the metrics themselves are :mod:`crowdtrack.metrics`' pure functions)."""
 
 from __future__ import annotations
 
@@ -8,19 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError, InputError
-from crowdtrack.io.mot import write_mot
-from crowdtrack.io.sequences import (
-    iter_sequence_pairs,
-    list_gt_sequences,
-    read_gt_sequence,
-    read_sequence_pair,
-    sequence_plan,
-)
-from crowdtrack.metrics.evaluate import CombinedResult, EvalConfig, SequenceResult, combine, evaluate_sequence
+from crowdtrack.errors import ConfigError
+from crowdtrack.io.sequences import iter_sequence_pairs, read_sequence_pair, sequence_plan
+from crowdtrack.metrics.evaluate import EvalConfig, Results, SequenceResult, combine, evaluate_sequence
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
-from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
-from crowdtrack.types import MotTable
 
 
 def evaluate_folders(
@@ -32,7 +24,7 @@ def evaluate_folders(
     config: EvalConfig = EvalConfig(),
     jobs: int = 1,
     progress: Callable[[str], None] | None = None,
-) -> CombinedResult:
+) -> Results:
     """Evaluate a folder of prediction files against a folder of ground-truth sequences.
 
     Args:
@@ -87,36 +79,4 @@ def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: st
     return localisation_ap(cat(frames), cat(gt_xy), cat(d_frames), cat(d_xy), cat(d_conf))
 
 
-def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config: PerturbConfig = PerturbConfig(),
-                   seqmap: str | Path | None = None) -> list[Path]:
-    """Write one perturbed prediction file per ground-truth sequence (``crowdtrack perturb``)."""
-    return _derive_folder(gt_dir, out_dir, seed, seqmap, lambda table, n, rng: perturb_tracks(table, n, config, rng))
-
-
-def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed: int,
-                  seqmap: str | Path | None = None) -> list[Path]:
-    """Write one simulated detection file per ground-truth sequence (``crowdtrack detsim``)."""
-    from crowdtrack.sim.detections import noise_preset, simulate_detections
-
-    noise = noise_preset(preset)
-    return _derive_folder(gt_dir, out_dir, seed, seqmap,
-                          lambda table, n, rng: simulate_detections(table, n, noise, rng))
-
-
-def _derive_folder(gt_dir: str | Path, out_dir: str | Path, seed: int, seqmap: str | Path | None,
-                   derive: Callable[[MotTable, int, np.random.Generator], MotTable]) -> list[Path]:
-    """``out_dir/<seq>.txt`` for every ground-truth sequence, from one seeded generator in sequence order."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(out_dir, "output exists and is not a folder")
-    rng = np.random.default_rng(seed)
-    written = []
-    for name in list_gt_sequences(gt_dir, seqmap):
-        seq = read_gt_sequence(gt_dir, name)
-        path = out_dir / f"{name}.txt"
-        write_mot(path, derive(seq.table, seq.info.length, rng))
-        written.append(path)
-    return written
-
-
-__all__ = ["detsim_folder", "evaluate_folders", "evaluate_localisation", "perturb_folder"]
+__all__ = ["evaluate_folders", "evaluate_localisation"]

@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.geo.analysis import Analytics
 from crowdtrack.geo.camera import Intrinsics
-from crowdtrack.geo.features import Analytics, finite, rounded
-from crowdtrack.geo.georef import FramePoses, GroundTracks, footprints, ground_tracks, lon_lat, poses_from_telemetry
+from crowdtrack.geo.geojson import finite, rounded
+from crowdtrack.geo.georef import Georeferenced, footprints, ground_tracks, lon_lat, poses_from_telemetry
 from crowdtrack.io.camera_file import CameraFile, read_camera
 
 
@@ -127,22 +128,6 @@ def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | No
     return CameraFile(Intrinsics.from_hfov(facts.width, facts.height, hfov_deg))
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Georeferenced:
-    """Tracks on the ground with everything that put them there.
-
-    Attributes:
-        footprints_lonlat: (F, 32, 2) [lon, lat] of what each frame saw, counter-clockwise.
-    """
-
-    tracks: GroundTracks
-    poses: FramePoses
-    start_utc: datetime | None
-    assumed: tuple[str, ...]
-    telemetry_dialect: str
-    footprints_lonlat: np.ndarray
-
-
 def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Path | None, facts: VideoFacts,
                        options: GeoOptions) -> Georeferenced:
     """Read the tracks, the telemetry and the camera, align them and put every point on the ground.
@@ -190,24 +175,18 @@ def options_dict(options: GeoOptions) -> dict:
 
 def analyse(geo: Georeferenced, options: GeoOptions, lines_path: Path | None) -> Analytics:
     """Counts, speeds, density and flow, and the counting lines and zones of ``lines_path``."""
-    from crowdtrack.geo.analytics import count_people, ground_speeds, speed_histogram
-    from crowdtrack.geo.density import DensityConfig, density_grid
-    from crowdtrack.geo.lines import LineConfig, count_lines, zone_stats
+    from crowdtrack.geo.analysis import analyse as analyse_ground
     from crowdtrack.io.zones import read_lines_and_zones
 
-    speeds = ground_speeds(geo.tracks)
     shapes = read_lines_and_zones(lines_path) if lines_path is not None else None
-    line_config = LineConfig(min_frames=options.min_frames, bin_s=options.bin_s)
-    return Analytics(count_people(geo.tracks), speeds, speed_histogram(speeds),
-                     density_grid(geo.tracks, geo.poses, speeds, DensityConfig(cell_m=options.cell_m)),
-                     count_lines(geo.tracks, geo.poses, shapes.lines, line_config) if shapes else (),
-                     zone_stats(geo.tracks, geo.poses, shapes.zones) if shapes else ())
+    return analyse_ground(geo, shapes.lines if shapes else (), shapes.zones if shapes else (), cell_m=options.cell_m,
+                          bin_s=options.bin_s, min_frames=options.min_frames)
 
 
 def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: GeoOptions) -> list[str]:
     """The GeoJSON and CSV files; returns their names."""
-    from crowdtrack.geo import export
-    from crowdtrack.geo.features import density_features, line_zone_features
+    from crowdtrack.geo.geojson import density_features, line_zone_features
+    from crowdtrack.io import geo_files as export
 
     every = max(1, round(options.footprint_every_s * geo.poses.fps))
     speed = stats.speeds.speed_mps
@@ -254,8 +233,8 @@ def geo_report(tracks_path: Path, telemetry_path: Path, out_dir: Path, *, camera
     files = write_files(geo, stats, out_dir, options)
     t3 = time.perf_counter()
     if report:
-        from crowdtrack.geo.features import report_data
         from crowdtrack.viz.report import raster_layer, write_report
+        from crowdtrack.viz.report_data import report_data
 
         name = title or f"crowdtrack: {tracks_path.parent.name}/{tracks_path.name}"
         raster = raster_layer(options.raster, options.raster_bounds) \

@@ -1,0 +1,100 @@
+"""``crowdtrack localise`` and ``crowdtrack train localiser | classifier``: finding people in frames, and
+training the networks that do it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from crowdtrack.cli._common import HeldOut, Seed, TrainingData, write_json
+from crowdtrack.errors import ConfigError
+
+
+def localise_command(
+    video: Annotated[Path, typer.Argument(help="A video file (e.g. a crowdtrack sim <seq>.mp4).")],
+    out: Annotated[Path, typer.Option(help="Folder for <video stem>.txt (MOT detection rows).")],
+    weights: Annotated[Path | None, typer.Option(help="A checkpoint: ours (crowdtrack train localiser) or the "
+                                                      "authors' (default: the shipped DOT-lite).")] = None,
+    features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
+    threshold: Annotated[float, typer.Option(help="Peak probability threshold in [0, 1) (the paper: 0.2).")] = 0.2,
+    batch: Annotated[int, typer.Option(min=1, help="Frames per network pass (more helps on a GPU, little on a "
+                                                   "CPU).")] = 1,
+) -> None:
+    """Find the people in every frame of a video: points with confidences (and the feature maps)."""
+    from rich.progress import Progress
+
+    from crowdtrack.io.outputs import check_output_folder
+    from crowdtrack.io.weights import load_localiser
+    from crowdtrack.jobs.localise_video import localise_video
+
+    check_output_folder(out, "--out")
+    localiser = load_localiser(weights, threshold=threshold)
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"localising {video.name}", total=None)
+        path = localise_video(localiser, video, out, features=features, batch=batch,
+                              progress=lambda frame: bar.update(task, completed=frame))
+    typer.echo(f"wrote {path}")
+
+
+def train_localiser_command(
+    data: TrainingData,
+    out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt).")],
+    val: HeldOut = None,
+    config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
+    epochs: Annotated[int, typer.Option(min=1, help="Epochs.")] = 10,
+    steps: Annotated[int, typer.Option(min=1, help="Optimiser steps per epoch.")] = 100,
+    batch: Annotated[int, typer.Option(min=1, help="Crops per step.")] = 8,
+    crop: Annotated[int, typer.Option(help="Crop side, px (a multiple of 32).")] = 256,
+    lr: Annotated[float, typer.Option(help="Peak learning rate (AdamW, cosine decay).")] = 2e-3,
+    seed: Seed = 0,
+    resume: Annotated[Path | None, typer.Option(help="Continue from this last.pt.")] = None,
+) -> None:
+    """Train DOT-lite on frames with point labels (crowdtrack sim --images writes them)."""
+    from rich.progress import Progress
+
+    from crowdtrack.jobs.train import train_localiser
+    from crowdtrack.localise.train import TrainConfig
+
+    if config != "dot-lite":
+        raise ConfigError("--config", f"only dot-lite trains here so far, got {config!r}")
+    cfg = TrainConfig(epochs=epochs, steps_per_epoch=steps, batch=batch, crop=crop, lr=lr, seed=seed)
+    with Progress() as bar:
+        task = bar.add_task("training", total=epochs * steps)
+
+        def progress(step: int, total: int, parts: dict[str, float]) -> None:
+            bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
+
+        best = train_localiser(data, val, out, cfg, resume=resume, log=bar.console.print, progress=progress)
+    typer.echo(f"best checkpoint: {best}")
+
+
+def train_classifier_command(
+    data: TrainingData,
+    out: Annotated[Path, typer.Option(help="Weights file to write (crowdtrack track --weights DIR reads DIR/cls.pt).")],
+    val: HeldOut = None,
+    epochs: Annotated[int, typer.Option(min=1, help="Epochs.")] = 10,
+    every: Annotated[int, typer.Option(min=1, help="Use every N-th frame.")] = 5,
+    batch: Annotated[int, typer.Option(min=1, help="Crops per optimiser step.")] = 128,
+    lr: Annotated[float, typer.Option(help="Adam's learning rate (the paper's 5e-4).")] = 5e-4,
+    seed: Seed = 0,
+    hard_negatives: Annotated[bool, typer.Option(help="Also train against the clutter listed in "
+                                                      "<seq>/gt/clutter.txt (crowdtrack sim writes it); "
+                                                      "--no-hard-negatives: the paper's random background "
+                                                      "only.")] = True,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the validation accuracy here.")] = None,
+) -> None:
+    """Train the crop classifier that validates trajectories (people against spread-out background)."""
+    from crowdtrack.io.outputs import check_output_file
+    from crowdtrack.jobs.train import train_crop_classifier
+    from crowdtrack.track.classify_train import ClassifierTrainConfig
+
+    check_output_file(json_out, "--json")
+    cfg = ClassifierTrainConfig(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
+                                hard_negatives=hard_negatives)
+    report = train_crop_classifier(data, val, out, cfg, log=typer.echo)
+    typer.echo(f"validation accuracy: background {report['background']:.3f}, person {report['person']:.3f}, "
+               f"total {report['total']:.3f} ({report['crops']} crops); weights: {out}")
+    if json_out is not None:
+        write_json(json_out, report)

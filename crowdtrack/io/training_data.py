@@ -1,0 +1,80 @@
+"""Training data on disk: frames with point labels in the MOTChallenge layout.
+
+``DIR/<seq>/img1/000001.jpg`` (or .jpeg, .png) ... with ``DIR/<seq>/gt/gt.txt``: the layout in
+which the authors release DroneCrowd and UP-COUNT-TRACK once their frames are extracted, which
+``crowdtrack sim --images`` and ``crowdtrack annotate`` write. Image names are the 1-based frame
+numbers of ``gt.txt``; rows with confidence 0 (people hidden under canopies) are not targets.
+Beside them a sequence may hold ``telemetry.csv`` (the flight altitude, for the crop
+classifier's crop size) and ``gt/clutter.txt`` (head-like clutter, the classifier's hard
+negatives), as ``crowdtrack sim`` writes them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.mot import read_mot
+from crowdtrack.io.telemetry import read_altitudes
+from crowdtrack.localise.train import LabelledFrames
+
+#: Image files a training folder may hold.
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+
+def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last: bool = False) -> LabelledFrames:
+    """Every frame under ``root`` with its points (or all sequences but the last, or only the last:
+    the split training makes when no validation folder is given).
+
+    Raises:
+        InputError: no sequences, an image not named by its frame number, an unreadable
+            ``gt.txt`` or telemetry, or a split asked of a single sequence.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(root, "no such training folder")
+    seqs = sorted(p.parent for p in root.glob("*/img1") if p.is_dir())
+    if not seqs:
+        raise InputError(root, "no <seq>/img1/ frame folders (render with `crowdtrack sim --images`)")
+    if skip_last or only_last:
+        if len(seqs) < 2:
+            raise InputError(root, "holding out a validation sequence needs two sequences; give --val")
+        seqs = seqs[-1:] if only_last else seqs[:-1]
+    names: list[str] = []
+    paths: list[Path] = []
+    points: list[np.ndarray] = []
+    altitudes: list[float | None] = []
+    clutter: list[np.ndarray | None] = []
+    for seq in seqs:
+        gt = read_mot(seq / "gt" / "gt.txt")
+        visible = gt.conf > 0
+        by_frame = {int(f): gt.xy[visible & (gt.frame == f)] for f in np.unique(gt.frame)}
+        alt = read_altitudes(seq / "telemetry.csv") if (seq / "telemetry.csv").is_file() else None
+        listed = read_mot(seq / "gt" / "clutter.txt") if (seq / "gt" / "clutter.txt").is_file() else None
+        for path in sorted(p for p in (seq / "img1").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
+            if not path.stem.isdigit():
+                raise InputError(path, "image names must be frame numbers like 000001.jpg (gt.txt's frame column)")
+            frame = int(path.stem)
+            names.append(f"{seq.name}/{path.name}")
+            paths.append(path)
+            points.append(by_frame.get(frame, np.zeros((0, 2))))
+            altitudes.append(float(alt[min(frame, len(alt)) - 1]) if alt is not None and frame >= 1 else None)
+            clutter.append(listed.xy[listed.frame == frame] if listed is not None else None)
+    if not paths:
+        raise InputError(root, "the <seq>/img1/ folders hold no .jpg, .jpeg or .png frames")
+    return LabelledFrames(names, points, lambda i: read_rgb(paths[i]), altitudes, clutter)
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    """An image file as RGB uint8.
+
+    Raises:
+        InputError: when the file is missing or not an image OpenCV can read.
+    """
+    bgr = cv2.imread(str(path))
+    if bgr is None:
+        raise InputError(path, "not a readable image" if Path(path).is_file() else "no such image")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

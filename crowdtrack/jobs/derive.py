@@ -1,0 +1,48 @@
+"""``crowdtrack perturb`` and ``crowdtrack detsim``: files derived from real ground truth by a seeded
+model (tracker-like predictions; a simulated detector's detections), one per sequence."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from crowdtrack.errors import check_seed
+from crowdtrack.io.mot import write_mot
+from crowdtrack.io.outputs import check_output_folder
+from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
+from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
+from crowdtrack.types import MotTable
+
+
+def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config: PerturbConfig = PerturbConfig(),
+                   seqmap: str | Path | None = None) -> list[Path]:
+    """Write one perturbed prediction file per ground-truth sequence (``crowdtrack perturb``)."""
+    return _derive_folder(gt_dir, out_dir, seed, seqmap, lambda table, n, rng: perturb_tracks(table, n, config, rng))
+
+
+def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed: int,
+                  seqmap: str | Path | None = None) -> list[Path]:
+    """Write one simulated detection file per ground-truth sequence (``crowdtrack detsim``)."""
+    from crowdtrack.sim.detections import noise_preset, simulate_detections
+
+    noise = noise_preset(preset)
+    return _derive_folder(gt_dir, out_dir, seed, seqmap,
+                          lambda table, n, rng: simulate_detections(table, n, noise, rng))
+
+
+def _derive_folder(gt_dir: str | Path, out_dir: str | Path, seed: int, seqmap: str | Path | None,
+                   derive: Callable[[MotTable, int, np.random.Generator], MotTable]) -> list[Path]:
+    """``out_dir/<seq>.txt`` for every ground-truth sequence, from one seeded generator in sequence order."""
+    out_dir = Path(out_dir)
+    check_seed(seed)
+    check_output_folder(out_dir, "--out")
+    rng = np.random.default_rng(seed)
+    written = []
+    for name in list_gt_sequences(gt_dir, seqmap):
+        seq = read_gt_sequence(gt_dir, name)
+        path = out_dir / f"{name}.txt"
+        write_mot(path, derive(seq.table, seq.info.length, rng))
+        written.append(path)
+    return written

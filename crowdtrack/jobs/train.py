@@ -1,0 +1,78 @@
+"""``crowdtrack train localiser`` and ``crowdtrack train classifier``: training data on disk in,
+weights on disk out.
+
+The training itself is :func:`crowdtrack.localise.train.train` and
+:func:`crowdtrack.track.classify_train.train_classifier`, which see frames and points only; these
+jobs read the folders (``crowdtrack.io.training_data``), check the outputs before any work, and
+write the checkpoints whole (a temporary file, then a rename) as training goes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from crowdtrack.errors import InputError
+from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
+from crowdtrack.io.training_data import read_labelled_frames
+from crowdtrack.io.weights import read_weights, save_classifier, save_weights
+from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
+from crowdtrack.track.classify_train import ClassifierTrainConfig, train_classifier
+
+
+def training_split(data: Path, val: Path | None, log: Callable[[str], None]) -> tuple[LabelledFrames, LabelledFrames]:
+    """The training and validation frames: ``val``'s, or the last sequence of ``data`` held out."""
+    if val is not None:
+        return read_labelled_frames(data), read_labelled_frames(val)
+    held_out = read_labelled_frames(data, only_last=True)
+    log(f"validating on the held-out sequence {held_out.names[0].split('/')[0]}")
+    return read_labelled_frames(data, skip_last=True), held_out
+
+
+def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig = TrainConfig(), *,
+                    resume: Path | None = None, log: Callable[[str], None] = print,
+                    progress: Callable[[int, int, dict[str, float]], None] | None = None) -> Path:
+    """Train DOT-lite on ``data``; ``out/last.pt`` after every epoch, ``out/best.pt`` (best validation
+    L-mAP). Returns the path of ``best.pt``.
+
+    Raises:
+        InputError: bad training folders, an output that cannot be written, or a ``resume`` file
+            that is not one of our ``last.pt`` checkpoints.
+    """
+    out = Path(out)
+    check_output_folder(out, "--out")
+    state = _resume_state(resume) if resume is not None else None
+    train_frames, val_frames = training_split(data, val, log)
+    make_output_folder(out)
+
+    def save(kind: str, checkpoint: dict) -> None:
+        save_weights(checkpoint, out / f"{kind}.pt")
+
+    train(train_frames, val_frames, config, save=save, resume=state, log=log, progress=progress)
+    return out / "best.pt"
+
+
+def _resume_state(path: Path) -> dict:
+    state = read_weights(path, "checkpoint")
+    needed = ("model", "optimizer", "scheduler", "epoch", "best")
+    if not isinstance(state, dict) or state.get("architecture") != "dot-lite" or any(k not in state for k in needed):
+        raise InputError(path, "not a last.pt of crowdtrack train localiser (it has no optimiser state to "
+                               "resume from)")
+    return state
+
+
+def train_crop_classifier(data: Path, val: Path | None, out: Path,
+                          config: ClassifierTrainConfig = ClassifierTrainConfig(), *,
+                          log: Callable[[str], None] = print) -> dict[str, float]:
+    """Train the crop classifier on ``data``, write its weights to ``out`` and return the validation
+    accuracy.
+
+    Raises:
+        InputError: bad training folders, or an ``out`` that cannot be written (checked first).
+    """
+    out = Path(out)
+    check_output_file(out, "--out")
+    train_frames, val_frames = training_split(data, val, lambda _: None)
+    classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log)
+    save_classifier(classifier, out)
+    return report
