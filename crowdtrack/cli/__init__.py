@@ -1,0 +1,1 @@
+"""The ``crowdtrack`` command line (``crowdtrack.cli.app:app``): one module per group of commands."""

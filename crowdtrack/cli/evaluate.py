@@ -27,12 +27,12 @@ def eval_command(
     """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE)."""
     from crowdtrack.cli.report import eval_json, render_eval
     from crowdtrack.io.outputs import check_output_file
-    from crowdtrack.jobs.evaluate import evaluate_folders
+    from crowdtrack.jobs.evaluate import evaluate
     from crowdtrack.metrics.evaluate import EvalConfig
 
     check_output_file(json_out, "--json")
     config = EvalConfig(tap_grid=tap_grid)
-    result = evaluate_folders(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs)
+    result = evaluate(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs)
     render_eval(result, per_sequence=per_sequence)
     if json_out is not None:
         write_json(json_out, eval_json(result, config))

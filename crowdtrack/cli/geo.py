@@ -87,12 +87,12 @@ def geo_command(
     no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
 ) -> None:
     """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
-    from crowdtrack.jobs.georeference import geo_report, video_facts
+    from crowdtrack.jobs.georeference import georeference, video_facts
 
     options = geo_options(telemetry_format, telemetry_offset, heading, pitch, roll, hfov, start_utc, cell, bin_s,
                           tile_url, raster, raster_bounds, head_height)
     facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
-    summary = geo_report(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
+    summary = georeference(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
                          video=video, report=not no_report)
     echo_geo_summary(summary, out)
 

@@ -109,7 +109,7 @@ def track_dets_command(
     from rich.progress import Progress
 
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
-    from crowdtrack.jobs.track_detections import track_folder
+    from crowdtrack.jobs.track_detections import track_detections
     from crowdtrack.offline.gog import GOGConfig
     from crowdtrack.track.config import parse_settings, with_overrides
     from crowdtrack.track.config import preset as tracker_preset
@@ -133,7 +133,7 @@ def track_dets_command(
         def progress(name: str, frame: int, frames: int) -> None:
             bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
 
-        written = track_folder(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
+        written = track_detections(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
                                progress=progress)
     typer.echo(f"wrote {len(written)} track files to {out}")
 

@@ -15,7 +15,7 @@ from crowdtrack.metrics.evaluate import EvalConfig, Results, SequenceResult, com
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
 
 
-def evaluate_folders(
+def evaluate(
     gt_dir: str | Path,
     pred_dir: str | Path,
     *,
@@ -79,4 +79,4 @@ def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: st
     return localisation_ap(cat(frames), cat(gt_xy), cat(d_frames), cat(d_xy), cat(d_conf))
 
 
-__all__ = ["evaluate_folders", "evaluate_localisation"]
+__all__ = ["evaluate", "evaluate_localisation"]

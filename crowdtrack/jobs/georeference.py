@@ -208,21 +208,40 @@ def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: Ge
 def check_outputs(out_dir: Path, video: Path | None, options: GeoOptions) -> None:
     """Refuse what would fail at the end, before any work: an output folder that is a file, a video
     or background image that is not there."""
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(out_dir, "the output folder is a file; name a folder")
+    from crowdtrack.io.outputs import check_output_folder
+
+    check_output_folder(out_dir, "--out")
     if video is not None and not video.exists():
         raise InputError(video, "no such video file or frames folder")
     if options.raster is not None and not options.raster.is_file():
         raise InputError(options.raster, "no such background image")
 
 
-def geo_report(tracks_path: Path, telemetry_path: Path, out_dir: Path, *, camera: Path | None, facts: VideoFacts,
-               options: GeoOptions = GeoOptions(), lines: Path | None = None, video: Path | None = None,
-               report: bool = True, title: str | None = None) -> dict:
-    """Geo-reference ``tracks_path`` and write the GeoJSON/CSV files, ``geo_summary.json`` and (with
-    ``report``) ``report.html`` into ``out_dir``; returns the summary."""
+def georeference(tracks_path: str | Path, telemetry_path: str | Path, out_dir: str | Path, *,
+                 camera: str | Path | None = None, facts: VideoFacts | None = None,
+                 options: GeoOptions = GeoOptions(), lines: str | Path | None = None, video: str | Path | None = None,
+                 report: bool = True, title: str | None = None) -> dict:
+    """Geo-reference the tracks in ``tracks_path`` with the drone's telemetry and write the GeoJSON/CSV
+    files, ``geo_summary.json`` and (with ``report``) ``report.html`` into ``out_dir``; returns the
+    summary (``geo_summary.json``'s content).
+
+    Args:
+        tracks_path: MOT tracks, e.g. the ``tracks.txt`` of ``crowdtrack track``.
+        telemetry_path: the flight's telemetry, any dialect ``crowdtrack.io.telemetry`` reads.
+        camera: a camera file (width, height and a field of view or focal length); without one
+            ``options.hfov_deg`` and the frame size are needed.
+        facts: the video's frame count, rate and size (default: from the ``summary.json`` beside the
+            tracks, or a ``seqinfo.ini`` beside the telemetry).
+        lines: counting lines and zones (YAML or GeoJSON, in lat/lon).
+        video: the video (or frames folder) to show beside the map in the report.
+    """
     import time
 
+    tracks_path, telemetry_path, out_dir = Path(tracks_path), Path(telemetry_path), Path(out_dir)
+    camera = Path(camera) if camera is not None else None
+    lines = Path(lines) if lines is not None else None
+    video = Path(video) if video is not None else None
+    facts = facts or video_facts(tracks_path, telemetry_path)
     check_outputs(out_dir, video if report else None, options)
     t0 = time.perf_counter()
     geo = georeference_files(tracks_path, telemetry_path, camera, facts, options)
@@ -300,10 +319,9 @@ def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOpt
     too. Other formats are aligned by time; the heading does not matter here, so a file without one
     is not refused for it. A live stream (``num_frames`` 0) gets as many frames as the log covers.
     """
-    from crowdtrack.io.telemetry import ONE_ROW_PER_FRAME, align, read_altitudes, read_telemetry, sniff
-    from crowdtrack.io.telemetry.text import read_text
+    from crowdtrack.io.telemetry import ONE_ROW_PER_FRAME, align, read_altitudes, read_telemetry, sniff_file
 
-    if options.telemetry_format in ("auto", "crowdtrack") and sniff(read_text(Path(path))) == "crowdtrack":
+    if options.telemetry_format in ("auto", "crowdtrack") and sniff_file(path) == "crowdtrack":
         return read_altitudes(path, num_frames or None)
     tel = read_telemetry(path, options.telemetry_format)
     if num_frames <= 0:

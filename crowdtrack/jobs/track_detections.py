@@ -68,7 +68,7 @@ def _positive(value: float, spec: str) -> float:
     return value
 
 
-def track_folder(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
+def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
                  altitude: str | None = None, num_frames: dict[str, int] | None = None,
                  frame_size: tuple[int, int] | dict[str, tuple[int, int]] | None = None,
                  progress: Callable[[str, int, int], None] | None = None) -> list[Path]:

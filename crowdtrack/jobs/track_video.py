@@ -208,13 +208,13 @@ def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: Geo
                 note: Callable[[str], None]) -> dict:
     """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) with the camera of
     ``--camera``, a ``camera.json`` in or beside the source, or ``--hfov``."""
-    from crowdtrack.jobs.georeference import VideoFacts, find_camera, geo_report
+    from crowdtrack.jobs.georeference import VideoFacts, find_camera, georeference
 
     camera = geo.camera or find_camera(source)
     w, h = summary["frame_size"] or (None, None)
     facts = VideoFacts(summary["frames"], summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
-    result = geo_report(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
+    result = georeference(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
                         lines=geo.lines, video=video, report=geo.report, title=f"crowdtrack: {summary['source']}")
     note(f"on the map: {', '.join(result['files'])} in {out}"
          + (f" (assumed: {', '.join(result['assumed'])})" if result["assumed"] else ""))

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from crowdtrack.metrics.assign import max_score_matching
-from crowdtrack.metrics.data import SequenceData
+from crowdtrack.metrics._assign import max_score_matching
+from crowdtrack.metrics._data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
 
 #: Bonus TrackEval adds to a pair that continues the previous frame's match.

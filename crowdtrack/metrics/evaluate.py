@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.metrics._data import SequenceData
 from crowdtrack.metrics.clear import ClearResult, compute_clear
-from crowdtrack.metrics.data import SequenceData
 from crowdtrack.metrics.hota import HOTAResult, compute_hota
 from crowdtrack.metrics.identity import IdentityResult, compute_identity
 from crowdtrack.metrics.similarity import box_iou_pairs, max_box_side, point_similarity_pairs, same_frame_pairs

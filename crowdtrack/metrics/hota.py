@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdtrack._arrays import unique_inverse
-from crowdtrack.metrics.assign import max_score_matching
-from crowdtrack.metrics.data import SequenceData
+from crowdtrack.metrics._assign import max_score_matching
+from crowdtrack.metrics._data import SequenceData
 from crowdtrack.metrics.similarity import EPS, PairSet
 
 #: ``np.arange(0.05, 0.99, 0.05)``: TrackEval's 19 localisation thresholds.

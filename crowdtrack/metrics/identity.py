@@ -21,7 +21,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from crowdtrack._arrays import common_counts, presence_bits
-from crowdtrack.metrics.data import SequenceData
+from crowdtrack.metrics._data import SequenceData
 from crowdtrack.metrics.similarity import PairSet
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdtrack._arrays import concat_ranges
-from crowdtrack.metrics.average_precision import pooled_ap
+from crowdtrack.metrics._average_precision import pooled_ap
 from crowdtrack.metrics.similarity import point_distance_pairs
 
 #: L-mAP averages AP over these distance thresholds (px).

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdtrack._arrays import presence_bits, unique_inverse
-from crowdtrack.metrics.average_precision import pooled_ap
+from crowdtrack.metrics._average_precision import pooled_ap
 from crowdtrack.metrics.similarity import Candidates, same_frame_pairs
 from crowdtrack.types import MotTable
 

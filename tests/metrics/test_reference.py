@@ -125,7 +125,7 @@ def test_matches_trackeval_on_perturbed_real_ground_truth(shared_gt: Path, datas
 
 
 def test_end_to_end_files_match_trackeval_evaluator(shared_gt: Path, tmp_path: Path) -> None:
-    from crowdtrack.jobs.evaluate import evaluate_folders
+    from crowdtrack.jobs.evaluate import evaluate
     from tests.helpers.reference import run_trackeval
 
     gt_dir = shared_gt / "upcount-track"
@@ -136,7 +136,7 @@ def test_end_to_end_files_match_trackeval_evaluator(shared_gt: Path, tmp_path: P
         write_mot(tmp_path / "pred" / f"{n}.txt", perturb_tracks(g.table, g.info.length, PerturbConfig(), rng))
     seqmap = tmp_path / "map.txt"
     seqmap.write_text("name\n" + "\n".join(names) + "\n")
-    ours = evaluate_folders(gt_dir, tmp_path / "pred", seqmap=seqmap)
+    ours = evaluate(gt_dir, tmp_path / "pred", seqmap=seqmap)
     ref = run_trackeval(gt_dir, tmp_path / "pred", names, tmp_path)
     summary = ours.summary()
     assert summary["HOTA"] == pytest.approx(np.mean([ref[n]["HOTA(0)"] for n in names]), abs=1e-9)
@@ -178,8 +178,8 @@ def test_motmetrics_agrees_at_threshold_half(shared_gt: Path) -> None:
     seen before the previous match, TrackEval does; the TrackEval tests above pin ours.)
     """
     mm = pytest.importorskip("motmetrics")
+    from crowdtrack.metrics._data import SequenceData
     from crowdtrack.metrics.clear import compute_clear
-    from crowdtrack.metrics.data import SequenceData
     from crowdtrack.metrics.identity import compute_identity
     from crowdtrack.metrics.similarity import box_iou, box_iou_pairs
 

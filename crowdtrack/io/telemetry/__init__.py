@@ -13,7 +13,7 @@ their validation are in :mod:`.model`, alignment and GPS smoothing in :mod:`.ali
 from crowdtrack.io.telemetry.align import align, smoothing_window_s
 from crowdtrack.io.telemetry.crowdtrack_csv import check_altitudes, read_altitudes
 from crowdtrack.io.telemetry.model import DIALECTS, ONE_ROW_PER_FRAME, FrameTelemetry, Telemetry
-from crowdtrack.io.telemetry.reader import FORMATS, read_telemetry, sniff
+from crowdtrack.io.telemetry.reader import FORMATS, read_telemetry, sniff, sniff_file
 
 __all__ = ["DIALECTS", "FORMATS", "ONE_ROW_PER_FRAME", "FrameTelemetry", "Telemetry", "align", "check_altitudes",
-           "read_altitudes", "read_telemetry", "smoothing_window_s", "sniff"]
+           "read_altitudes", "read_telemetry", "smoothing_window_s", "sniff", "sniff_file"]

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry._text import csv_table, decimal_step, decode, to_floats
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
-from crowdtrack.io.telemetry.text import csv_table, decimal_step, decode, to_floats
 
 REQUIRED = ("frame", "time_s", "lat", "lon", "alt_m")
 #: Optional columns and the :class:`Telemetry` field each fills.

@@ -42,8 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry._text import codepoints, decimal_step, line_at, line_starts, to_floats
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
-from crowdtrack.io.telemetry.text import codepoints, decimal_step, line_at, line_starts, to_floats
 
 #: The zone DJI's zone-less subtitle date-times are read in (see the module docstring).
 ASSUMED_ZONE: tzinfo = UTC

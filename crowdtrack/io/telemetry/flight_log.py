@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry._text import csv_table, decimal_step, to_floats
 from crowdtrack.io.telemetry.model import Telemetry
-from crowdtrack.io.telemetry.text import csv_table, decimal_step, to_floats
 
 FEET_M = 0.3048
 _UNITS_M = {"feet": FEET_M, "foot": FEET_M, "ft": FEET_M, "meters": 1.0, "metres": 1.0, "meter": 1.0, "m": 1.0}

@@ -12,11 +12,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry._text import read_text
 from crowdtrack.io.telemetry.crowdtrack_csv import parse_crowdtrack_csv
 from crowdtrack.io.telemetry.dji_srt import parse_srt
 from crowdtrack.io.telemetry.flight_log import parse_airdata, parse_flightreader
 from crowdtrack.io.telemetry.model import Telemetry
-from crowdtrack.io.telemetry.text import read_text
 from crowdtrack.io.telemetry.upcount import parse_upcount
 
 #: ``fmt`` values of :func:`read_telemetry` and the parser of each.
@@ -31,6 +31,15 @@ FORMATS: dict[str, Callable[[str, Path], Telemetry]] = {
 #: reader at its line rather than making the file unrecognisable.
 _NUMBER = re.compile(r"\s*(?:[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|NaN)\s*")
 _TIMECODE = re.compile(r"^\s*\d+:\d{1,2}:\d{1,2}[,.]\d{1,3}\s*-->", re.MULTILINE)
+
+
+def sniff_file(path: str | Path) -> str | None:
+    """The :data:`FORMATS` key the file at ``path`` looks like (None when none).
+
+    Raises:
+        InputError: when there is no such file, or it is not text.
+    """
+    return sniff(read_text(Path(path)))
 
 
 def sniff(text: str) -> str | None:

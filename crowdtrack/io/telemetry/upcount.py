@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.telemetry._text import decimal_step, to_floats
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
-from crowdtrack.io.telemetry.text import decimal_step, to_floats
 
 COLUMNS = ("time_s", "latitude", "longitude", "altitude_m")
 
