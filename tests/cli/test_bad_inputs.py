@@ -1,0 +1,1117 @@
+"""Every bad input to the command line is refused in one line, with exit code 2.
+
+The promise tested (``crowdtrack.cli.app``): a missing file, a corrupt video, wrong columns, NaN,
+extreme numbers, wrong telemetry, an unwritable output or an out-of-range option gets exactly one
+line on stderr, ``crowdtrack: error: <where>: <problem>``, naming the file or option, and exit
+code 2, before any work starts; never a Python traceback, never exit 0 with wrong or empty output,
+never a run that exhausts memory or runs on for minutes. A refused run leaves no output behind
+(no ``--out`` folder it created, no partial file).
+
+Each case is one valid command line (on the tiny inputs of ``bad_inputs.build_world``) with one
+bad thing in it. Cases that fail today are marked ``xfail(strict=True)`` with what happens now: the
+to-do list. When a fix lands its case turns red (XPASS strict) and the mark comes off.
+
+Most cases run in this process through typer's CliRunner (stderr kept apart from stdout; what C
+libraries such as FFmpeg write straight to file descriptor 2 is captured too, and counts as stderr).
+The cases with huge numbers run in a subprocess under a 2 GiB address-space limit and a time limit,
+so that a run that would exhaust memory fails fast instead of taking the machine down. Both limits
+are guards against runaway runs, not speed measurements: a refusal takes well under a second.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import signal
+import subprocess
+import sys
+import traceback
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from crowdtrack.cli.app import app
+from tests.cli import bad_inputs as b
+from tests.cli.bad_inputs import World
+
+# ---- running one case -----------------------------------------------------------------------------------------
+
+#: Address space of a subprocess case (the brief's 2 GB): a run that needs more fails at once.
+ISOLATED_AS_BYTES = 2 * 1024**3
+#: A subprocess case that has not finished by then is a runaway (a refusal takes about a second,
+#: most of it Python starting up).
+ISOLATED_LIMIT_S = 60
+#: The same guard for in-process cases (they are all tiny; only a hang gets here).
+IN_PROCESS_LIMIT_S = 120
+#: Address space an in-process case may add to the test process (the machine has 24 GiB).
+IN_PROCESS_HEADROOM_BYTES = 4 * 1024**3
+#: Warnings a user does not see by default.
+QUIET_WARNINGS = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+ENTRY = "from crowdtrack.cli.app import main; main()"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad command line.
+
+    Attributes:
+        argv: builds the arguments from the shared inputs and the case's own folder (where it
+            writes its bad file).
+        names: what the error line must contain to name the culprit (the file's name or the
+            option), or alternatives of which one must be there.
+        absent: paths under the case folder that a refused run must not leave behind (the output
+            folder by default: a refused run creates nothing).
+        isolated: run in a subprocess under the address-space limit (huge numbers).
+    """
+
+    argv: Callable[[World, Path], list[str]]
+    names: str | tuple[str, ...]
+    absent: tuple[str, ...] = ("out",)
+    isolated: bool = False
+
+
+@dataclass(frozen=True)
+class Outcome:
+    code: int | None  # None: ran past the time limit
+    stdout: str
+    stderr: str
+
+
+class RanTooLongError(Exception):
+    """An in-process case still running at the time limit."""
+
+
+@contextmanager
+def _time_limit(seconds: float) -> Iterator[None]:
+    def stop(signum: int, frame: object) -> None:
+        raise RanTooLongError(f"still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@contextmanager
+def _memory_limit(headroom: int) -> Iterator[None]:
+    """Cap this process's address space at its current size plus ``headroom`` (a runaway
+    allocation then raises MemoryError instead of exhausting the machine)."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    pages = int(Path("/proc/self/statm").read_text().split()[0])
+    limit = pages * resource.getpagesize() + headroom
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+def run_in_process(argv: list[str], capfd: pytest.CaptureFixture[str]) -> Outcome:
+    capfd.readouterr()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with _memory_limit(IN_PROCESS_HEADROOM_BYTES), _time_limit(IN_PROCESS_LIMIT_S):
+            result = CliRunner().invoke(app, argv)
+    native = capfd.readouterr()  # what C code wrote to the file descriptors themselves
+    stderr = result.stderr + native.err
+    stderr += "".join(f"{w.category.__name__}: {w.message}\n" for w in caught
+                      if not issubclass(w.category, QUIET_WARNINGS))
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        stderr += "Traceback (most recent call last):\n" + "".join(traceback.format_exception(result.exception))
+    return Outcome(result.exit_code, result.stdout + native.out, stderr)
+
+
+def _limit_address_space() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (ISOLATED_AS_BYTES, ISOLATED_AS_BYTES))
+
+
+def run_isolated(argv: list[str]) -> Outcome:
+    try:
+        proc = subprocess.run([sys.executable, "-c", ENTRY, *argv], capture_output=True, text=True,
+                              timeout=ISOLATED_LIMIT_S, preexec_fn=_limit_address_space, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired as err:
+        def text(data: bytes | str | None) -> str:
+            return data.decode(errors="replace") if isinstance(data, bytes) else data or ""
+
+        return Outcome(None, text(err.stdout), text(err.stderr))
+    return Outcome(proc.returncode, proc.stdout, proc.stderr)
+
+
+def _observed(o: Outcome) -> str:
+    """One line on what happened, for the failure message."""
+    lines = [ln for ln in o.stderr.splitlines() if ln.strip()]
+    if o.code is None:
+        return f"ran past {ISOLATED_LIMIT_S} s"
+    last = lines[-1] if lines else ""
+    return f"exit {o.code}, {len(lines)} stderr lines, last: {last[:300]!r}"
+
+
+@pytest.fixture(scope="session")
+def world(tmp_path_factory: pytest.TempPathFactory) -> World:
+    return b.build_world(tmp_path_factory.mktemp("bad-inputs-world"))
+
+
+# ---- the cases --------------------------------------------------------------------------------------------------
+
+#: What the cases that fail today do instead (``xfail(strict=True)`` with this reason), by kind of
+#: failure: the to-do list. A fix turns its case into a strict XPASS, and its line comes out of here.
+TODAY: dict[str, str] = {
+    # -- a traceback (an exception that is not a CrowdtrackError; exit 1) --------------------------------------------
+    "eval-pred-x-1e300": "IndexError traceback (index -9223372036854775712 out of bounds) in the scoring",
+    "eval-gt-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
+    "eval-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
+    "eval-json-under-a-file": "NotADirectoryError traceback, after the whole evaluation",
+    "eval-json-uncreatable": "FileNotFoundError traceback, after the whole evaluation",
+    "eval-json-unwritable": "OSError (EIO) traceback, after the whole evaluation",
+    "eval-json-disk-full": "OSError (ENOSPC) traceback, after the whole evaluation",
+    "eval-loc-dets-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
+    "eval-loc-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
+    "eval-loc-json-under-a-file": "NotADirectoryError traceback, after the whole evaluation",
+    "eval-loc-json-uncreatable": "FileNotFoundError traceback, after the whole evaluation",
+    "perturb-out-under-a-file": "NotADirectoryError traceback from mkdir",
+    "perturb-out-uncreatable": "FileNotFoundError traceback from mkdir",
+    "perturb-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "perturb-jitter-inf": "ValueError traceback (box/conf: NaN or infinite values) from MotTable",
+    "sample-out-is-a-file": "NotADirectoryError traceback (iterdir on a file)",
+    "sample-out-under-a-file": "NotADirectoryError traceback",
+    "sample-out-uncreatable": "FileNotFoundError traceback",
+    "sim-preset-not-utf8": "UnicodeDecodeError traceback from read_yaml",
+    "sim-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "sim-out-is-a-file": "NotADirectoryError traceback",
+    "sim-out-under-a-file": "NotADirectoryError traceback",
+    "sim-out-uncreatable": "FileNotFoundError traceback",
+    "localise-weights-text-starting-with-h": "KeyError traceback from torch.load (text whose first byte is a "
+                                             "pickle opcode; 'not weights' text is refused well)",
+    "localise-weights-dot-lite-bad-config": "TypeError traceback (DotLiteConfig got an unexpected keyword)",
+    "localise-out-is-a-file": "FileExistsError traceback from mkdir",
+    "localise-out-under-a-file": "NotADirectoryError traceback",
+    "localise-out-uncreatable": "FileNotFoundError traceback",
+    "detsim-gt-x-1e300": "OverflowError traceback (cannot convert float infinity to integer)",
+    "detsim-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "detsim-out-under-a-file": "NotADirectoryError traceback",
+    "detsim-out-uncreatable": "FileNotFoundError traceback",
+    "track-dets-out-is-a-file": "FileExistsError traceback from mkdir",
+    "track-dets-out-under-a-file": "NotADirectoryError traceback",
+    "track-dets-out-uncreatable": "FileNotFoundError traceback",
+    "ablation-out-is-a-file": "FileExistsError traceback, after the whole ablation",
+    "ablation-out-under-a-file": "NotADirectoryError traceback, after the whole ablation",
+    "ablation-out-uncreatable": "FileNotFoundError traceback, after the whole ablation",
+    "ablation-json-under-a-file": "NotADirectoryError traceback, after the whole ablation",
+    "ablation-json-uncreatable": "FileNotFoundError traceback, after the whole ablation",
+    "geo-out-under-a-file": "NotADirectoryError traceback, after the geo-referencing",
+    "geo-out-uncreatable": "FileNotFoundError traceback, after the geo-referencing",
+    "track-source-frames-of-two-sizes": "ValueError traceback (frame size changed from (180, 320) to (96, 160))",
+    "track-out-is-a-file": "FileExistsError traceback",
+    "track-out-under-a-file": "NotADirectoryError traceback",
+    "track-out-uncreatable": "FileNotFoundError traceback",
+    "track-altitude-inf": "ValueError traceback (frame 1: altitude must be a positive number of metres)",
+    "track-weights-dot-lite-text-starting-with-h": "KeyError traceback from torch.load",
+    "demo-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "demo-out-is-a-file": "NotADirectoryError traceback",
+    "demo-out-under-a-file": "NotADirectoryError traceback",
+    "demo-out-uncreatable": "FileNotFoundError traceback",
+    "train-localiser-out-is-a-file": "FileExistsError traceback, after loading the data",
+    "train-localiser-out-under-a-file": "NotADirectoryError traceback",
+    "train-localiser-out-uncreatable": "FileNotFoundError traceback",
+    "train-localiser-crop-32-batch-1": "ValueError traceback from BatchNorm (1 value per channel at 1 x 1)",
+    "train-localiser-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "train-localiser-resume-missing": "FileNotFoundError traceback from torch.load",
+    "train-localiser-resume-text": "UnpicklingError traceback from torch.load",
+    "train-localiser-resume-other-dict": "KeyError 'model' traceback",
+    "train-localiser-resume-best-not-last": "RuntimeError traceback (missing keys in state_dict)",
+    "train-classifier-out-is-a-folder": "RuntimeError traceback from torch.save, after the whole training",
+    "train-classifier-out-under-a-file": "FileExistsError traceback, after the whole training",
+    "train-classifier-out-uncreatable": "FileNotFoundError traceback, after the whole training",
+    "train-classifier-out-unwritable": "RuntimeError traceback from torch.save, after the whole training",
+    "train-classifier-seed-negative": "ValueError traceback from numpy (expected non-negative integer)",
+    "train-classifier-json-is-a-folder": "IsADirectoryError traceback, after the whole training",
+    "train-classifier-json-under-a-file": "NotADirectoryError traceback, after the whole training",
+    "train-classifier-json-uncreatable": "FileNotFoundError traceback, after the whole training",
+    # -- memory: MemoryError traceback under the 2 GiB limit (unbounded, it takes the machine's memory) ----------------
+    "eval-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    "perturb-false-track-ratio-1e12": "MemoryError traceback (153 TiB array)",
+    "sim-preset-frames-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    "sim-preset-huge-image": "cv2.error traceback (insufficient memory)",
+    "sim-preset-crowd-huge": "MemoryError traceback (7.45 GiB array of 1e9 people)",
+    "sim-frames-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    "detsim-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    "track-dets-dets-frame-huge": "MemoryError traceback (14.9 GiB array: the frame count is the last frame)",
+    "track-dets-gt-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    "geo-frames-huge-srt": "MemoryError traceback (14.9 GiB array of 2e9 frame times)",
+    "demo-frames-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
+    # -- exit 0 with wrong, empty or partial output --------------------------------------------------------------------
+    "eval-pred-y-minus-1e300": "exit 0 with scores, and a numpy RuntimeWarning (invalid value in cast)",
+    "eval-pred-width-1e300": "exit 0 with scores, and a numpy RuntimeWarning (overflow in square)",
+    "perturb-gt-x-1e300": "exit 0: the 1e300 coordinate is copied into the predictions",
+    "perturb-seqinfo-length-huge": "exit 0: false tracks written at frames up to ~2e9",
+    "localise-video-truncated-faststart": "exit 0 after 5 of the 20 frames the file's index lists, and FFmpeg's "
+                                          "'partial file' lines on stderr",
+    "localise-video-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
+    "localise-threshold-negative": "exit 0: threshold -1 accepted",
+    "localise-threshold-nan": "exit 0: threshold nan accepted",
+    "localise-threshold-above-1": "exit 0: threshold 5 accepted (no detection can pass it)",
+    "track-dets-dets-x-1e300": "exit 0 with tracks, and a numpy RuntimeWarning (overflow in multiply)",
+    "track-dets-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
+    "track-dets-no-frame-size": "exit 0 without a word that the image size is unknown",
+    "geo-camera-size-other-than-video": "exit 0: a 3840 x 2160 camera on 320 x 180 tracks, only a speed warning",
+    "geo-fps-zero": "exit 0: --fps 0 ignored (seqinfo.ini's 25 used)",
+    "geo-frames-zero": "exit 0: --frames 0 ignored",
+    "geo-frames-negative": "exit 0: --frames -1 ignored",
+    "geo-pitch-upwards": "exit 0 with 0 points on the map (a camera looking up sees no ground)",
+    "track-source-truncated-faststart": "exit 0 after 5 of 20 frames, and FFmpeg's 'partial file' lines on stderr",
+    "track-source-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
+    "track-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
+    "track-hfov-negative-with-camera": "exit 0: --hfov -5 ignored (camera.json beside the video used)",
+    "train-localiser-image-not-an-image": "exit 0: the broken frame is never sampled, so never read",
+    "train-localiser-lr-inf": "exit 0: trains with an infinite learning rate",
+    "train-classifier-image-not-an-image": "exit 0: the broken frame is skipped (--every 5), never read",
+    # -- more than one line on stderr ----------------------------------------------------------------------------------
+    "eval-seqinfo-not-ini": "3 lines: configparser's message pasted in (MissingSectionHeaderError)",
+    "track-dets-gt-seqinfo-malformed": "3 lines: configparser's message pasted in (MissingSectionHeaderError)",
+    "sim-preset-malformed-yaml": "8 lines: PyYAML's message, with its source excerpt, pasted in",
+    "localise-video-is-text": "the error line, then FFmpeg's 'moov atom not found'",
+    "localise-video-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
+    "localise-video-truncated": "the error line, then FFmpeg's 'moov atom not found'",
+    "track-source-is-text": "the error line, then FFmpeg's 'moov atom not found'",
+    "track-source-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
+    "track-source-truncated": "the error line, then FFmpeg's 'moov atom not found'",
+    "track-source-stream-refused": "the error line, then OpenCV's [ WARN ] lines",
+    "ablation-video-missing": "'running tiny' on stderr before the error: refused after the run started",
+    "ablation-video-truncated": "'running tiny', the error, FFmpeg's 'moov atom not found'",
+    "ablation-gt-nan": "'running tiny' on stderr before the error: refused after the run started",
+    "ablation-telemetry-altitude-negative": "'running tiny' on stderr before the error: refused after the run "
+                                            "started",
+    "geo-tracks-x-1e300": "'report data: every point needs a finite lon and lat' (not naming tracks.txt), after "
+                          "the GeoJSON files, with numpy RuntimeWarnings",
+    "usage-sim-frames-not-a-number": "typer's usage box: 6 lines",
+    "usage-localise-threshold-not-a-number": "typer's usage box: 6 lines",
+    "usage-eval-gt-not-given": "typer's usage box: 5 lines",
+    "usage-track-unknown-option": "typer's usage box: 5 lines",
+    # -- one line, but it does not name the file or option at fault ----------------------------------------------------
+    "sim-preset-hfov-zero": "'hfov_deg: must be in (0, 180)' without the preset file",
+    "sim-preset-hfov-200": "'hfov_deg: must be in (0, 180)' without the preset file",
+    "sim-preset-altitude-1e300": "'flight: the altitude goes from 1000...' (all 301 digits) without the preset file",
+    "geo-tracks-frame-huge": "blames telemetry.csv ('5 rows for 2000000000 frames'), not the tracks",
+    "geo-seqinfo-frame-rate-nan": "'fps: must be > 0, got nan' without seqinfo.ini",
+    "track-tracker-unknown": "says 'preset:' (another option of track) for --tracker",
+    # -- refused in one line, but output left behind (work done before the check) --------------------------------------
+    "perturb-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
+    "detsim-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
+    "sim-preset-trajectories-missing": "leaves out/tiny/gt (empty folders)",
+    "localise-video-missing": "leaves out/nope.txt (empty)",
+    "localise-video-is-a-folder": "leaves out/dir.txt (empty)",
+    "track-dets-dets-second-file-nan": "leaves out/tiny.txt: tracked before the second file is read",
+    "track-dets-dets-too-few-columns": "leaves out/tiny.txt: tracked before the second file is read",
+    "track-dets-dets-not-utf8": "leaves out/tiny.txt: tracked before the second file is read",
+    "track-dets-altitude-file-wrong-count": "leaves out/tiny.txt: tracked before the second altitude file is read",
+    "track-dets-altitude-file-nan": "leaves out/tiny.txt: tracked before the second altitude file is read",
+    "track-dets-altitude-file-text": "leaves out/tiny.txt: tracked before the second altitude file is read",
+    "geo-raster-not-an-image": "leaves the GeoJSON and CSV files: the picture is read after them",
+    "geo-raster-bounds-inverted": "leaves the GeoJSON and CSV files: the bounds are checked after them",
+    "track-source-frame-not-an-image": "leaves tracks.txt and summary.json of the frames before it",
+    "track-camera-missing": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-camera-not-json": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-camera-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-camera-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-heading-nan": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-telemetry-offset-nan": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-lines-missing": "refused after the whole run (tracks.txt, summary.json left)",
+    "track-lines-malformed": "refused after the whole run (tracks.txt, summary.json left)",
+}
+
+CASES: list[object] = []
+
+
+def case(id: str, names: str | tuple[str, ...], argv: Callable[[World, Path], list[str]], *,
+         absent: tuple[str, ...] = ("out",), isolated: bool = False) -> None:
+    """Add a case to the table (``xfail`` with its reason when it is in :data:`TODAY`)."""
+    marks = [pytest.mark.xfail(strict=True, reason=TODAY[id])] if id in TODAY else []
+    CASES.append(pytest.param(Case(argv, names, absent, isolated), id=id, marks=marks))
+
+
+def out_of(t: Path) -> str:
+    """The case's output path (a refused run must not create it)."""
+    return str(t / "out")
+
+
+def mkdir(path: Path) -> str:
+    """Make a folder; returns it as text."""
+    path.mkdir(parents=True, exist_ok=True)
+    return str(path)
+
+
+HUGE = "2000000000"
+UNCREATABLE, UNWRITABLE, FULL = b.UNCREATABLE, b.UNWRITABLE_FILE, b.FULL_DEVICE
+NOT_UTF8 = b"\xff\xfe\x00\x9c garbage \xc3\x28\n"
+
+# -- eval -----------------------------------------------------------------------------------------------------------
+
+
+def ev(w: World, t: Path, *, gt: str | None = None, pred: str | None = None, extra: tuple[str, ...] = ()) -> list[str]:
+    return ["eval", "--gt", gt or str(w.gt), "--pred", pred or str(w.pred), *extra]
+
+
+def ev_pred(row: str) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: ev(w, t, pred=b.pred_copy(w, t, b.with_row(w, row)))
+
+
+def ev_gt(*, seqinfo: str | bytes | None = None, gt_txt: str | bytes | None = None,
+          drop: tuple[str, ...] = ()) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: ev(w, t, gt=b.gt_copy(w, t, seqinfo=seqinfo, gt_txt=gt_txt, drop=drop))
+
+
+def ev_seqmap(content: str | bytes) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: ev(w, t, extra=("--seqmap", b.write(t / "seqmap.txt", content)))
+
+
+case("eval-gt-missing", "nope", lambda w, t: ev(w, t, gt=str(t / "nope")))
+case("eval-gt-is-a-file", "a-file", lambda w, t: ev(w, t, gt=b.a_file(t)))
+case("eval-gt-empty-folder", "empty", lambda w, t: ev(w, t, gt=mkdir(t / "empty")))
+case("eval-gt-is-a-sequence-folder", "tiny", lambda w, t: ev(w, t, gt=str(w.gt / "tiny")))
+case("eval-gt-sequence-without-seqinfo", "seqinfo.ini", ev_gt(drop=("seqinfo.ini",)))
+case("eval-pred-missing", "nope", lambda w, t: ev(w, t, pred=str(t / "nope")))
+case("eval-pred-is-a-file", "a-file", lambda w, t: ev(w, t, pred=b.a_file(t)))
+case("eval-pred-extra-sequence", "extra.txt",
+     lambda w, t: ev(w, t, pred=b.pred_copy(w, t, w.gt_txt.read_text(), name="extra.txt")))
+case("eval-pred-sequence-missing", "tiny2.txt", lambda w, t: ev(w, t, pred=b.pred_copy(w, t, drop=("tiny2.txt",))))
+case("eval-pred-file-is-a-folder", "tiny2.txt",
+     lambda w, t: ev(w, t, pred=(p := b.pred_copy(w, t, drop=("tiny2.txt",)), mkdir(Path(p) / "tiny2.txt"))[0]))
+case("eval-pred-too-few-columns", "tiny2.txt", ev_pred("2,99,5,5"))
+case("eval-pred-semicolons", "tiny2.txt", lambda w, t: ev(w, t, pred=b.pred_copy(w, t, "1;1;5;5;20;20;1\n")))
+case("eval-pred-not-a-number", "tiny2.txt", ev_pred("2,99,abc,5,20,20,1,-1,-1,-1"))
+case("eval-pred-empty-field", "tiny2.txt", ev_pred("2,99,,5,20,20,1,-1,-1,-1"))
+case("eval-pred-nan", "tiny2.txt", ev_pred("2,99,nan,5,20,20,1,-1,-1,-1"))
+case("eval-pred-inf", "tiny2.txt", ev_pred("2,99,5,inf,20,20,1,-1,-1,-1"))
+case("eval-pred-x-1e300", "tiny2.txt", ev_pred("2,99,1e300,5,20,20,1,-1,-1,-1"))
+case("eval-pred-y-minus-1e300", "tiny2.txt", ev_pred("2,99,5,-1e300,20,20,1,-1,-1,-1"))
+case("eval-pred-width-1e300", "tiny2.txt", ev_pred("2,99,5,5,1e300,20,1,-1,-1,-1"))
+case("eval-pred-header-line", "tiny2.txt", lambda w, t: ev(w, t, pred=b.pred_copy(
+    w, t, "frame,id,x,y,w,h,conf,class,visibility,unused\n" + w.gt_txt.read_text())))
+case("eval-pred-frame-0", "tiny2.txt", ev_pred("0,99,5,5,20,20,1,-1,-1,-1"))
+case("eval-pred-frame-beyond-length", "tiny2.txt", ev_pred("6,99,5,5,20,20,1,-1,-1,-1"))
+case("eval-pred-frame-fraction", "tiny2.txt", ev_pred("2.5,99,5,5,20,20,1,-1,-1,-1"))
+case("eval-pred-id-negative", "tiny2.txt", ev_pred("2,-1,5,5,20,20,1,-1,-1,-1"))
+case("eval-pred-id-too-large", "tiny2.txt", ev_pred(f"2,{2**24},5,5,20,20,1,-1,-1,-1"))
+case("eval-pred-duplicate-id", "tiny2.txt", lambda w, t: ev(w, t, pred=b.pred_copy(
+    w, t, b.with_row(w, b.gt_rows(w)[0], at=0))))
+case("eval-pred-not-utf8", "tiny2.txt", lambda w, t: ev(w, t, pred=b.pred_copy(w, t, NOT_UTF8)))
+case("eval-gt-nan", "gt.txt",
+     lambda w, t: ev(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,nan,5,20,20,1,-1,-1,-1"))))
+case("eval-gt-x-1e300", "gt.txt",
+     lambda w, t: ev(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,1e300,5,20,20,1,-1,-1,-1"))))
+case("eval-gt-not-utf8", "gt.txt", ev_gt(gt_txt=NOT_UTF8))
+case("eval-seqinfo-not-ini", "seqinfo.ini", ev_gt(seqinfo="this is not an ini file\nseqLength = 5\n"))
+case("eval-seqinfo-duplicate-key", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(extra="seqLength=7\n")))
+case("eval-seqinfo-no-sequence-section", "seqinfo.ini", ev_gt(seqinfo="[Other]\nseqLength=5\n"))
+case("eval-seqinfo-no-length", "seqinfo.ini", ev_gt(seqinfo="[Sequence]\nname=tiny\nimWidth=320\n"))
+case("eval-seqinfo-length-text", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo("five")))
+case("eval-seqinfo-length-zero", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(0)))
+case("eval-seqinfo-length-negative", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(-5)))
+case("eval-seqinfo-length-fraction", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo("5.5")))
+case("eval-seqinfo-length-huge", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(HUGE)), isolated=True)
+case("eval-seqinfo-width-negative", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(width=-320)))
+case("eval-seqinfo-not-utf8", "seqinfo.ini", ev_gt(seqinfo=b"[Sequence]\nname=\xff\xfe\nseqLength=5\n"))
+case("eval-seqinfo-is-a-folder", "seqinfo.ini", lambda w, t: ev(
+    w, t, gt=(g := b.gt_copy(w, t, drop=("seqinfo.ini",)), mkdir(Path(g) / "tiny2" / "seqinfo.ini"))[0]))
+case("eval-seqmap-missing", "nope.txt", lambda w, t: ev(w, t, extra=("--seqmap", str(t / "nope.txt"))))
+case("eval-seqmap-no-header", "seqmap.txt", ev_seqmap("tiny\ntiny2\n"))
+case("eval-seqmap-empty", "seqmap.txt", ev_seqmap(""))
+case("eval-seqmap-header-only", "seqmap.txt", ev_seqmap("name\n"))
+case("eval-seqmap-unknown-sequence", "seqmap.txt", ev_seqmap("name\ntiny\nnope\n"))
+case("eval-seqmap-sequence-twice", "seqmap.txt", ev_seqmap("name\ntiny\ntiny\n"))
+case("eval-seqmap-not-utf8", "seqmap.txt", ev_seqmap(b"name\n\xff\xfetiny\n"))
+case("eval-seqmap-is-a-folder", "seqmap-dir", lambda w, t: ev(w, t, extra=("--seqmap", mkdir(t / "seqmap-dir"))))
+case("eval-json-is-a-folder", "json-dir", lambda w, t: ev(w, t, extra=("--json", mkdir(t / "json-dir"))))
+case("eval-json-folder-missing", "r.json", lambda w, t: ev(w, t, extra=("--json", str(t / "no" / "r.json"))))
+case("eval-json-under-a-file", "r.json", lambda w, t: ev(w, t, extra=("--json", str(Path(b.a_file(t)) / "r.json"))))
+case("eval-json-uncreatable", "crowdtrack-bad-inputs", lambda w, t: ev(w, t, extra=("--json", UNCREATABLE + ".json")))
+case("eval-json-unwritable", UNWRITABLE, lambda w, t: ev(w, t, extra=("--json", UNWRITABLE)))
+case("eval-json-disk-full", FULL, lambda w, t: ev(w, t, extra=("--json", FULL)))
+case("eval-jobs-zero", "jobs", lambda w, t: ev(w, t, extra=("--jobs", "0")))
+case("eval-jobs-negative", "jobs", lambda w, t: ev(w, t, extra=("--jobs", "-3")))
+
+# -- eval-loc -------------------------------------------------------------------------------------------------------
+
+
+def el(w: World, t: Path, *, gt: str | None = None, dets: str | None = None, extra: tuple[str, ...] = ()) -> list[str]:
+    return ["eval-loc", "--gt", gt or str(w.gt), "--dets", dets or str(w.pred), *extra]
+
+
+def el_dets(row: str) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: el(w, t, dets=b.pred_copy(w, t, b.with_row(w, row), folder="dets"))
+
+
+case("eval-loc-gt-missing", "nope", lambda w, t: el(w, t, gt=str(t / "nope")))
+case("eval-loc-dets-missing", "nope", lambda w, t: el(w, t, dets=str(t / "nope")))
+case("eval-loc-dets-sequence-missing", "tiny2.txt",
+     lambda w, t: el(w, t, dets=b.pred_copy(w, t, drop=("tiny2.txt",), folder="dets")))
+case("eval-loc-dets-too-few-columns", "tiny2.txt", el_dets("2,1,5"))
+case("eval-loc-dets-nan", "tiny2.txt", el_dets("2,1,5,nan,20,20,1,-1,-1,-1"))
+case("eval-loc-dets-x-1e300", "tiny2.txt", el_dets("2,1,1e300,5,20,20,1,-1,-1,-1"))
+case("eval-loc-dets-conf-inf", "tiny2.txt", el_dets("2,1,5,5,20,20,inf,-1,-1,-1"))
+case("eval-loc-dets-frame-beyond-length", "tiny2.txt", el_dets("9,1,5,5,20,20,1,-1,-1,-1"))
+case("eval-loc-seqmap-not-utf8", "seqmap.txt",
+     lambda w, t: el(w, t, extra=("--seqmap", b.write(t / "seqmap.txt", b"name\n\xff\xfe\n"))))
+case("eval-loc-json-under-a-file", "r.json",
+     lambda w, t: el(w, t, extra=("--json", str(Path(b.a_file(t)) / "r.json"))))
+case("eval-loc-json-uncreatable", "crowdtrack-bad-inputs",
+     lambda w, t: el(w, t, extra=("--json", UNCREATABLE + ".json")))
+
+# -- perturb --------------------------------------------------------------------------------------------------------
+
+
+def pt(w: World, t: Path, *extra: str, gt: str | None = None, out: str | None = None) -> list[str]:
+    return ["perturb", "--gt", gt or str(w.gt), "--out", out or out_of(t), *extra]
+
+
+case("perturb-gt-missing", "nope", lambda w, t: pt(w, t, gt=str(t / "nope")))
+case("perturb-gt-second-sequence-nan", "gt.txt",
+     lambda w, t: pt(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,nan,5,20,20,1,-1,-1,-1"))))
+case("perturb-gt-x-1e300", "gt.txt",
+     lambda w, t: pt(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,1e300,5,20,20,1,-1,-1,-1"))))
+case("perturb-out-is-a-file", "a-file", lambda w, t: pt(w, t, out=b.a_file(t)), absent=())
+case("perturb-out-under-a-file", "a-file", lambda w, t: pt(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("perturb-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: pt(w, t, out=UNCREATABLE))
+case("perturb-seed-negative", "seed", lambda w, t: pt(w, t, "--seed", "-1"))
+case("perturb-jitter-negative", ("--jitter-px", "jitter_px"), lambda w, t: pt(w, t, "--jitter-px", "-1"))
+case("perturb-jitter-nan", ("--jitter-px", "jitter_px"), lambda w, t: pt(w, t, "--jitter-px", "nan"))
+case("perturb-jitter-inf", ("--jitter-px", "jitter_px"), lambda w, t: pt(w, t, "--jitter-px", "inf"))
+case("perturb-miss-rate-above-1", ("--miss-rate", "miss_rate"), lambda w, t: pt(w, t, "--miss-rate", "2"))
+case("perturb-miss-rate-nan", ("--miss-rate", "miss_rate"), lambda w, t: pt(w, t, "--miss-rate", "nan"))
+case("perturb-fragment-rate-negative", ("--fragment-rate", "fragment_rate"),
+     lambda w, t: pt(w, t, "--fragment-rate", "-0.1"))
+case("perturb-swap-rate-above-1", ("--swap-rate", "swap_rate"), lambda w, t: pt(w, t, "--swap-rate", "1.5"))
+case("perturb-false-track-ratio-negative", ("--false-track-ratio", "false_track_ratio"),
+     lambda w, t: pt(w, t, "--false-track-ratio", "-1"))
+case("perturb-false-track-ratio-1e12", ("--false-track-ratio", "false_track_ratio"),
+     lambda w, t: pt(w, t, "--false-track-ratio", "1e12"), isolated=True)
+case("perturb-seqinfo-length-huge", "seqinfo.ini",
+     lambda w, t: pt(w, t, gt=b.gt_copy(w, t, seqinfo=b.seqinfo(HUGE))), isolated=True)
+
+# -- sample ---------------------------------------------------------------------------------------------------------
+
+case("sample-out-is-a-file", "a-file", lambda w, t: ["sample", b.a_file(t)], absent=())
+case("sample-out-under-a-file", "a-file", lambda w, t: ["sample", str(Path(b.a_file(t)) / "out")])
+case("sample-out-not-empty", "full", lambda w, t: ["sample", (b.a_file(t / "full"), str(t / "full"))[1]], absent=())
+case("sample-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: ["sample", UNCREATABLE])
+
+# -- sim ------------------------------------------------------------------------------------------------------------
+
+
+def sm(t: Path, *extra: str, out: str | None = None) -> list[str]:
+    return ["sim", "--out", out or out_of(t), "--frames", "5", *extra]
+
+
+def sm_yaml(changes: dict | None = None, *, text: str | bytes | None = None) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: ["sim", "--out", out_of(t), "--preset", b.sim_yaml(t, changes, text=text)]
+
+
+case("sim-preset-unknown", "preset", lambda w, t: sm(t, "--preset", "nope"))
+case("sim-preset-file-missing", "nope.yaml", lambda w, t: sm(t, "--preset", str(t / "nope.yaml")))
+case("sim-preset-is-a-folder", "dir.yaml", lambda w, t: sm(t, "--preset", mkdir(t / "dir.yaml")))
+case("sim-preset-malformed-yaml", "preset.yaml", sm_yaml(text="name: tiny\nframes: [5, 6\ncamera: {width: 320\n"))
+case("sim-preset-not-utf8", "preset.yaml", sm_yaml(text=b"name: tiny\nframes: 5\n# \xff\xfe\n"))
+case("sim-preset-not-a-mapping", "preset.yaml", sm_yaml(text="- tiny\n- 5\n"))
+case("sim-preset-empty", "preset.yaml", sm_yaml(text=""))
+case("sim-preset-unknown-key", "preset.yaml", sm_yaml({"framez": 5}))
+case("sim-preset-frames-text", "preset.yaml", sm_yaml({"frames": "many"}))
+case("sim-preset-frames-zero", "preset.yaml", sm_yaml({"frames": 0}))
+case("sim-preset-frames-huge", "preset.yaml", sm_yaml({"frames": int(HUGE)}), isolated=True)
+case("sim-preset-fps-nan", "preset.yaml", sm_yaml({"fps": float("nan")}))
+case("sim-preset-hfov-zero", "preset.yaml", sm_yaml({"camera": {"hfov_deg": 0.0}}))
+case("sim-preset-hfov-200", "preset.yaml", sm_yaml({"camera": {"hfov_deg": 200.0}}))
+case("sim-preset-odd-width", "preset.yaml", sm_yaml({"camera": {"width": 321}}))
+case("sim-preset-huge-image", "preset.yaml", sm_yaml({"camera": {"width": 200000, "height": 200000}}), isolated=True)
+case("sim-preset-crowd-huge", "preset.yaml", sm_yaml({"crowd": {"people": 10**9}}), isolated=True)
+case("sim-preset-altitude-1e300", "preset.yaml", sm_yaml({"flight": {"altitude_m": 1e300}}), isolated=True)
+case("sim-preset-altitude-negative", "preset.yaml", sm_yaml({"flight": {"altitude_m": -30.0}}))
+case("sim-preset-trajectories-missing", "nope.txt", sm_yaml({"trajectories": {"path": "nope.txt"}}))
+case("sim-frames-zero", "frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", "0"])
+case("sim-frames-negative", "frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", "-5"])
+case("sim-frames-huge", "frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", HUGE], isolated=True)
+case("sim-seed-negative", "seed", lambda w, t: sm(t, "--seed", "-1"))
+case("sim-name-with-slash", "name", lambda w, t: sm(t, "--name", "a/b"))
+case("sim-name-empty", "name", lambda w, t: sm(t, "--name", ""))
+case("sim-name-dot-dot", "name", lambda w, t: sm(t, "--name", ".."))
+case("sim-out-is-a-file", "a-file", lambda w, t: sm(t, out=b.a_file(t)), absent=())
+case("sim-out-under-a-file", "a-file", lambda w, t: sm(t, out=str(Path(b.a_file(t)) / "out")))
+case("sim-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: sm(t, out=UNCREATABLE))
+
+# -- localise -------------------------------------------------------------------------------------------------------
+
+
+def lc(w: World, t: Path, *extra: str, video: str | None = None, out: str | None = None) -> list[str]:
+    return ["localise", video or str(w.video), "--out", out or out_of(t), *extra]
+
+
+def lc_weights(make: Callable[[Path], str]) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: lc(w, t, "--weights", make(t))
+
+
+case("localise-video-missing", "nope.mp4", lambda w, t: lc(w, t, video=str(t / "nope.mp4")))
+case("localise-video-is-a-folder", "dir.mp4", lambda w, t: lc(w, t, video=mkdir(t / "dir.mp4")))
+case("localise-video-is-text", "notes.mp4", lambda w, t: lc(w, t, video=b.write(t / "notes.mp4", "hello\n")))
+case("localise-video-empty-file", "empty.mp4", lambda w, t: lc(w, t, video=b.write(t / "empty.mp4", b"")))
+case("localise-video-truncated", "cut.mp4", lambda w, t: lc(w, t, video=b.truncated_video(w, t)))
+case("localise-video-truncated-faststart", "cut-faststart.mp4",
+     lambda w, t: lc(w, t, video=b.faststart_truncated_video(t)))
+case("localise-video-corrupt", "corrupt.mp4", lambda w, t: lc(w, t, video=b.corrupt_video(t)))
+case("localise-weights-missing", "nope.pt", lc_weights(lambda t: str(t / "nope.pt")))
+case("localise-weights-text", "weights.pt", lc_weights(lambda t: b.write(t / "weights.pt", "not weights\n")))
+case("localise-weights-text-starting-with-h", "weights.pt",
+     lc_weights(lambda t: b.write(t / "weights.pt", "hello, these are no weights\n")))
+case("localise-weights-empty-file", "weights.pt", lc_weights(lambda t: b.write(t / "weights.pt", b"")))
+case("localise-weights-random-bytes", "weights.pt",
+     lc_weights(lambda t: b.write(t / "weights.pt", bytes(range(256)) * 8)))
+case("localise-weights-other-dict", "weights.pt", lc_weights(lambda t: b.torch_file(t, {"a": 1}, "weights.pt")))
+case("localise-weights-a-tensor", "weights.pt", lc_weights(lambda t: b.torch_file(t, __import__("torch").zeros(3),
+                                                                                   "weights.pt")))
+case("localise-weights-dot-lite-bad-config", "weights.pt", lc_weights(lambda t: b.torch_file(
+    t, {"architecture": "dot-lite", "model_config": {"bogus": 1}, "model": {}}, "weights.pt")))
+case("localise-threshold-negative", "threshold", lambda w, t: lc(w, t, "--threshold", "-1"))
+case("localise-threshold-nan", "threshold", lambda w, t: lc(w, t, "--threshold", "nan"))
+case("localise-threshold-above-1", "threshold", lambda w, t: lc(w, t, "--threshold", "5"))
+case("localise-batch-zero", "batch", lambda w, t: lc(w, t, "--batch", "0"))
+case("localise-batch-negative", "batch", lambda w, t: lc(w, t, "--batch", "-2"))
+case("localise-out-is-a-file", "a-file", lambda w, t: lc(w, t, out=b.a_file(t)), absent=())
+case("localise-out-under-a-file", "a-file", lambda w, t: lc(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("localise-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: lc(w, t, out=UNCREATABLE))
+
+# -- detsim ---------------------------------------------------------------------------------------------------------
+
+
+def ds(w: World, t: Path, *extra: str, gt: str | None = None, out: str | None = None) -> list[str]:
+    return ["detsim", "--gt", gt or str(w.gt), "--out", out or out_of(t), *extra]
+
+
+case("detsim-gt-missing", "nope", lambda w, t: ds(w, t, gt=str(t / "nope")))
+case("detsim-gt-second-sequence-nan", "gt.txt",
+     lambda w, t: ds(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,5,nan,20,20,1,-1,-1,-1"))))
+case("detsim-gt-x-1e300", "gt.txt",
+     lambda w, t: ds(w, t, gt=b.gt_copy(w, t, gt_txt=b.with_row(w, "2,99,1e300,5,20,20,1,-1,-1,-1"))))
+case("detsim-preset-unknown", "preset", lambda w, t: ds(w, t, "--preset", "nope"))
+case("detsim-seed-negative", "seed", lambda w, t: ds(w, t, "--seed", "-1"))
+case("detsim-out-is-a-file", "a-file", lambda w, t: ds(w, t, out=b.a_file(t)), absent=())
+case("detsim-out-under-a-file", "a-file", lambda w, t: ds(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("detsim-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: ds(w, t, out=UNCREATABLE))
+case("detsim-seqinfo-length-huge", "seqinfo.ini",
+     lambda w, t: ds(w, t, gt=b.gt_copy(w, t, seqinfo=b.seqinfo(HUGE))), isolated=True)
+
+# -- track-dets -----------------------------------------------------------------------------------------------------
+
+
+def td(w: World, t: Path, *extra: str, dets: str | None = None, out: str | None = None,
+       size: bool = True) -> list[str]:
+    return ["track-dets", "--dets", dets or str(w.pred), "--out", out or out_of(t),
+            *(("--frame-size", "320x180") if size else ()), *extra]
+
+
+def td_dets(content: str | bytes) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: td(w, t, dets=b.pred_copy(w, t, content, folder="dets"))
+
+
+def alt_folder(t: Path, tiny: str, tiny2: str | None = None) -> str:
+    b.write(t / "alt" / "tiny.txt", tiny)
+    if tiny2 is not None:
+        b.write(t / "alt" / "tiny2.txt", tiny2)
+    return str(t / "alt")
+
+
+case("track-dets-dets-missing", "nope", lambda w, t: td(w, t, dets=str(t / "nope")))
+case("track-dets-dets-empty-folder", "empty", lambda w, t: td(w, t, dets=mkdir(t / "empty")))
+case("track-dets-dets-second-file-nan", "tiny2.txt",
+     lambda w, t: td(w, t, dets=b.pred_copy(w, t, b.with_row(w, "2,1,nan,5,20,20,1,-1,-1,-1"), folder="dets")))
+case("track-dets-dets-x-1e300", "tiny2.txt",
+     lambda w, t: td(w, t, dets=b.pred_copy(w, t, b.with_row(w, "2,1,1e300,5,20,20,1,-1,-1,-1"), folder="dets")))
+case("track-dets-dets-too-few-columns", "tiny2.txt", td_dets("1,1,5,5\n"))
+case("track-dets-dets-not-utf8", "tiny2.txt", td_dets(NOT_UTF8))
+case("track-dets-dets-frame-huge", "tiny2.txt", td_dets(f"{HUGE},1,5,5,20,20,1,-1,-1,-1\n"), isolated=True)
+case("track-dets-out-is-a-file", "a-file", lambda w, t: td(w, t, out=b.a_file(t)), absent=())
+case("track-dets-out-under-a-file", "a-file", lambda w, t: td(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("track-dets-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: td(w, t, out=UNCREATABLE))
+case("track-dets-preset-unknown", "preset", lambda w, t: td(w, t, "--preset", "nope"))
+case("track-dets-method-unknown", "method", lambda w, t: td(w, t, "--method", "magic"))
+case("track-dets-altitude-negative", "altitude", lambda w, t: td(w, t, "--altitude", "-5"))
+case("track-dets-altitude-zero", "altitude", lambda w, t: td(w, t, "--altitude", "0"))
+case("track-dets-altitude-nan", "altitude", lambda w, t: td(w, t, "--altitude", "nan"))
+case("track-dets-altitude-inf", "altitude", lambda w, t: td(w, t, "--altitude", "inf"))
+case("track-dets-altitude-1e300", "altitude", lambda w, t: td(w, t, "--altitude", "1e300"))
+case("track-dets-altitude-dronecrowd-unknown-sequence", "tiny", lambda w, t: td(w, t, "--altitude", "dronecrowd"))
+case("track-dets-altitude-folder-missing", "nope", lambda w, t: td(w, t, "--altitude", str(t / "nope")))
+case("track-dets-altitude-file-missing", "tiny2.txt", lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5)))
+case("track-dets-altitude-file-wrong-count", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30\n" * 3)))
+case("track-dets-altitude-file-nan", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30\n30\nnan\n30\n30\n")))
+case("track-dets-altitude-file-text", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30\nhigh\n30\n30\n30\n")))
+case("track-dets-frame-size-zero", "frame-size", lambda w, t: td(w, t, "--frame-size", "0x0", size=False))
+case("track-dets-frame-size-one-number", "frame-size", lambda w, t: td(w, t, "--frame-size", "1920", size=False))
+case("track-dets-frame-size-negative", "frame-size", lambda w, t: td(w, t, "--frame-size", "-320x180", size=False))
+case("track-dets-no-frame-size", "frame-size", lambda w, t: td(w, t, size=False))
+case("track-dets-set-unknown-field", "gate", lambda w, t: td(w, t, "--set", "gate=3"))
+case("track-dets-set-bad-value", "max_age", lambda w, t: td(w, t, "--set", "max_age=soon"))
+case("track-dets-set-nan", "low_score", lambda w, t: td(w, t, "--set", "low_score=.nan"))
+case("track-dets-set-with-gog", "set", lambda w, t: td(w, t, "--method", "gog", "--set", "max_age=3"))
+case("track-dets-gt-missing", "nope", lambda w, t: td(w, t, "--gt", str(t / "nope")))
+case("track-dets-gt-seqinfo-malformed", "seqinfo.ini",
+     lambda w, t: td(w, t, "--gt", b.gt_copy(w, t, seqinfo="[Sequence\nseqLength=5\n")))
+case("track-dets-gt-seqinfo-length-huge", "seqinfo.ini",
+     lambda w, t: td(w, t, "--gt", b.gt_copy(w, t, seqinfo=b.seqinfo(HUGE))), isolated=True)
+
+# -- ablation -------------------------------------------------------------------------------------------------------
+
+
+def ab(t: Path, data: str, *extra: str, out: str | None = None) -> list[str]:
+    return ["ablation", "--data", data, "--out", out or out_of(t), *extra]
+
+
+def ab_data(w: World, t: Path, change: Callable[[Path], object] | None = None) -> str:
+    clip = b.clip_copy(w, t)
+    if change is not None:
+        change(clip)
+    return str(t / "data")
+
+
+case("ablation-data-missing", "nope", lambda w, t: ab(t, str(t / "nope")))
+case("ablation-data-no-sequence", "empty", lambda w, t: ab(t, mkdir(t / "empty")))
+case("ablation-sim-yaml-malformed", "sim.yaml",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "sim.yaml", "preset: [tiny\n"))))
+case("ablation-video-missing", "tiny.mp4", lambda w, t: ab(t, ab_data(w, t, lambda c: (c / "tiny.mp4").unlink())))
+case("ablation-video-truncated", "tiny.mp4",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "tiny.mp4", (c / "tiny.mp4").read_bytes()[:4000]))))
+case("ablation-gt-nan", "gt.txt", lambda w, t: ab(t, ab_data(
+    w, t, lambda c: b.write(c / "gt" / "gt.txt", b.with_row(w, "2,99,nan,5,20,20,1,-1,-1,-1")))))
+case("ablation-telemetry-altitude-negative", "telemetry.csv", lambda w, t: ab(t, ab_data(
+    w, t, lambda c: b.write(c / "telemetry.csv", w.telemetry.read_text().replace(",30.0,", ",-30.0,")))))
+case("ablation-out-is-a-file", "a-file", lambda w, t: ab(t, ab_data(w, t), out=b.a_file(t)), absent=())
+case("ablation-out-under-a-file", "a-file", lambda w, t: ab(t, ab_data(w, t), out=str(Path(b.a_file(t)) / "out")))
+case("ablation-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: ab(t, ab_data(w, t), out=UNCREATABLE))
+case("ablation-json-under-a-file", "r.json",
+     lambda w, t: ab(t, ab_data(w, t), "--json", str(Path(b.a_file(t)) / "r.json")))
+case("ablation-json-uncreatable", "crowdtrack-bad-inputs",
+     lambda w, t: ab(t, ab_data(w, t), "--json", UNCREATABLE + ".json"))
+
+# -- geo ------------------------------------------------------------------------------------------------------------
+
+
+def geo(w: World, t: Path, *extra: str, tracks: str | None = None, telemetry: str | None = None,
+        camera: str | None = "clip", out: str | None = None) -> list[str]:
+    cam = str(w.camera) if camera == "clip" else camera
+    return ["geo", tracks or str(w.gt_txt), "--telemetry", telemetry or str(w.telemetry), "--out", out or out_of(t),
+            *(("--camera", cam) if cam else ()), *extra]
+
+
+def geo_tracks(content: str | bytes) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: geo(w, t, tracks=b.write(t / "tracks.txt", content))
+
+
+def geo_tel(**change: object) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: geo(w, t, telemetry=b.telemetry_with(w, t, **change))  # type: ignore[arg-type]
+
+
+def geo_tel_text(content: str | bytes, name: str = "flight.txt") -> Callable[[World, Path], list[str]]:
+    return lambda w, t: geo(w, t, "--fps", "25", telemetry=b.write(t / name, content))
+
+
+def geo_cam(doc: str | bytes) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: geo(w, t, camera=b.write(t / "cam.json", doc))
+
+
+def geo_lines(content: str | bytes, name: str = "lines.yaml") -> Callable[[World, Path], list[str]]:
+    return lambda w, t: geo(w, t, "--lines", b.write(t / name, content))
+
+
+def srt_fixture(name: str) -> str:
+    return (b.TELEMETRY_FIXTURES / name).read_text(encoding="utf-8")
+
+
+CAMERA = '{"width": 320, "height": 180, "hfov_deg": %s}'
+
+case("geo-tracks-missing", "nope.txt", lambda w, t: geo(w, t, tracks=str(t / "nope.txt")))
+case("geo-tracks-nan", "tracks.txt", lambda w, t: geo_tracks(b.with_row(w, "2,99,nan,5,20,20,1,-1,-1,-1"))(w, t))
+case("geo-tracks-x-1e300", "tracks.txt", lambda w, t: geo_tracks(b.with_row(w, "2,99,1e300,5,20,20,1,-1,-1,-1"))(w, t))
+case("geo-tracks-not-utf8", "tracks.txt", geo_tracks(NOT_UTF8))
+case("geo-tracks-too-few-columns", "tracks.txt", geo_tracks("1,1,5,5\n"))
+case("geo-tracks-beyond-telemetry", "telemetry.csv",
+     lambda w, t: geo_tracks(b.with_row(w, "500,99,5,5,20,20,1,-1,-1,-1", at=len(b.gt_rows(w))))(w, t))
+case("geo-tracks-frame-huge", "tracks.txt", geo_tracks(f"{HUGE},1,5,5,20,20,1,-1,-1,-1\n"), isolated=True)
+case("geo-telemetry-missing", "nope.csv", lambda w, t: geo(w, t, "--fps", "25", telemetry=str(t / "nope.csv")))
+case("geo-telemetry-empty", "flight.txt", geo_tel_text(""))
+case("geo-telemetry-unknown-format", "flight.txt", geo_tel_text("a,b\n1,2\n"))
+case("geo-telemetry-not-utf8", "flight.txt", geo_tel_text(bytes(range(128, 256)) * 4))
+case("geo-telemetry-format-name-unknown", ("telemetry-format", "telemetry format"),
+     lambda w, t: geo(w, t, "--telemetry-format", "bogus"))
+case("geo-telemetry-format-forced-wrong", "telemetry.csv", lambda w, t: geo(w, t, "--telemetry-format", "srt"))
+case("geo-telemetry-header-only", "telemetry.csv", geo_tel(lines=["frame,time_s,lat,lon,alt_m"]))
+case("geo-telemetry-column-missing", "telemetry.csv",
+     lambda w, t: geo(w, t, telemetry=b.telemetry_with(
+         w, t, lines=[",".join(r.split(",")[:4]) for r in b.telemetry_text(w)])))
+case("geo-telemetry-lat-nan", "telemetry.csv", geo_tel(row=2, column="lat", value="nan"))
+case("geo-telemetry-lat-text", "telemetry.csv", geo_tel(row=2, column="lat", value="north"))
+case("geo-telemetry-lat-200", "telemetry.csv", geo_tel(row=2, column="lat", value="200"))
+case("geo-telemetry-lon-1e300", "telemetry.csv", geo_tel(row=2, column="lon", value="1e300"))
+case("geo-telemetry-altitude-negative", "telemetry.csv", geo_tel(row=2, column="alt_m", value="-30"))
+case("geo-telemetry-altitude-1e300", "telemetry.csv", geo_tel(row=2, column="alt_m", value="1e300"))
+case("geo-telemetry-altitude-inf", "telemetry.csv", geo_tel(row=2, column="alt_m", value="inf"))
+case("geo-telemetry-heading-nan", "telemetry.csv", geo_tel(row=2, column="heading_deg", value="nan"))
+case("geo-telemetry-time-backwards", "telemetry.csv", geo_tel(row=3, column="time_s", value="0.0"))
+case("geo-telemetry-frames-skip", "telemetry.csv", geo_tel(row=3, column="frame", value="7"))
+case("geo-telemetry-too-few-rows", "telemetry.csv", lambda w, t: geo(w, t, telemetry=b.telemetry_with(
+    w, t, lines=b.telemetry_text(w)[:3])))
+case("geo-srt-no-gps", "flight.srt", geo_tel_text("1\n00:00:00,000 --> 00:00:00,033\nF/2.8, ISO 100\n\n"
+                                                  "2\n00:00:00,033 --> 00:00:00,066\nF/2.8, ISO 100\n\n", "flight.srt"))
+case("geo-srt-latitude-nan", "flight.srt", lambda w, t: geo_tel_text(
+    srt_fixture("dji_mini3_bracket.srt").replace("[latitude: 52.406413]", "[latitude: nan]"), "flight.srt")(w, t))
+case("geo-srt-truncated-block", "flight.srt", lambda w, t: geo(
+    w, t, "--fps", "25", "--heading", "0", telemetry=b.write(
+        t / "flight.srt", srt_fixture("dji_mini2.srt").split("\n\n")[0] + "\n\n2\n00:00:00,0")))
+case("geo-upcount-nan-row", "flight.txt",
+     geo_tel_text("0.000,52.4064,16.9252,60.10\n0.033,nan,16.9252,60.10\n0.067,52.4065,16.9252,60.20\n"))
+case("geo-upcount-altitude-feet", "flight.txt",
+     geo_tel_text("0.000,52.4064,16.9252,6000\n0.033,52.4064,16.9252,6000\n0.067,52.4065,16.9252,6000\n"))
+case("geo-flightreader-latitude-text", "flight.csv", lambda w, t: geo(w, t, "--fps", "25", telemetry=b.write(
+    t / "flight.csv", (b.TELEMETRY_FIXTURES / "flightreader.csv").read_bytes().replace(b"52.40640040", b"north"))))
+case("geo-airdata-header-only", "flight.csv",
+     lambda w, t: geo_tel_text(srt_fixture("airdata.csv").splitlines()[0] + "\n", "flight.csv")(w, t))
+case("geo-camera-missing", "nope.json", lambda w, t: geo(w, t, camera=str(t / "nope.json")))
+case("geo-camera-not-json", "cam.json", geo_cam("width: 320\n"))
+case("geo-camera-not-an-object", "cam.json", geo_cam("[320, 180, 69]"))
+case("geo-camera-not-utf8", "cam.json", geo_cam(NOT_UTF8))
+case("geo-camera-unknown-key", "cam.json", geo_cam('{"width": 320, "height": 180, "hfov": 69}'))
+case("geo-camera-no-size", "cam.json", geo_cam('{"hfov_deg": 69}'))
+case("geo-camera-hfov-zero", "cam.json", geo_cam(CAMERA % 0))
+case("geo-camera-hfov-200", "cam.json", geo_cam(CAMERA % 200))
+case("geo-camera-hfov-nan", "cam.json", geo_cam(CAMERA % "NaN"))
+case("geo-camera-width-zero", "cam.json", geo_cam('{"width": 0, "height": 180, "hfov_deg": 69}'))
+case("geo-camera-width-text", "cam.json", geo_cam('{"width": "wide", "height": 180, "hfov_deg": 69}'))
+case("geo-camera-fx-negative", "cam.json", geo_cam('{"width": 320, "height": 180, "fx": -200}'))
+case("geo-camera-head-height-negative", "cam.json", geo_cam('{"width": 320, "height": 180, "hfov_deg": 69, '
+                                                          '"head_height_m": -1}'))
+case("geo-camera-origin-out-of-range", "cam.json", geo_cam('{"width": 320, "height": 180, "hfov_deg": 69, '
+                                                         '"origin": {"lat": 100, "lon": 16.9}}'))
+case("geo-camera-size-other-than-video", "cam.json", geo_cam('{"width": 3840, "height": 2160, "hfov_deg": 69}'))
+case("geo-fps-zero", "fps", lambda w, t: geo(w, t, "--fps", "0"))
+case("geo-fps-negative", "fps", lambda w, t: geo(w, t, "--fps", "-25"))
+case("geo-fps-nan", "fps", lambda w, t: geo(w, t, "--fps", "nan"))
+case("geo-fps-inf", "fps", lambda w, t: geo(w, t, "--fps", "inf"))
+case("geo-fps-unknown", "fps", lambda w, t: geo(w, t, telemetry=(b.write(t / "tel.csv", w.telemetry.read_text()))))
+case("geo-frames-zero", "frames", lambda w, t: geo(w, t, "--frames", "0"))
+case("geo-frames-negative", "frames", lambda w, t: geo(w, t, "--frames", "-1"))
+case("geo-frames-huge", "frames", lambda w, t: geo(w, t, "--frames", HUGE), isolated=True)
+case("geo-frames-huge-srt", "frames", lambda w, t: geo(w, t, "--fps", "25", "--heading", "0", "--frames", HUGE,
+                                                      telemetry=str(b.TELEMETRY_FIXTURES / "dji_mini3_bracket.srt")),
+     isolated=True)
+case("geo-heading-nan", "heading", lambda w, t: geo(w, t, "--heading", "nan"))
+case("geo-heading-inf", "heading", lambda w, t: geo(w, t, "--heading", "inf"))
+case("geo-pitch-upwards", "pitch", lambda w, t: geo(w, t, "--pitch", "45"))
+case("geo-pitch-nan", "pitch", lambda w, t: geo(w, t, "--pitch", "nan"))
+case("geo-roll-nan", "roll", lambda w, t: geo(w, t, "--roll", "nan"))
+case("geo-hfov-zero", "hfov", lambda w, t: geo(w, t, "--hfov", "0", camera=None))
+case("geo-hfov-200", "hfov", lambda w, t: geo(w, t, "--hfov", "200", camera=None))
+case("geo-hfov-nan", "hfov", lambda w, t: geo(w, t, "--hfov", "nan", camera=None))
+case("geo-cell-zero", "cell", lambda w, t: geo(w, t, "--cell", "0"))
+case("geo-cell-negative", "cell", lambda w, t: geo(w, t, "--cell", "-2"))
+case("geo-bin-zero", "bin", lambda w, t: geo(w, t, "--bin", "0"))
+case("geo-bin-nan", "bin", lambda w, t: geo(w, t, "--bin", "nan"))
+case("geo-start-utc-bad", "start-utc", lambda w, t: geo(w, t, "--start-utc", "yesterday"))
+case("geo-raster-bounds-bad", "raster-bounds", lambda w, t: geo(w, t, "--raster", b.write(t / "bg.png", b"x"),
+                                                                "--raster-bounds", "1,2,3"))
+case("geo-raster-bounds-inverted", ("raster-bounds", "bounds"), lambda w, t: geo(
+    w, t, "--raster", b.png(t), "--raster-bounds", "52.5,16.9,52.4,16.8"))
+case("geo-raster-missing", "nope.png", lambda w, t: geo(w, t, "--raster", str(t / "nope.png"),
+                                                        "--raster-bounds", "52.40,16.92,52.41,16.93"))
+case("geo-raster-not-an-image", "bg.png", lambda w, t: geo(w, t, "--raster", b.a_file(t, "bg.png"),
+                                                           "--raster-bounds", "52.40,16.92,52.41,16.93"))
+case("geo-raster-without-bounds", "raster", lambda w, t: geo(w, t, "--raster", b.a_file(t, "bg.png")))
+case("geo-head-height-negative", "head-height", lambda w, t: geo(w, t, "--head-height", "-1"))
+case("geo-head-height-50", "head-height", lambda w, t: geo(w, t, "--head-height", "50"))
+case("geo-telemetry-offset-nan", "telemetry-offset", lambda w, t: geo(w, t, "--telemetry-offset", "nan"))
+case("geo-telemetry-offset-beyond-flight", "telemetry.csv", lambda w, t: geo(w, t, "--telemetry-offset", "1e9"))
+case("geo-lines-missing", "nope.yaml", lambda w, t: geo(w, t, "--lines", str(t / "nope.yaml")))
+case("geo-lines-malformed-yaml", "lines.yaml", geo_lines("lines:\n  - name: a\n    points: [[52.4, 16.9]\n"))
+case("geo-lines-not-utf8", "lines.yaml", geo_lines(NOT_UTF8))
+case("geo-lines-latitude-out-of-range", "lines.yaml",
+     geo_lines("lines:\n  - name: a\n    points: [[152.4, 16.9], [52.4, 16.91]]\n"))
+case("geo-lines-three-points", "lines.yaml",
+     geo_lines("lines:\n  - name: a\n    points: [[52.4, 16.9], [52.4, 16.91], [52.41, 16.91]]\n"))
+case("geo-lines-nan", "lines.yaml", geo_lines("lines:\n  - name: a\n    points: [[.nan, 16.9], [52.4, 16.91]]\n"))
+case("geo-lines-empty", "lines.yaml", geo_lines(""))
+case("geo-lines-geojson-broken", "lines.geojson", geo_lines('{"type": "FeatureCollection", "features": [',
+                                                            "lines.geojson"))
+case("geo-video-missing", "nope.mp4", lambda w, t: geo(w, t, "--video", str(t / "nope.mp4")))
+case("geo-seqinfo-frame-rate-nan", "seqinfo.ini", lambda w, t: geo(w, t, telemetry=(
+    b.write(t / "seqinfo.ini", b.seqinfo(rate="nan")), b.write(t / "tel.csv", w.telemetry.read_text()))[1]))
+case("geo-out-is-a-file", "a-file", lambda w, t: geo(w, t, out=b.a_file(t)), absent=())
+case("geo-out-under-a-file", "a-file", lambda w, t: geo(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("geo-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: geo(w, t, out=UNCREATABLE))
+
+# -- track ----------------------------------------------------------------------------------------------------------
+
+
+def tk(w: World, t: Path, *extra: str, source: str | None = None, out: str | None = None) -> list[str]:
+    return ["track", source or str(w.video), "--out", out or out_of(t), *extra]
+
+
+def tk_source(make: Callable[[World, Path], str]) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: tk(w, t, source=make(w, t))
+
+
+def tk_tel(**change: object) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: tk(w, t, "--telemetry", b.telemetry_with(w, t, **change))  # type: ignore[arg-type]
+
+
+def lone_video(w: World, t: Path) -> str:
+    """The clip's video alone in a folder (no camera.json beside it)."""
+    return b.write(t / "v" / "tiny.mp4", w.video.read_bytes())
+
+
+def two_sizes(w: World, t: Path) -> str:
+    import cv2
+
+    folder = b.frames_folder(w, t)
+    image = cv2.imread(str(folder / "000002.jpg"))
+    cv2.imwrite(str(folder / "000002.jpg"), cv2.resize(image, (160, 96)))
+    return str(folder)
+
+
+case("track-source-missing", "nope.mp4", lambda w, t: tk(w, t, source=str(t / "nope.mp4")))
+case("track-source-is-text", "notes.mp4", tk_source(lambda w, t: b.write(t / "notes.mp4", "hello\n")))
+case("track-source-empty-file", "empty.mp4", tk_source(lambda w, t: b.write(t / "empty.mp4", b"")))
+case("track-source-truncated", "cut.mp4", tk_source(b.truncated_video))
+case("track-source-truncated-faststart", "cut-faststart.mp4",
+     tk_source(lambda w, t: b.faststart_truncated_video(t)))
+case("track-source-corrupt", "corrupt.mp4", tk_source(lambda w, t: b.corrupt_video(t)))
+case("track-source-empty-folder", "empty", tk_source(lambda w, t: mkdir(t / "empty")))
+case("track-source-frames-without-numbers", "frames", tk_source(lambda w, t: (
+    (f := b.frames_folder(w, t)), (f / "000001.jpg").rename(f / "first.jpg"), str(f))[2]))
+case("track-source-frame-not-an-image", "000002.jpg", tk_source(lambda w, t: (
+    (f := b.frames_folder(w, t)), b.write(f / "000002.jpg", b"not a jpeg"), str(f))[2]))
+case("track-source-frames-of-two-sizes", "000002.jpg", tk_source(two_sizes))
+case("track-source-stream-refused", "rtsp://127.0.0.1:9", lambda w, t: tk(w, t, source="rtsp://127.0.0.1:9/none"))
+case("track-out-is-a-file", "a-file", lambda w, t: tk(w, t, out=b.a_file(t)), absent=())
+case("track-out-under-a-file", "a-file", lambda w, t: tk(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("track-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: tk(w, t, out=UNCREATABLE))
+case("track-telemetry-missing", "nope.csv", lambda w, t: tk(w, t, "--telemetry", str(t / "nope.csv")))
+case("track-telemetry-unknown-format", "flight.txt",
+     lambda w, t: tk(w, t, "--telemetry", b.write(t / "flight.txt", "a,b\n1,2\n")))
+case("track-telemetry-is-the-video", "tiny.mp4", lambda w, t: tk(w, t, "--telemetry", str(w.video)))
+case("track-telemetry-altitude-negative", "telemetry.csv", tk_tel(row=2, column="alt_m", value="-30"))
+case("track-telemetry-altitude-nan", "telemetry.csv", tk_tel(row=2, column="alt_m", value="nan"))
+case("track-telemetry-lat-nan", "telemetry.csv", tk_tel(row=2, column="lat", value="nan"))
+case("track-telemetry-too-few-rows", "telemetry.csv", lambda w, t: tk(w, t, "--telemetry", b.telemetry_with(
+    w, t, lines=b.telemetry_text(w)[:3])))
+case("track-preset-unknown", "preset", lambda w, t: tk(w, t, "--preset", "nope"))
+case("track-altitude-zero", "altitude", lambda w, t: tk(w, t, "--altitude", "0"))
+case("track-altitude-negative", "altitude", lambda w, t: tk(w, t, "--altitude", "-30"))
+case("track-altitude-nan", "altitude", lambda w, t: tk(w, t, "--altitude", "nan"))
+case("track-altitude-inf", "altitude", lambda w, t: tk(w, t, "--altitude", "inf"))
+case("track-altitude-1e300", "altitude", lambda w, t: tk(w, t, "--altitude", "1e300"))
+case("track-weights-folder-missing", "nope", lambda w, t: tk(w, t, "--weights", str(t / "nope")))
+case("track-weights-folder-empty", "empty", lambda w, t: tk(w, t, "--weights", mkdir(t / "empty")))
+case("track-weights-dot-lite-text", "dot-lite.pt",
+     lambda w, t: tk(w, t, "--weights", str(Path(b.write(t / "wts" / "dot-lite.pt", "not weights\n")).parent)))
+case("track-weights-dot-lite-text-starting-with-h", "dot-lite.pt",
+     lambda w, t: tk(w, t, "--weights", str(Path(b.write(t / "wts" / "dot-lite.pt", "hello\n")).parent)))
+case("track-weights-cls-text", "cls.pt",
+     lambda w, t: tk(w, t, "--weights", str(Path(b.write(t / "wts" / "cls.pt", "not weights\n")).parent)))
+case("track-tracker-unknown", "tracker", lambda w, t: tk(w, t, "--tracker", "nope"))
+case("track-set-unknown-field", "gate", lambda w, t: tk(w, t, "--set", "gate=3"))
+case("track-camera-missing", "nope.json",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", str(t / "nope.json")))
+case("track-camera-not-json", "cam.json",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", b.write(t / "cam.json", "width: 320\n")))
+case("track-camera-hfov-zero", "cam.json",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", b.write(t / "cam.json", CAMERA % 0)))
+case("track-camera-hfov-200", "cam.json",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", b.write(t / "cam.json", CAMERA % 200)))
+case("track-hfov-negative-with-camera", "hfov",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--hfov", "-5"))
+case("track-hfov-zero", "hfov", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--hfov", "0",
+                                                  source=lone_video(w, t)))
+case("track-hfov-200", "hfov", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--hfov", "200",
+                                                source=lone_video(w, t)))
+case("track-heading-nan", "heading", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--heading", "nan"))
+case("track-telemetry-offset-nan", "telemetry-offset",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--telemetry-offset", "nan"))
+case("track-lines-missing", "nope.yaml",
+     lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--lines", str(t / "nope.yaml")))
+case("track-lines-malformed", "lines.yaml", lambda w, t: tk(
+    w, t, "--telemetry", str(w.telemetry), "--lines", b.write(t / "lines.yaml", "lines: [{name: a, points: [\n")))
+
+# -- demo -----------------------------------------------------------------------------------------------------------
+
+
+def dm(t: Path, *extra: str, out: str | None = None) -> list[str]:
+    return ["demo", "--out", out or out_of(t), *extra]
+
+
+case("demo-frames-zero", "frames", lambda w, t: dm(t, "--frames", "0"))
+case("demo-frames-negative", "frames", lambda w, t: dm(t, "--frames", "-1"))
+case("demo-frames-huge", "frames", lambda w, t: dm(t, "--frames", HUGE), isolated=True)
+case("demo-seed-negative", "seed", lambda w, t: dm(t, "--frames", "3", "--seed", "-1"))
+case("demo-out-is-a-file", "a-file", lambda w, t: dm(t, "--frames", "3", out=b.a_file(t)), absent=())
+case("demo-out-under-a-file", "a-file", lambda w, t: dm(t, "--frames", "3", out=str(Path(b.a_file(t)) / "out")))
+case("demo-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: dm(t, "--frames", "3", out=UNCREATABLE))
+
+# -- train localiser ------------------------------------------------------------------------------------------------
+
+SMALL_TRAINING = ("--epochs", "1", "--steps", "1", "--batch", "1", "--crop", "64")
+
+
+def tl(w: World, t: Path, *extra: str, data: str | None = None, out: str | None = None) -> list[str]:
+    return ["train", "localiser", "--data", data or str(w.train), "--out", out or out_of(t), *SMALL_TRAINING, *extra]
+
+
+def tl_data(change: Callable[[Path], object], only: tuple[str, ...] = ("a", "b")) -> Callable[[World, Path], list[str]]:
+    def build(w: World, t: Path) -> list[str]:
+        data = b.train_copy(w, t, only=only)
+        change(data)
+        return tl(w, t, data=str(data))
+    return build
+
+
+def tl_resume(make: Callable[[Path], str]) -> Callable[[World, Path], list[str]]:
+    return lambda w, t: tl(w, t, "--resume", make(t))
+
+
+case("train-localiser-data-missing", "nope", lambda w, t: tl(w, t, data=str(t / "nope")))
+case("train-localiser-data-empty-folder", "empty", lambda w, t: tl(w, t, data=mkdir(t / "empty")))
+case("train-localiser-data-one-sequence", "data", tl_data(lambda d: None, only=("a",)))
+case("train-localiser-image-name-not-a-number", "first.jpg",
+     tl_data(lambda d: (d / "a" / "img1" / "000001.jpg").rename(d / "a" / "img1" / "first.jpg")))
+case("train-localiser-image-not-an-image", "000002.jpg",
+     tl_data(lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"not a jpeg")))
+case("train-localiser-gt-nan", "gt.txt",
+     tl_data(lambda d: b.write(d / "a" / "gt" / "gt.txt", "1,1,nan,5,20,20,1,-1,-1,-1\n")))
+case("train-localiser-gt-missing", "gt.txt", tl_data(lambda d: (d / "a" / "gt" / "gt.txt").unlink()))
+case("train-localiser-val-missing", "nope", lambda w, t: tl(w, t, "--val", str(t / "nope")))
+case("train-localiser-out-is-a-file", "a-file", lambda w, t: tl(w, t, out=b.a_file(t)), absent=())
+case("train-localiser-out-under-a-file", "a-file", lambda w, t: tl(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("train-localiser-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: tl(w, t, out=UNCREATABLE))
+case("train-localiser-config-unknown", "config", lambda w, t: tl(w, t, "--config", "dot"))
+case("train-localiser-epochs-zero", "epochs", lambda w, t: tl(w, t, "--epochs", "0"))
+case("train-localiser-steps-zero", "steps", lambda w, t: tl(w, t, "--steps", "0"))
+case("train-localiser-batch-zero", "batch", lambda w, t: tl(w, t, "--batch", "0"))
+case("train-localiser-crop-not-multiple-of-32", "crop", lambda w, t: tl(w, t, "--crop", "33"))
+case("train-localiser-crop-32-batch-1", ("crop", "batch"), lambda w, t: tl(w, t, "--crop", "32"))
+case("train-localiser-lr-zero", "lr", lambda w, t: tl(w, t, "--lr", "0"))
+case("train-localiser-lr-nan", "lr", lambda w, t: tl(w, t, "--lr", "nan"))
+case("train-localiser-lr-inf", "lr", lambda w, t: tl(w, t, "--lr", "inf"))
+case("train-localiser-seed-negative", "seed", lambda w, t: tl(w, t, "--seed", "-1"))
+case("train-localiser-resume-missing", "nope.pt", tl_resume(lambda t: str(t / "nope.pt")))
+case("train-localiser-resume-text", "last.pt", tl_resume(lambda t: b.write(t / "last.pt", "not a checkpoint\n")))
+case("train-localiser-resume-other-dict", "last.pt", tl_resume(lambda t: b.torch_file(t, {"a": 1}, "last.pt")))
+case("train-localiser-resume-best-not-last", "best.pt", tl_resume(lambda t: b.torch_file(
+    t, {"model": {}, "architecture": "dot-lite", "epoch": 0}, "best.pt")))
+
+# -- train classifier -----------------------------------------------------------------------------------------------
+
+
+def tc(w: World, t: Path, *extra: str, data: str | None = None, out: str | None = None) -> list[str]:
+    return ["train", "classifier", "--data", data or str(w.train), "--out", out or str(t / "out" / "cls.pt"),
+            "--epochs", "1", *extra]
+
+
+def tc_data(change: Callable[[Path], object], only: tuple[str, ...] = ("a", "b")) -> Callable[[World, Path], list[str]]:
+    def build(w: World, t: Path) -> list[str]:
+        data = b.train_copy(w, t, only=only)
+        change(data)
+        return tc(w, t, data=str(data))
+    return build
+
+
+case("train-classifier-data-missing", "nope", lambda w, t: tc(w, t, data=str(t / "nope")))
+case("train-classifier-data-empty-folder", "empty", lambda w, t: tc(w, t, data=mkdir(t / "empty")))
+case("train-classifier-data-one-sequence", "data", tc_data(lambda d: None, only=("a",)))
+case("train-classifier-image-not-an-image", "000002.jpg",
+     tc_data(lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"not a jpeg")))
+case("train-classifier-gt-nan", "gt.txt",
+     tc_data(lambda d: b.write(d / "a" / "gt" / "gt.txt", "1,1,nan,5,20,20,1,-1,-1,-1\n")))
+case("train-classifier-clutter-nan", "clutter.txt",
+     tc_data(lambda d: b.write(d / "a" / "gt" / "clutter.txt", "1,1,nan,5,20,20,1,-1,-1,-1\n")))
+case("train-classifier-telemetry-altitude-negative", "telemetry.csv",
+     tc_data(lambda d: b.write(d / "a" / "telemetry.csv",
+                               (d / "a" / "telemetry.csv").read_text().replace(",30.0,", ",-30.0,"))))
+case("train-classifier-val-missing", "nope", lambda w, t: tc(w, t, "--val", str(t / "nope")))
+case("train-classifier-out-is-a-folder", "wdir", lambda w, t: tc(w, t, out=mkdir(t / "wdir")), absent=())
+case("train-classifier-out-under-a-file", "a-file", lambda w, t: tc(w, t, out=str(Path(b.a_file(t)) / "cls.pt")))
+case("train-classifier-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: tc(w, t, out=UNCREATABLE + "/cls.pt"))
+case("train-classifier-out-unwritable", UNWRITABLE, lambda w, t: tc(w, t, out=UNWRITABLE))
+case("train-classifier-epochs-zero", "epochs", lambda w, t: tc(w, t, "--epochs", "0"))
+case("train-classifier-every-zero", "every", lambda w, t: tc(w, t, "--every", "0"))
+case("train-classifier-batch-zero", "batch", lambda w, t: tc(w, t, "--batch", "0"))
+case("train-classifier-lr-zero", "lr", lambda w, t: tc(w, t, "--lr", "0"))
+case("train-classifier-lr-nan", "lr", lambda w, t: tc(w, t, "--lr", "nan"))
+case("train-classifier-seed-negative", "seed", lambda w, t: tc(w, t, "--seed", "-1"))
+case("train-classifier-json-is-a-folder", "json-dir", lambda w, t: tc(w, t, "--json", mkdir(t / "json-dir")))
+case("train-classifier-json-under-a-file", "r.json",
+     lambda w, t: tc(w, t, "--json", str(Path(b.a_file(t)) / "r.json")))
+case("train-classifier-json-uncreatable", "crowdtrack-bad-inputs",
+     lambda w, t: tc(w, t, "--json", UNCREATABLE + ".json"))
+
+# -- options typer itself refuses (a value of the wrong type, an unknown or missing option) ---------------------------
+
+case("usage-sim-frames-not-a-number", "--frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", "abc"])
+case("usage-localise-threshold-not-a-number", "--threshold",
+     lambda w, t: ["localise", str(w.video), "--out", out_of(t), "--threshold", "high"])
+case("usage-eval-gt-not-given", "--gt", lambda w, t: ["eval", "--pred", str(w.pred)])
+case("usage-track-unknown-option", "--bogus", lambda w, t: ["track", str(w.video), "--out", out_of(t), "--bogus"])
+
+
+# ---- the test ---------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", CASES)
+def test_bad_input_is_refused_in_one_line(bad: Case, world: World, tmp_path: Path,
+                                          capfd: pytest.CaptureFixture[str]) -> None:
+    argv = bad.argv(world, tmp_path)
+    existed = {p: (tmp_path / p).exists() for p in bad.absent}
+    outcome = run_isolated(argv) if bad.isolated else run_in_process(argv, capfd)
+    seen = _observed(outcome)
+    assert outcome.code is not None, seen
+    assert "Traceback" not in outcome.stderr + outcome.stdout, seen
+    assert outcome.code == 2, seen
+    lines = [ln for ln in outcome.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, f"{seen}; stderr: {outcome.stderr[:1000]!r}"
+    assert lines[0].startswith("crowdtrack: error: "), seen
+    names = (bad.names,) if isinstance(bad.names, str) else bad.names
+    said = lines[0].replace("_", "-")  # a field's name (miss_rate) names its option (--miss-rate) too
+    assert any(n.replace("_", "-") in said for n in names), f"{seen}; expected it to name {' or '.join(names)}"
+    left = [q for p in bad.absent if not existed[p] and (tmp_path / p).exists()
+            for q in (tmp_path / p, *(tmp_path / p).rglob("*"))]
+    assert not left, f"refused, but left {sorted(str(q.relative_to(tmp_path)) for q in left)} behind"
+
+
+def test_the_table_covers_every_command() -> None:
+    """At least one case per command, and ids unique (a copy-paste slip would hide a case)."""
+    ids = [p.id for p in CASES]  # type: ignore[attr-defined]
+    assert len(ids) == len(set(ids))
+    commands = ("eval", "eval-loc", "perturb", "sample", "sim", "localise", "detsim", "track-dets", "ablation",
+                "geo", "track", "demo", "train-localiser", "train-classifier")
+    for command in commands:
+        assert any(i.startswith(command + "-") for i in ids), command
+    assert not set(TODAY) - set(ids), "TODAY names cases that are not in the table"
+
+
+def test_a_valid_command_passes_the_same_checks(world: World, tmp_path: Path,
+                                                capfd: pytest.CaptureFixture[str]) -> None:
+    """The harness itself: a good command line exits 0 with nothing on stderr (so the cases above
+    fail for their bad input, not for the inputs they are built on)."""
+    outcome = run_in_process(ev(world, tmp_path, extra=("--json", str(tmp_path / "r.json"))), capfd)
+    assert outcome.code == 0 and not outcome.stderr.strip(), _observed(outcome)
+    assert json.loads((tmp_path / "r.json").read_text())["combined"]["HOTA"] == pytest.approx(1.0)
+    isolated = run_isolated(["eval-loc", "--gt", str(world.gt), "--dets", str(world.pred)])
+    assert isolated.code == 0 and "L-mAP 100.00" in isolated.stdout, _observed(isolated)
