@@ -29,7 +29,7 @@ import numpy as np
 
 from crowdtrack.io.mot import write_mot
 from crowdtrack.io.sequences import list_gt_sequences, read_gt_sequence
-from crowdtrack.jobs.evaluate import evaluate_folders
+from crowdtrack.jobs.evaluate import evaluate
 from crowdtrack.metrics.evaluate import EvalConfig
 from crowdtrack.sim.perturb import PerturbConfig, perturb_tracks
 
@@ -79,7 +79,7 @@ def main() -> None:
     ours: dict[int, tuple[float, float]] = {}
     for jobs in sorted({1, args.jobs}):
         with _Clock() as clock:
-            result = evaluate_folders(args.data, work / "pred", config=EvalConfig(), jobs=jobs)
+            result = evaluate(args.data, work / "pred", config=EvalConfig(), jobs=jobs)
         ours[jobs] = clock.wall, clock.cpu
         summary = result.summary()
         peak_mib = max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))

@@ -6,7 +6,7 @@ Usage::
 
 Writes the scene of ``benchmarks/geo_speed.py`` (a drifting, turning nadir camera at 60 m over
 2,000 people; about 1.9 million tracked points) as the files a user has: ``tracks.txt`` (MOT),
-``telemetry.csv`` (crowdtrack's), ``camera.json`` and ``seqinfo.ini``; then runs ``geo_report`` on
+``telemetry.csv`` (crowdtrack's), ``camera.json`` and ``seqinfo.ini``; then runs ``georeference`` on
 them and prints the seconds of each stage (reading and geo-referencing, analytics, the GeoJSON/CSV
 files, the report page) and the size of every file.
 """
@@ -28,7 +28,7 @@ import geo_speed  # noqa: E402
 
 from crowdtrack.geo.georef import ground_to_pixel  # noqa: E402
 from crowdtrack.io.mot import write_mot  # noqa: E402
-from crowdtrack.jobs.georeference import geo_report, video_facts  # noqa: E402
+from crowdtrack.jobs.georeference import georeference, video_facts  # noqa: E402
 from crowdtrack.types import MotTable  # noqa: E402
 
 
@@ -61,7 +61,7 @@ def main() -> None:
     points = write_inputs(folder, args.tracks, args.frames)
     t0 = time.perf_counter()
     facts = video_facts(folder / "tracks.txt", folder / "telemetry.csv")
-    summary = geo_report(folder / "tracks.txt", folder / "telemetry.csv", folder / "out",
+    summary = georeference(folder / "tracks.txt", folder / "telemetry.csv", folder / "out",
                          camera=folder / "camera.json", facts=facts)
     print(f"{points:,} points of {summary['unique_count']:,} tracks over {args.frames:,} frames: "
           f"{time.perf_counter() - t0:.1f} s in all")

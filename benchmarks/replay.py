@@ -11,7 +11,7 @@ memory, no I/O, one process), and its cost per frame on synthetic crowds of grow
 Usage::
 
     python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
-                                [--synthetic N [--synthetic-seed 1000] [--skip-real]] [--set FIELD=VALUE ...]
+                                [--synthetic N [--synthetic-seed 1000] [--skip-real]] [--set NAME=VALUE ...]
                                 [--authors-code DIR]
 
 Peers run on the same detections besides the presets: ``gog`` (crowdtrack's offline baseline),
@@ -82,7 +82,7 @@ Sequence = tuple[str, MotTable, int, np.ndarray, tuple[int, int]]
 
 def tracker_config(name: str, overrides: dict[str, object] | None = None) -> TrackerConfig:
     """A tracker preset with the ``--set`` changes."""
-    return with_overrides(preset(name), **(overrides or {}))
+    return with_overrides(preset(name), overrides or {})
 
 
 def real_sequences(data: Path, dataset: str, n_seq: int | None) -> Iterator[Sequence]:
@@ -193,7 +193,7 @@ def main() -> None:
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
     parser.add_argument("--image-fixed-fp", action="store_true",
                         help="the earlier noise model, false positives fixed in the image (presets *-image-fp)")
-    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="change a tracker setting of every tracker preset run (repeatable), e.g. max_age=60")
     parser.add_argument("--synthetic", type=int, default=0,
                         help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")

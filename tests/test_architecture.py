@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "crowdtrack"
 
 #: Layer of each top-level module or subpackage of crowdtrack; a module may import its own layer or lower.
 LAYERS = {
-    "errors": 0, "types": 0, "config": 0, "_arrays": 0, "_lazy": 0,
+    "errors": 0, "types": 0, "config": 0, "datasets": 0, "_arrays": 0, "_lazy": 0,
     "metrics": 1, "track": 1, "localise": 1, "geo": 1, "offline": 1,
     "io": 2, "sim": 2, "viz": 2,
     "jobs": 3,

@@ -33,7 +33,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_track_writes_tracks_summary_and_video(clip: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     result = CliRunner().invoke(app, ["track", str(clip / "demo.mp4"), "--telemetry", str(clip / "telemetry.csv"),
-                                      "--out", str(out), "--video", "--set", "min_hits=10"])
+                                      "--out", str(out), "--video", "--set", "confirmation.min_hits=10"])
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["finished"] and summary["frames"] == 30 and len(summary["count_per_frame"]) == 30
@@ -63,7 +63,7 @@ def test_without_a_camera_the_tracks_are_not_mapped_and_it_says_so(clip: Path, t
     short = tmp_path / "t.csv"
     short.write_text("".join((clip / "telemetry.csv").read_text().splitlines(keepends=True)[:13]))
     result = CliRunner().invoke(app, ["track", str(tmp_path / "frames"), "--telemetry", str(short), "--out",
-                                      str(tmp_path / "out"), "--set", "min_hits=5"])
+                                      str(tmp_path / "out"), "--set", "confirmation.min_hits=5"])
     assert result.exit_code == 0, result.output
     assert "will not be put on the map" in result.output and not (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "tracks.txt").is_file()
@@ -76,7 +76,7 @@ def test_every_module_can_be_switched_off(clip: Path, tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     settings = json.loads((out / "summary.json").read_text())["settings"]
     assert not settings["cmc"] and not settings["tracker"]["classify"] and not settings["tracker"]["ddcf"]
-    assert not settings["tracker"]["altitude_gating"] and settings["classifier"] is None
+    assert not settings["tracker"]["gate"]["altitude"] and settings["classifier"] is None
 
 
 def test_bad_sources_and_telemetry_get_one_clear_error(clip: Path, tmp_path: Path) -> None:
@@ -230,14 +230,15 @@ def test_ablation_rows_add_one_module_each_and_duplicate_removal_on_request() ->
     from dataclasses import replace
 
     from crowdtrack.jobs.ablation import DUPLICATE_RADIUS, rows
-    from crowdtrack.track.config import preset
+    from crowdtrack.track.config import preset, with_overrides
     from crowdtrack.track.dcf import AUTHORS_DCF
 
     plain, dedup = rows(), rows(remove_duplicates=True)
     assert plain["Baseline"].tracker == preset("paper")
     assert not plain["Baseline"].cmc and plain["+CMC"].cmc and plain["+CMC"].tracker == preset("paper")
-    assert plain["+DDCF"].tracker == replace(preset("paper"), altitude_gating=True, classify=True, ddcf=True)
+    assert plain["+DDCF"].tracker == preset("paper").with_modules(alt=True, cls=True, ddcf=True)
     assert plain["+DDCF (authors')"].tracker == replace(plain["+DDCF"].tracker, dcf=AUTHORS_DCF)
     for key in ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')"):
-        assert dedup[key].tracker == replace(plain[key].tracker, duplicate_radius=DUPLICATE_RADIUS)
+        radius = {"lifecycle.duplicate_radius": DUPLICATE_RADIUS}
+        assert dedup[key].tracker == with_overrides(plain[key].tracker, radius)
     assert dedup["crowdtrack"] == plain["crowdtrack"]  # ours relinks instead

@@ -118,7 +118,7 @@ def track_dets_command(
         raise ConfigError("--method", f"unknown method {method!r}; choose online or gog")
     if method == "gog" and settings:
         raise ConfigError("--set", "changes settings of the online tracker, not of gog")
-    config = (with_overrides(tracker_preset(preset), **parse_settings(settings or [])) if method == "online"
+    config = (with_overrides(tracker_preset(preset), parse_settings(settings or [])) if method == "online"
               else GOGConfig())
     lengths, sizes = None, None
     if gt is not None:

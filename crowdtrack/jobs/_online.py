@@ -23,7 +23,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +55,7 @@ class Settings:
         summary_every: rewrite ``summary.json`` every this many frames.
     """
 
-    tracker: TrackerConfig = field(default_factory=lambda: replace(preset("crowdtrack"), classify=True, ddcf=True))
+    tracker: TrackerConfig = field(default_factory=lambda: preset("crowdtrack").with_modules(cls=True, ddcf=True))
     cmc: bool = True
     cmc_config: CmcConfig = field(default_factory=CmcConfig)
     altitude_m: float | None = None

@@ -15,7 +15,7 @@ CMC; then every configuration's tracker steps on the same frame, in lockstep:
 * **GOG**: the offline baseline on the same detections.
 
 With ``remove_duplicates`` (``crowdtrack ablation --remove-duplicates``) every paper row's tracker
-also removes duplicate tracks (``TrackerConfig.duplicate_radius``, ``DUPLICATE_RADIUS`` base
+also removes duplicate tracks (``LifecycleConfig.duplicate_radius``, ``DUPLICATE_RADIUS`` base
 gates), as BoT-SORT, where the paper's CMC comes from, does: the paper's SORT lets a track that
 lost its person coast beside the new track that took them over, and once CMC keeps that coasting
 prediction on the person the two share the detections and the person's id flickers between
@@ -47,7 +47,7 @@ from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator
-from crowdtrack.track.config import TrackerConfig, preset
+from crowdtrack.track.config import TrackerConfig, preset, with_overrides
 from crowdtrack.track.dcf import AUTHORS_DCF
 from crowdtrack.track.sequence import tracks_table
 from crowdtrack.track.tracker import Tracker
@@ -71,16 +71,17 @@ DUPLICATE_RADIUS = 0.5
 
 def rows(remove_duplicates: bool = False) -> dict[str, Row]:
     """The paper's cumulative rows (each with duplicate removal if asked), then ours."""
-    paper = replace(preset("paper"), duplicate_radius=DUPLICATE_RADIUS if remove_duplicates else 0.0)
-    alt = replace(paper, altitude_gating=True)
+    paper = with_overrides(preset("paper"),
+                           {"lifecycle.duplicate_radius": DUPLICATE_RADIUS if remove_duplicates else 0.0})
+    alt = paper.with_modules(alt=True)
     return {
         "Baseline": Row(paper, False),
         "+CMC": Row(paper, True),
         "+ALT": Row(alt, True),
-        "+CLS": Row(replace(alt, classify=True), True),
-        "+DDCF": Row(replace(alt, classify=True, ddcf=True), True),
-        "+DDCF (authors')": Row(replace(alt, classify=True, ddcf=True, dcf=AUTHORS_DCF), True),
-        "crowdtrack": Row(replace(preset("crowdtrack"), classify=True, ddcf=True), True),
+        "+CLS": Row(alt.with_modules(cls=True), True),
+        "+DDCF": Row(alt.with_modules(cls=True, ddcf=True), True),
+        "+DDCF (authors')": Row(replace(alt.with_modules(cls=True, ddcf=True), dcf=AUTHORS_DCF), True),
+        "crowdtrack": Row(preset("crowdtrack").with_modules(cls=True, ddcf=True), True),
     }
 
 

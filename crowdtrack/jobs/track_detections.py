@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from crowdtrack.datasets import dronecrowd_altitude
 from crowdtrack.errors import InputError
 from crowdtrack.io.mot import read_mot, write_mot
 from crowdtrack.io.telemetry import check_altitudes
 from crowdtrack.io.track_file import TrackFileWriter
 from crowdtrack.offline.gog import GOGConfig, gog_tracks
-from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
+from crowdtrack.track.config import TrackerConfig
 from crowdtrack.track.sequence import track_sequence
 from crowdtrack.types import TrackedPoints
 
@@ -26,8 +26,7 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
     if spec is None:
         return None
     if spec == "dronecrowd":
-        number = re.fullmatch(r"(?:dronecrowd[-_])?(\d+)", name, flags=re.IGNORECASE)
-        alt = DRONECROWD_ALTITUDE_M.get(int(number.group(1))) if number else None
+        alt = dronecrowd_altitude(name)
         if alt is None:
             raise InputError(name, "not a DroneCrowd test sequence (like '011' or 'dronecrowd-011'), so its emulated "
                                    "altitude is unknown; give --altitude in metres or a folder of altitude files")

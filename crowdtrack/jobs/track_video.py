@@ -12,9 +12,10 @@ the camera and the heading are known, geo-references the tracks and writes the m
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
+from crowdtrack.datasets import dataset_altitude
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.io.outputs import check_output_folder, make_output_folder
 from crowdtrack.jobs._online import Settings, run
@@ -22,9 +23,6 @@ from crowdtrack.jobs.georeference import GeoOptions
 from crowdtrack.track.config import TrackerConfig, parse_settings, with_overrides
 from crowdtrack.track.config import preset as tracker_preset
 from crowdtrack.types import MotTable
-
-#: Altitude assumed without telemetry, per dataset kind: DroneCrowd's emulated 100 m, UP-COUNT-TRACK's mid 60 m.
-DATASET_ALTITUDE_M = {"dronecrowd": 100.0, "upcount": 60.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,8 +90,8 @@ def online_settings(tracker: str | TrackerConfig = "crowdtrack", overrides: Sequ
     overrides (``["gate.radius_px=12"]`` or a mapping) and the four modules' switches."""
     config = tracker_preset(tracker) if isinstance(tracker, str) else tracker
     values = parse_settings(list(overrides)) if not isinstance(overrides, Mapping) else dict(overrides)
-    config = with_overrides(config, **values)
-    config = replace(config, classify=cls, ddcf=ddcf, altitude_gating=config.altitude_gating and alt)
+    config = with_overrides(config, values)
+    config = config.with_modules(alt=config.gate.altitude and alt, cls=cls, ddcf=ddcf)
     return Settings(tracker=config, cmc=cmc, altitude_m=altitude_m, video=video)
 
 
@@ -147,10 +145,10 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     telemetry = Path(telemetry) if telemetry is not None else None
     geo = GeoRequest(Path(camera) if camera is not None else None, geo_options or GeoOptions(),
                      Path(lines) if lines is not None else None, report)
-    if dataset is not None and dataset not in DATASET_ALTITUDE_M:
-        raise ConfigError("preset", f"unknown preset {dataset!r}; choose dronecrowd or upcount")
+    if dataset is not None and dataset_altitude(dataset) is None:
+        raise ConfigError("--preset", f"unknown dataset {dataset!r}; choose dronecrowd or upcount")
     if altitude_m is None and telemetry is None and dataset is not None:
-        altitude_m = DATASET_ALTITUDE_M[dataset]
+        altitude_m = dataset_altitude(dataset)
     settings = online_settings(tracker, overrides, cmc=cmc, alt=alt, cls=cls, ddcf=ddcf, altitude_m=altitude_m,
                                video=video)
     localiser_path, classifier_path = weight_files(Path(weights) if weights is not None else None)

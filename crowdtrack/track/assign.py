@@ -5,7 +5,7 @@ than the circle's radius"). Among those pairs the matching maximises ``sum(r - d
 is worth how far inside the gate it lies, and leaving a track unmatched costs nothing. That is
 what a dense Hungarian solve gives on the matrix ``min(0, d - r)`` (zero outside the gates).
 ``best_matching`` takes any positive worth per pair: the ``crowdtrack`` tracker preset's is
-``1 - (d / r)^2`` (``TrackerConfig.gate_relative_gain``).
+``1 - (d / r)^2`` (``TrackerConfig.GateConfig.relative_gain``).
 
 The pairs inside the gates come from a sweep over x (``gated_pairs``; when there are at most
 ``DENSE_PAIRS`` track-detection pairs in all, every distance is measured instead). Pairs whose

@@ -78,14 +78,14 @@ class _RowMaps(NamedTuple):
         birth_counts = np.zeros(_N_INT, np.int64)
         birth_counts[[_HITS, _STREAK]] = 1
         scene_step = np.eye(_N_FLOAT)
-        scene_step[2:4, 2:4] *= config.coast_velocity_decay
+        scene_step[2:4, 2:4] *= config.lifecycle.coast_velocity_decay
         return cls(predict, predict_offset, birth_spread, birth_row, birth_counts, scene_step)
 
 
 class Tracker:
     """Online multi-point tracker.
 
-    >>> t = Tracker(TrackerConfig(min_hits=2))
+    >>> t = Tracker(with_overrides(TrackerConfig(), {"confirmation.min_hits": 2}))
     >>> [len(t.step(FrameContext.of(f, [[10.0 + f, 20.0]]))) for f in (1, 2, 3)]
     [0, 1, 1]
     """
@@ -138,7 +138,7 @@ class Tracker:
         if self.last_index is not None and frame.index <= self.last_index:
             raise ValueError(f"frame {frame.index} after frame {self.last_index}: frames must increase")
         self.last_index = frame.index
-        if self.config.score_reference > 0:
+        if self.config.scores.reference > 0:
             self._follow_score_scale(frame.scores)
         if len(self._f):
             if frame.warp is not None:
@@ -154,7 +154,7 @@ class Tracker:
             carried = self._i[:, _CARRIED]
             carried += (update_det >= 0) & (track_det < 0)
             carried[track_det >= 0] = 0
-        if self.config.duplicate_radius > 0:
+        if self.config.lifecycle.duplicate_radius > 0:
             self._merge_duplicates(frame, track_det)
         self._confirm(frame)
         self._delete(frame)
@@ -185,26 +185,26 @@ class Tracker:
         (1 while there is none, or with absolute thresholds)."""
         if self.score_quartile is None:
             return 1.0
-        return self.score_quartile / self.config.score_reference
+        return self.score_quartile / self.config.scores.reference
 
     def base_gate(self, altitude_m: float | None) -> float:
         """Gate radius of a track matched in the last frame, px."""
         cfg = self.config
-        base = cfg.gate_px
-        if cfg.altitude_gating and altitude_m is not None:
-            base = max(cfg.gate_px, cfg.gate_px * cfg.altitude_ref_m / altitude_m)  # the paper's ALT
-        if cfg.adaptive_gate_sigmas > 0:  # never tighter than the measured detection noise allows
-            base = max(base, cfg.adaptive_gate_sigmas * self.innovation_std)
+        base = cfg.gate.radius_px
+        if cfg.gate.altitude and altitude_m is not None:
+            base = max(cfg.gate.radius_px, cfg.gate.radius_px * cfg.gate.altitude_ref_m / altitude_m)  # the paper's ALT
+        if cfg.gate.adaptive_sigmas > 0:  # never tighter than the measured detection noise allows
+            base = max(base, cfg.gate.adaptive_sigmas * self.innovation_std)
         return base
 
     def gate_radius(self, altitude_m: float | None) -> np.ndarray:
         """(T,) gate radius of every track, px."""
         cfg = self.config
         base = self.base_gate(altitude_m)
-        if cfg.coast_gate_growth_px == 0:
+        if cfg.gate.coast_growth_px == 0:
             return np.full(len(self._f), base)
-        grown = self._i[:, _MISSES] * cfg.coast_gate_growth_px + base
-        return np.minimum(grown, max(base, cfg.max_gate_px * base / cfg.gate_px), out=grown)
+        grown = self._i[:, _MISSES] * cfg.gate.coast_growth_px + base
+        return np.minimum(grown, max(base, cfg.gate.max_radius_px * base / cfg.gate.radius_px), out=grown)
 
     def _associate(self, frame: FrameContext) -> np.ndarray:
         """(T,) index of the detection each track takes, or -1.
@@ -220,10 +220,10 @@ class Tracker:
         radius = self.gate_radius(frame.altitude_m)
         t, d, dist = gated_pairs(predicted, radius, frame.points)
         r = radius.take(t)
-        if cfg.gate_gain_power != 1.0:  # squared: the Gaussian likelihood's ranking, no ties between crossing pairs
-            r, dist = r ** cfg.gate_gain_power, dist ** cfg.gate_gain_power
+        if cfg.gate.gain_power != 1.0:  # squared: the Gaussian likelihood's ranking, no ties between crossing pairs
+            r, dist = r ** cfg.gate.gain_power, dist ** cfg.gate.gain_power
         gain = r - dist
-        if cfg.gate_relative_gain:  # how far inside its own gate, as a share of the gate
+        if cfg.gate.relative_gain:  # how far inside its own gate, as a share of the gate
             gain /= r
         track_x, det_x = predicted[:, 0], frame.points[:, 0]
 
@@ -232,10 +232,10 @@ class Tracker:
                 chosen = pairs.take(best_matching(t.take(pairs), d.take(pairs), gain.take(pairs), track_x, det_x))
                 track_det[t.take(chosen)] = d.take(chosen)
 
-        if cfg.low_score == 0:
+        if cfg.scores.low_score == 0:
             match(np.arange(len(t)))
             return track_det
-        weak = frame.scores.take(d) < cfg.low_score * self.score_ratio
+        weak = frame.scores.take(d) < cfg.scores.low_score * self.score_ratio
         match((~weak).nonzero()[0])
         match((weak & (track_det.take(t) < 0) & (self._i[:, _ID].take(t) > 0)).nonzero()[0])
         return track_det
@@ -290,7 +290,7 @@ class Tracker:
             rows[:, _SCORE] = frame.scores.take(det)
             rows[:, _SCORE_SUM] += rows[:, _SCORE]
             rows[:, _LAST] = rows[:, 0:2]
-            if self.config.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
+            if self.config.lifecycle.scene_flow and len(matched) >= _MIN_FLOW_TRACKS:
                 self._follow_scene(rows)
             self._f[matched] = rows
         counts, h = self._i, hit.view(np.int8)
@@ -319,7 +319,7 @@ class Tracker:
         lost, held = (~hit).nonzero()[0], hit.nonzero()[0]
         if len(lost) == 0 or len(held) == 0:
             return
-        radius = self.config.duplicate_radius * self.base_gate(frame.altitude_m)
+        radius = self.config.lifecycle.duplicate_radius * self.base_gate(frame.altitude_m)
         lost_xy, held_xy = self._f[lost, 0:2], self._f[held, 0:2]
         u, m, dist = gated_pairs(lost_xy, np.full(len(lost), radius), held_xy)
         if len(u) == 0:
@@ -349,8 +349,9 @@ class Tracker:
         """
         cfg = self.config
         counts = self._i.take(matched, axis=0)
-        counter = counts[:, _STREAK if cfg.consecutive_hits else _HITS]
-        due = ((counts[:, _ID] == 0) & (counter > cfg.min_hits - cfg.classify_frames)).nonzero()[0]
+        counter = counts[:, _STREAK if cfg.confirmation.consecutive_hits else _HITS]
+        due_after = cfg.confirmation.min_hits - cfg.confirmation.classify_frames
+        due = ((counts[:, _ID] == 0) & (counter > due_after)).nonzero()[0]
         if len(due) == 0:
             return
         if frame.image is None:
@@ -393,7 +394,7 @@ class Tracker:
         px, py, u, v = (x / n for x in total)
         tu, tv = u - px * a - py * c, v - px * b - py * d
         ride = ((1 + a, b), (c, 1 + d))
-        k = self.config.coast_velocity_decay
+        k = self.config.lifecycle.coast_velocity_decay
         # One affine map of a float row: velocity -> k v + (1 - k) field(p); last-seen and birth
         # points ride the field.
         step = self._maps.scene_step.copy()  # the identity, k on the velocity
@@ -413,7 +414,7 @@ class Tracker:
         The median absolute innovation of the frame (1.4826 x MAD for a Gaussian), smoothed over
         about 20 frames; it measures detector jitter plus motion the filter does not foresee.
         """
-        if self.config.adaptive_gate_sigmas > 0 and len(innovation) >= 10:
+        if self.config.gate.adaptive_sigmas > 0 and len(innovation) >= 10:
             gaps = np.abs(innovation).ravel()
             frame_std = 1.4826 * float(np.partition(gaps, len(gaps) // 2)[len(gaps) // 2])  # the (upper) median
             self.innovation_std += 0.05 * (frame_std - self.innovation_std)
@@ -421,18 +422,19 @@ class Tracker:
     def _confirm(self, frame: FrameContext) -> None:
         counts = self._i
         cfg = self.config
-        ready = (counts[:, _STREAK if cfg.consecutive_hits else _HITS] >= cfg.min_hits) & (counts[:, _ID] == 0)
-        if cfg.confirm_min_mean_score > 0:  # seen often enough and, on average, confidently enough
-            ready &= self._f[:, _SCORE_SUM] >= cfg.confirm_min_mean_score * self.score_ratio * counts[:, _HITS]
+        hits = counts[:, _STREAK if cfg.confirmation.consecutive_hits else _HITS]
+        ready = (hits >= cfg.confirmation.min_hits) & (counts[:, _ID] == 0)
+        if cfg.confirmation.min_mean_score > 0:  # seen often enough and, on average, confidently enough
+            ready &= self._f[:, _SCORE_SUM] >= cfg.confirmation.min_mean_score * self.score_ratio * counts[:, _HITS]
         new = ready.nonzero()[0]
         if len(new) and self.classifier is not None:  # validated by the crop classifier, or dropped
             cls_sum, cls_n = self._f[new, _CLS_SUM], self._f[new, _CLS_N]
-            valid = (cls_n > 0) & (cls_sum > cfg.classify_min_prob * cls_n)
+            valid = (cls_n > 0) & (cls_sum > cfg.confirmation.classify_min_prob * cls_n)
             if not valid.all():
                 new = self._drop_rows(new.compress(~valid), new.compress(valid))
         if len(new) == 0:
             return
-        if cfg.relink_frames > 0:
+        if cfg.relinking.frames > 0:
             new = self._relink(new, frame)  # may drop rows: self._i is a new array then
         self._i[new, _ID] = np.arange(self.next_id, self.next_id + len(new))
         self.next_id += len(new)
@@ -457,12 +459,12 @@ class Tracker:
         cand_seen = np.concatenate([self._i[coasting, _LAST_HIT], self._lost_frame])
         base = self.base_gate(frame.altitude_m)
         birth_xy, born = self._f[new, _BIRTH], self._i[new, _BORN]
-        speed = cfg.relink_speed_px * (base / cfg.gate_px if cfg.relink_gate_scaled else 1.0)
-        near = base * cfg.relink_base_scale
+        speed = cfg.relinking.speed_px * (base / cfg.gate.radius_px if cfg.relinking.gate_scaled else 1.0)
+        near = base * cfg.relinking.base_scale
         c, n, dist = gated_pairs(cand_xy, near + speed * (frame.index - cand_seen), birth_xy)
         gap = born.take(n) - cand_seen.take(c)
         reach = gap * speed + near
-        pairs = ((gap > 0) & (gap <= cfg.relink_frames) & (dist < reach)).nonzero()[0]
+        pairs = ((gap > 0) & (gap <= cfg.relinking.frames) & (dist < reach)).nonzero()[0]
         if len(pairs) == 0:
             return new
         chosen = pairs.take(best_matching(c.take(pairs), n.take(pairs), (reach - dist).take(pairs), cand_xy[:, 0],
@@ -494,17 +496,17 @@ class Tracker:
         cfg = self.config
         now = frame.index
         misses = self._i[:, _MISSES]
-        if cfg.tentative_max_age == cfg.max_age:
-            keep = misses <= cfg.max_age
+        if cfg.lifecycle.tentative_max_age == cfg.lifecycle.max_age:
+            keep = misses <= cfg.lifecycle.max_age
         else:
-            keep = misses <= np.where(self._i[:, _ID] > 0, cfg.max_age, cfg.tentative_max_age)
-        if cfg.drop_outside and frame.frame_size is not None and len(keep):
+            keep = misses <= np.where(self._i[:, _ID] > 0, cfg.lifecycle.max_age, cfg.lifecycle.tentative_max_age)
+        if cfg.lifecycle.drop_outside and frame.frame_size is not None and len(keep):
             width, height = frame.frame_size
             x, y = self._f[:, 0], self._f[:, 1]  # an unmatched track sits at its prediction
             keep &= (misses == 0) | ((x >= 0) & (x < width) & (y >= 0) & (y < height))
-        if cfg.relink_frames > 0:
+        if cfg.relinking.frames > 0:
             if len(self._lost_id):
-                self._forget(now - self._lost_frame <= cfg.relink_frames)
+                self._forget(now - self._lost_frame <= cfg.relinking.frames)
             gone = (~keep & (self._i[:, _ID] > 0)).nonzero()[0]
             if len(gone):
                 self._lost_xy = np.concatenate([self._lost_xy, self._f[gone, _LAST]])
@@ -517,8 +519,8 @@ class Tracker:
         """New tracks at the confident detections no track took."""
         cfg = self.config
         free = _untaken(len(frame.points), track_det)
-        if cfg.low_score > 0:
-            free &= frame.scores >= cfg.low_score * self.score_ratio
+        if cfg.scores.low_score > 0:
+            free &= frame.scores >= cfg.scores.low_score * self.score_ratio
         new = free.nonzero()[0]
         n = len(new)
         if n == 0:
@@ -530,24 +532,24 @@ class Tracker:
         counts = np.empty((n, _N_INT), np.int64)
         counts[:] = self._maps.birth_counts
         counts[:, _BORN] = counts[:, _LAST_HIT] = frame.index
-        if cfg.confirm_first_frame and not self.seen_detections:
+        if cfg.confirmation.first_frame and not self.seen_detections:
             counts[:, _ID] = np.arange(self.next_id, self.next_id + n)
             self.next_id += n
         self._f, self._i = np.concatenate([self._f, rows]), np.concatenate([self._i, counts])
-        if cfg.min_hits <= 1:  # confirmed at birth
+        if cfg.confirmation.min_hits <= 1:  # confirmed at birth
             self._confirm(frame)
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
         cfg = self.config
-        shown = ((self._i[:, _ID] > 0) & (self._i[:, _MISSES] <= cfg.output_coasting)).nonzero()[0]
+        shown = ((self._i[:, _ID] > 0) & (self._i[:, _MISSES] <= cfg.output.coasting)).nonzero()[0]
         shown = shown.take(self._i[:, _ID].take(shown).argsort())
         counts, rows = self._i.take(shown, axis=0), self._f.take(shown, axis=0)
-        xy = rows[:, _PRED] if cfg.output_prediction else rows[:, 0:2]  # newborns: at their detection
+        xy = rows[:, _PRED] if cfg.output.prediction else rows[:, 0:2]  # newborns: at their detection
         misses, score = counts[:, _MISSES], rows[:, _SCORE]
-        if cfg.coast_score_decay < 1.0:
-            score = score * cfg.coast_score_decay ** misses
-        if cfg.score_evidence_hits > 0:
-            score = score * (counts[:, _HITS] / (counts[:, _HITS] + cfg.score_evidence_hits))
+        if cfg.output.coast_score_decay < 1.0:
+            score = score * cfg.output.coast_score_decay ** misses
+        if cfg.output.evidence_hits > 0:
+            score = score * (counts[:, _HITS] / (counts[:, _HITS] + cfg.output.evidence_hits))
         return TrackedPoints(frame=frame.index, id=counts[:, _ID], xy=xy, score=score, coasting=misses > 0)
 
 

@@ -599,9 +599,9 @@ case("track-dets-frame-size-one-number", "frame-size", lambda w, t: td(w, t, "--
 case("track-dets-frame-size-negative", "frame-size", lambda w, t: td(w, t, "--frame-size", "-320x180", size=False))
 case("track-dets-no-frame-size", "frame-size", lambda w, t: td(w, t, size=False))
 case("track-dets-set-unknown-field", "gate", lambda w, t: td(w, t, "--set", "gate=3"))
-case("track-dets-set-bad-value", "max_age", lambda w, t: td(w, t, "--set", "max_age=soon"))
-case("track-dets-set-nan", "low_score", lambda w, t: td(w, t, "--set", "low_score=.nan"))
-case("track-dets-set-with-gog", "set", lambda w, t: td(w, t, "--method", "gog", "--set", "max_age=3"))
+case("track-dets-set-bad-value", "max_age", lambda w, t: td(w, t, "--set", "lifecycle.max_age=soon"))
+case("track-dets-set-nan", "low_score", lambda w, t: td(w, t, "--set", "scores.low_score=.nan"))
+case("track-dets-set-with-gog", "set", lambda w, t: td(w, t, "--method", "gog", "--set", "lifecycle.max_age=3"))
 case("track-dets-gt-missing", "nope", lambda w, t: td(w, t, "--gt", str(t / "nope")))
 case("track-dets-gt-seqinfo-malformed", "seqinfo.ini",
      lambda w, t: td(w, t, "--gt", b.gt_copy(w, t, seqinfo="[Sequence\nseqLength=5\n")))

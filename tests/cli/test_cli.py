@@ -111,7 +111,7 @@ def test_track_dets_set_changes_one_setting(tmp_path: Path) -> None:
     runner.invoke(app, ["sample", str(gt)])
     runner.invoke(app, ["detsim", "--gt", str(gt), "--out", str(dets)])
     rows = {}
-    for label, extra in (("preset", []), ("no coasting", ["--set", "output_coasting=0"])):
+    for label, extra in (("preset", []), ("no coasting", ["--set", "output.coasting=0"])):
         out = tmp_path / label
         res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(out), "--gt", str(gt), *extra])
         assert res.exit_code == 0, res.output
@@ -121,15 +121,18 @@ def test_track_dets_set_changes_one_setting(tmp_path: Path) -> None:
     assert states == {"0", "1"}  # the visibility column: 1 matched in the frame, 0 shown coasting
     states = {line.split(",")[8] for line in (tmp_path / "no coasting" / "upcount-0035.txt").read_text().splitlines()}
     assert states == {"1"}
-    for bad, message in (("max_age", "expected FIELD=VALUE"), ("gate=3", "not a tracker setting"),
-                         ("max_age=soon", "max_age: must be a whole number"),
-                         ("drop_outside=1", "must be true or false"), ("low_score=high", "low_score: must be a number"),
-                         ("max_age=-1", "max_age: must be >= 0")):
+    for bad, message in (("max_age", "expected NAME=VALUE"), ("gate.nope=3", "not a tracker setting"),
+                         ("gate=3", "is a group of settings"),
+                         ("max_age=30", "did you mean lifecycle.max_age"),
+                         ("lifecycle.max_age=soon", "max_age: must be a whole number"),
+                         ("lifecycle.drop_outside=1", "must be true or false"),
+                         ("scores.low_score=high", "low_score: must be a number"),
+                         ("lifecycle.max_age=-1", "max_age: must be a finite number >= 0")):
         res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tmp_path / "x"), "--set", bad])
         assert res.exit_code == 2 and message in res.output, (bad, res.output)
     assert not (tmp_path / "x").exists()
     res = runner.invoke(app, ["track-dets", "--dets", str(dets), "--out", str(tmp_path / "x"), "--method", "gog",
-                              "--set", "max_age=3"])
+                              "--set", "lifecycle.max_age=3"])
     assert res.exit_code == 2 and "not of gog" in res.output
 
 

@@ -12,7 +12,7 @@ import torch
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.io.weights import load_classifier, save_classifier
 from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius
-from crowdtrack.track.config import TrackerConfig
+from crowdtrack.track.config import TrackerConfig, with_overrides
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext
 
@@ -106,7 +106,8 @@ def test_the_tracker_confirms_what_the_classifier_accepts_and_drops_the_rest() -
     image = np.zeros((100, 200, 3), np.uint8)
     image[:, :100] = 230  # a person-like left half (0.9), clutter on the right (0)
     fake = _Brightness()
-    tracker = Tracker(TrackerConfig(min_hits=10, classify=True), classifier=fake)  # type: ignore[arg-type]
+    tracker = Tracker(with_overrides(TrackerConfig(classify=True),
+                                     {"confirmation.min_hits": 10}), classifier=fake)  # type: ignore[arg-type]
     pts = np.array([[50.0, 50.0], [150.0, 50.0]])
     shown = []
     for f in range(1, 13):
@@ -122,8 +123,9 @@ def test_classification_needs_its_classifier_and_the_image() -> None:
     with pytest.raises(ConfigError, match="classifier"):
         Tracker(TrackerConfig(classify=True))
     with pytest.raises(ConfigError, match="min_hits"):
-        TrackerConfig(classify=True, min_hits=1)
-    tracker = Tracker(TrackerConfig(min_hits=3, classify=True), classifier=_Brightness())  # type: ignore[arg-type]
+        with_overrides(TrackerConfig(classify=True), {"confirmation.min_hits": 1})
+    tracker = Tracker(with_overrides(TrackerConfig(classify=True),
+                                     {"confirmation.min_hits": 3}), classifier=_Brightness())  # type: ignore[arg-type]
     tracker.step(FrameContext.of(1, [[5.0, 5.0]]))
     with pytest.raises(ValueError, match="image"):
         tracker.step(FrameContext.of(2, [[5.0, 5.0]]))

@@ -7,7 +7,7 @@ import pytest
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.metrics.evaluate import evaluate_sequence
-from crowdtrack.track.config import TrackerConfig
+from crowdtrack.track.config import TrackerConfig, with_overrides
 from crowdtrack.track.dcf import AUTHORS_DCF, DcfConfig, FilterBank, patch_side
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
@@ -77,7 +77,7 @@ def _scene(ddcf: bool, gap: range, dcf: DcfConfig | None = None) -> tuple[MotTab
     a = np.array([100.0, 300.0]) + np.cumsum(step, axis=0)
     b = np.column_stack([np.full(frames, 380.0), 100.0 + 0.8 * t])
     signature = _signatures(2, rng)
-    tracker = Tracker(TrackerConfig(min_hits=5, ddcf=ddcf, dcf=dcf or DcfConfig()))
+    tracker = Tracker(with_overrides(TrackerConfig(ddcf=ddcf, dcf=dcf or DcfConfig()), {"confirmation.min_hits": 5}))
     rows = []
     for f in range(frames):
         people = np.stack([a[f], b[f]])
@@ -125,7 +125,7 @@ def test_a_track_is_carried_for_at_most_max_frames_since_its_last_detection() ->
 
 
 def test_the_filters_need_features_and_the_frame_size() -> None:
-    tracker = Tracker(TrackerConfig(min_hits=2, ddcf=True))
+    tracker = Tracker(with_overrides(TrackerConfig(ddcf=True), {"confirmation.min_hits": 2}))
     with pytest.raises(ValueError, match="features"):
         tracker.step(FrameContext.of(1, [[5.0, 5.0]]))
     tracker.reset()

@@ -8,7 +8,7 @@ import pytest
 from crowdtrack.errors import ConfigError
 from crowdtrack.metrics.evaluate import evaluate_sequence
 from crowdtrack.track import kalman
-from crowdtrack.track.config import PRESETS, TrackerConfig, preset, with_overrides
+from crowdtrack.track.config import FORMER_NAMES, PRESETS, TrackerConfig, preset, with_overrides
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
 
@@ -20,6 +20,11 @@ def _walkers(n: int, frames: int, rng: np.random.Generator) -> np.ndarray:
     speed = rng.uniform(0.5, 1.5, n)
     v = np.stack([np.cos(heading), np.sin(heading)], 1) * speed[:, None]
     return grid[None] + np.arange(frames)[:, None, None] * v[None]
+
+
+def _dotted(settings: dict[str, object]) -> dict[str, object]:
+    """Settings by their former flat names (as the tests' tables name them) under their dotted names."""
+    return {FORMER_NAMES.get(k, k): v for k, v in settings.items()}
 
 
 def _run(config: TrackerConfig, points: list[np.ndarray]) -> MotTable:
@@ -42,7 +47,7 @@ def test_perfect_detections_give_no_id_switch(name: str) -> None:
     r = evaluate_sequence("walkers", gt, pred, 120)
     assert r.clear.IDSW == 0
     assert r.ids == 50  # one track per person, nothing spurious
-    first_frame = 1 if preset(name).confirm_first_frame else preset(name).min_hits
+    first_frame = 1 if preset(name).confirmation.first_frame else preset(name).confirmation.min_hits
     assert r.clear.TP == 50 * (120 - first_frame + 1)
 
 
@@ -58,14 +63,14 @@ def test_tracker_is_deterministic() -> None:
 def test_confirmation_needs_min_hits_and_paper_counts_all_hits() -> None:
     # A point seen in frames 1, 2, 4, 5: four hits, never more than two in a row.
     frames = [[[50.0, 50.0]], [[50.0, 50.0]], [], [[50.0, 50.0]], [[50.0, 50.0]]]
-    paper = with_overrides(preset("paper"), min_hits=4)
-    consecutive = with_overrides(paper, consecutive_hits=True)
+    paper = with_overrides(preset("paper"), {"confirmation.min_hits": 4})
+    consecutive = with_overrides(paper, {"confirmation.consecutive_hits": True})
     assert len(_run(paper, [np.array(f).reshape(-1, 2) for f in frames])) == 1  # confirmed in frame 5
     assert len(_run(consecutive, [np.array(f).reshape(-1, 2) for f in frames])) == 0
 
 
 def test_max_age_deletes_a_lost_track() -> None:
-    cfg = with_overrides(preset("paper"), min_hits=1, max_age=2)
+    cfg = with_overrides(preset("paper"), {"confirmation.min_hits": 1, "lifecycle.max_age": 2})
     tracker = Tracker(cfg)
     tracker.step(FrameContext.of(1, [[5.0, 5.0]]))
     for f in (2, 3, 4):
@@ -81,7 +86,7 @@ def test_reference_confirms_the_first_frame_and_writes_the_prediction() -> None:
     assert first.id.tolist() == [1, 2]
     tracker.step(FrameContext.of(2, [[2.0, 0.0], [100.0, 0.0]]))
     third = tracker.step(FrameContext.of(3, [[4.0, 0.0], [100.0, 0.0]]))
-    corrected = Tracker(with_overrides(preset("reference"), output_prediction=False))
+    corrected = Tracker(with_overrides(preset("reference"), {"output.prediction": False}))
     for f, pts in enumerate([[[0.0, 0.0], [100.0, 0.0]], [[2.0, 0.0], [100.0, 0.0]], [[4.0, 0.0], [100.0, 0.0]]], 1):
         last = corrected.step(FrameContext.of(f, pts))
     assert third.xy[0, 0] < last.xy[0, 0]  # the prediction lags behind the measurement
@@ -107,17 +112,28 @@ def test_bad_input_is_refused() -> None:
     with pytest.raises(ValueError, match="frame_size"):
         FrameContext.of(3, [[1.0, 1.0]], frame_size=(1920, 0))
     with pytest.raises(ConfigError, match="coast_score_decay"):
-        with_overrides(TrackerConfig(), coast_score_decay=1.5)
+        with_overrides(TrackerConfig(), {"output.coast_score_decay": 1.5})
     with pytest.raises(ConfigError, match="preset"):
         preset("nope")
-    with pytest.raises(ConfigError, match="not a tracker setting"):
+    with pytest.raises(ConfigError, match="gate.nope: not a tracker setting"):
+        with_overrides(TrackerConfig(), {"gate.nope": 3})
+    with pytest.raises(ConfigError, match="is a group of settings; set its members, e.g. gate.radius_px"):
         with_overrides(TrackerConfig(), gate=3)
+    with pytest.raises(ConfigError, match="min_hits: not a tracker setting; did you mean confirmation.min_hits"):
+        with_overrides(TrackerConfig(), {"min_hits": 3})
+    with pytest.raises(ConfigError, match="lifecycle.max_age: must be a whole number, got 2.5"):
+        with_overrides(TrackerConfig(), {"lifecycle.max_age": 2.5})
+    with pytest.raises(ConfigError, match="gate.radius_px: must be a finite number > 0, got inf"):
+        with_overrides(TrackerConfig(), {"gate.radius_px": float("inf")})
+    with pytest.raises(ConfigError, match="output.coasting: cannot exceed lifecycle.max_age"):
+        with_overrides(TrackerConfig(), {"output.coasting": 61})
 
 
 def test_written_prediction_stays_with_its_track_after_deletions() -> None:
     # Track 1 is lost (deleted) while track 2 goes on: the prediction written for track 2 must be
     # track 2's, not that of the row that moved into its place.
-    cfg = with_overrides(preset("reference"), max_age=0, tentative_max_age=0, confirm_first_frame=True)
+    cfg = with_overrides(preset("reference"),
+                         {"lifecycle.max_age": 0, "lifecycle.tentative_max_age": 0, "confirmation.first_frame": True})
     tracker = Tracker(cfg)
     tracker.step(FrameContext.of(1, [[0.0, 0.0], [100.0, 0.0]]))
     out = tracker.step(FrameContext.of(2, [[101.0, 0.0]]))
@@ -128,7 +144,7 @@ def test_written_prediction_stays_with_its_track_after_deletions() -> None:
 def test_adaptive_gate_follows_the_measured_jitter() -> None:
     rng = np.random.default_rng(4)
     truth = _walkers(40, 60, rng)
-    cfg = with_overrides(preset("paper"), adaptive_gate_sigmas=5.0, min_hits=5)
+    cfg = with_overrides(preset("paper"), {"gate.adaptive_sigmas": 5.0, "confirmation.min_hits": 5})
     for jitter, expect_wider in ((0.3, False), (4.0, True)):
         tracker = Tracker(cfg)
         for f, p in enumerate(truth, start=1):
@@ -143,7 +159,7 @@ def test_adaptive_gate_follows_the_measured_jitter() -> None:
 def _relink_config(**extra: object) -> TrackerConfig:
     settings: dict[str, object] = {"min_hits": 3, "max_age": 5, "tentative_max_age": 5, "relink_frames": 20,
                                    "relink_speed_px": 0.5}
-    return with_overrides(preset("paper"), **{**settings, **extra})
+    return with_overrides(preset("paper"), _dotted({**settings, **extra}))
 
 
 def _lost_and_found(config: TrackerConfig, gap: int, shift: float, altitude_m: float | None = None
@@ -162,15 +178,15 @@ def test_relink_gives_a_found_person_their_old_id() -> None:
     # Lost for 12 frames (deleted after 5), found 12 px away: within 10 + 0.5 * 13 px of the last sighting.
     ids = _lost_and_found(_relink_config(), gap=12, shift=12.0)
     assert ids[-1] == [1]
-    assert _lost_and_found(_relink_config(relink_frames=0), gap=12, shift=12.0)[-1] == [2]  # off: a new id
+    assert _lost_and_found(_relink_config(**{"relinking.frames": 0}), gap=12, shift=12.0)[-1] == [2]  # off: a new id
 
 
 def test_relink_reach_scales_with_the_altitude_aware_gate() -> None:
     # At 50 m the gate is 20 px and the walking allowance 1 px per frame: 20 + 13 = 33 px > 30 px.
-    scaled = _relink_config(altitude_gating=True, relink_gate_scaled=True)
+    scaled = _relink_config(**{"gate.altitude": True, "relinking.gate_scaled": True})
     assert _lost_and_found(scaled, gap=12, shift=30.0, altitude_m=50.0)[-1] == [1]
     assert _lost_and_found(scaled, gap=12, shift=36.0, altitude_m=50.0)[-1] == [2]
-    unscaled = _relink_config(altitude_gating=True)  # 20 + 6.5 px
+    unscaled = _relink_config(**{"gate.altitude": True})  # 20 + 6.5 px
     assert _lost_and_found(unscaled, gap=12, shift=30.0, altitude_m=50.0)[-1] == [2]
 
 
@@ -182,7 +198,7 @@ def test_relink_refuses_what_is_too_far_or_too_late() -> None:
 def test_relink_takes_over_a_coasting_track_and_drops_it() -> None:
     # Lost for 3 frames (still coasting, max_age 5), found 11 px away: outside the 10 px gate,
     # inside the 10 + 0.5 * 4 px of the relink.
-    cfg = _relink_config(output_coasting=5)
+    cfg = _relink_config(**{"output.coasting": 5})
     tracker = Tracker(cfg)
     frames = [[[50.0, 50.0]]] * 5 + [[]] * 3 + [[[61.0, 50.0]]] * 4
     for f, pts in enumerate(frames, 1):
@@ -204,7 +220,7 @@ def test_relink_does_not_steal_from_a_person_still_tracked() -> None:
 def test_relink_and_a_new_person_confirmed_in_the_same_frame() -> None:
     # Person A is lost for 3 frames and found 11 px away while person B, far off, appears at the same
     # time: A keeps id 1 (its coasting row dropped), B gets id 2, and nobody is left without an id.
-    tracker = Tracker(_relink_config(output_coasting=5))
+    tracker = Tracker(_relink_config(**{"output.coasting": 5}))
     frames = [[[50.0, 50.0]]] * 5 + [[]] * 3 + [[[61.0, 50.0], [300.0, 300.0]]] * 4
     for f, pts in enumerate(frames, 1):
         out = tracker.step(FrameContext.of(f, pts))
@@ -215,7 +231,8 @@ def test_relink_and_a_new_person_confirmed_in_the_same_frame() -> None:
 
 def test_a_track_coasting_out_of_the_image_is_dropped() -> None:
     """A person walks off the right edge at 3 px per frame; the detections stop at the edge."""
-    cfg = with_overrides(preset("paper"), min_hits=3, output_coasting=60, drop_outside=True)
+    cfg = with_overrides(preset("paper"),
+                         {"confirmation.min_hits": 3, "output.coasting": 60, "lifecycle.drop_outside": True})
     for size, expect_gone in (((200, 100), True), (None, False)):
         tracker = Tracker(cfg)
         for f in range(1, 80):
@@ -229,7 +246,8 @@ def test_a_track_coasting_out_of_the_image_is_dropped() -> None:
 def _panning_crowd(scene_flow: bool) -> list[int]:
     """Thirty people standing still; the camera starts panning 3 px per frame at frame 10, while
     person 0 is missed (frames 10-25). Returns the ids shown at person 0 at the end."""
-    cfg = _relink_config(relink_frames=40, scene_flow=scene_flow, coast_velocity_decay=1.0)
+    cfg = _relink_config(**{"relinking.frames": 40, "lifecycle.scene_flow": scene_flow,
+                            "lifecycle.coast_velocity_decay": 1.0})
     grid = np.stack(np.meshgrid(np.arange(6) * 60.0, np.arange(5) * 60.0), -1).reshape(-1, 2) + 200.0
     tracker = Tracker(cfg)
     for f in range(1, 36):
@@ -248,7 +266,9 @@ def test_scene_flow_carries_a_lost_person_with_the_camera() -> None:
 
 
 def test_scene_flow_relaxes_a_coasting_velocity_towards_the_scene() -> None:
-    cfg = with_overrides(preset("paper"), min_hits=2, scene_flow=True, coast_velocity_decay=0.5)
+    cfg = with_overrides(preset("paper"),
+                         {"confirmation.min_hits": 2, "lifecycle.scene_flow": True,
+                          "lifecycle.coast_velocity_decay": 0.5})
     grid = np.stack(np.meshgrid(np.arange(4) * 50.0, np.arange(4) * 50.0), -1).reshape(-1, 2) + 100.0
     tracker = Tracker(cfg)
     for f in range(1, 30):  # everyone drifts 2 px per frame to the right with the camera
@@ -259,7 +279,8 @@ def test_scene_flow_relaxes_a_coasting_velocity_towards_the_scene() -> None:
 
 
 def test_a_coasting_tracks_confidence_fades() -> None:
-    cfg = with_overrides(preset("paper"), min_hits=2, output_coasting=10, coast_score_decay=0.5)
+    cfg = with_overrides(preset("paper"),
+                         {"confirmation.min_hits": 2, "output.coasting": 10, "output.coast_score_decay": 0.5})
     tracker = Tracker(cfg)
     for f in (1, 2, 3):
         out = tracker.step(FrameContext.of(f, [[50.0, 50.0]], [0.8]))
@@ -270,7 +291,8 @@ def test_a_coasting_tracks_confidence_fades() -> None:
 
 
 def test_the_confidence_shown_grows_with_the_evidence_gathered() -> None:
-    cfg = with_overrides(preset("paper"), min_hits=2, output_coasting=10, score_evidence_hits=2.0)
+    cfg = with_overrides(preset("paper"),
+                         {"confirmation.min_hits": 2, "output.coasting": 10, "output.evidence_hits": 2.0})
     tracker = Tracker(cfg)
     assert len(tracker.step(FrameContext.of(1, [[50.0, 50.0]], [0.8]))) == 0
     shown = [tracker.step(FrameContext.of(f, [[50.0, 50.0]], [0.8])).score[0] for f in (2, 3, 4, 5, 6)]
@@ -279,7 +301,7 @@ def test_the_confidence_shown_grows_with_the_evidence_gathered() -> None:
 
 
 def test_the_tracker_predicts_as_the_kalman_filter_does() -> None:
-    tracker = Tracker(TrackerConfig(min_hits=1))
+    tracker = Tracker(with_overrides(TrackerConfig(), {"confirmation.min_hits": 1}))
     first = np.array([[12.0, 5.0], [80.0, 39.0]])
     tracker.step(FrameContext.of(1, first))
     born_mean, born_cov = kalman.initiate(first, tracker.config.kalman)
@@ -299,7 +321,8 @@ def test_the_tracker_predicts_as_the_kalman_filter_does() -> None:
 def _contest(**extra: object) -> list[int]:
     """Unmatched frames of two tracks after a contest: A at x = 50 is seen every frame, B at x = 62
     is missed for 5 frames (its gate grows to 15 px), then one detection lies 4 px from A, 8 px from B."""
-    tracker = Tracker(with_overrides(preset("paper"), coast_gate_growth_px=1.0, max_gate_px=20.0, **extra))
+    tracker = Tracker(with_overrides(preset("paper"),
+                                     {"gate.coast_growth_px": 1.0, "gate.max_radius_px": 20.0}, **_dotted(extra)))
     frames = [[[50.0, 50.0], [62.0, 50.0]]] * 5 + [[[50.0, 50.0]]] * 5 + [[[54.0, 50.0]]]
     for f, pts in enumerate(frames, 1):
         tracker.step(FrameContext.of(f, pts))
@@ -317,7 +340,7 @@ def test_squared_gains_keep_people_in_single_file_on_their_own_tracks() -> None:
     # (3 + 3) ties the crossed one (5 + 1) and the solver happens to cross them; with squared
     # distances the straight one wins (18 against 26).
     def front_to_back(**extra: object) -> list[int]:
-        tracker = Tracker(with_overrides(preset("paper"), **extra))
+        tracker = Tracker(with_overrides(preset("paper"), **_dotted(extra)))
         tracker.step(FrameContext.of(1, [[52.0, 50.0], [50.0, 50.0]]))  # row 0 is the one in front
         tracker.step(FrameContext.of(2, [[55.0, 50.0], [53.0, 50.0]]))
         return (-tracker.mean[:, 0]).argsort().tolist()
@@ -329,20 +352,20 @@ def test_squared_gains_keep_people_in_single_file_on_their_own_tracks() -> None:
 def test_relink_reach_starts_at_a_multiple_of_the_gate() -> None:
     # 20 px after 12 frames lost: beyond 10 + 0.5 * 13 px, within 1.5 * 10 + 0.5 * 13.
     assert _lost_and_found(_relink_config(), gap=12, shift=20.0)[-1] == [2]
-    assert _lost_and_found(_relink_config(relink_base_scale=1.5), gap=12, shift=20.0)[-1] == [1]
+    assert _lost_and_found(_relink_config(**{"relinking.base_scale": 1.5}), gap=12, shift=20.0)[-1] == [1]
 
 
 def test_points_outside_the_image_are_tracked_and_empty_frames_are_frames() -> None:
     # A head cut by the left border, localised 3 px outside it; an empty frame between. Unmatched
     # there, its track is outside the image, so drop_outside deletes it; found again, relinking
     # gives it back its id.
-    tracker = Tracker(with_overrides(preset("crowdtrack"), min_hits=3))
+    tracker = Tracker(with_overrides(preset("crowdtrack"), {"confirmation.min_hits": 3}))
     p = [[-3.0, 50.0]]
     frames = [p, p, p, [], p, p, p]
     shown = [tracker.step(FrameContext.of(f, pts, frame_size=(100, 100))) for f, pts in enumerate(frames, 1)]
     assert [s.id.tolist() for s in shown] == [[], [], [1], [], [], [], [1]]
     assert shown[2].xy[0, 0] < 0
-    kept = Tracker(with_overrides(preset("crowdtrack"), min_hits=3, drop_outside=False))
+    kept = Tracker(with_overrides(preset("crowdtrack"), {"confirmation.min_hits": 3, "lifecycle.drop_outside": False}))
     shown = [kept.step(FrameContext.of(f, pts, frame_size=(100, 100))) for f, pts in enumerate(frames, 1)]
     assert [s.id.tolist() for s in shown] == [[], [], [1], [1], [1], [1], [1]]  # coasting through the gap
 
@@ -350,7 +373,7 @@ def test_points_outside_the_image_are_tracked_and_empty_frames_are_frames() -> N
 def test_confirmation_can_ask_for_a_mean_confidence() -> None:
     # A person detected at 0.8 and head-like clutter detected at 0.4, both in every frame.
     def ids(**extra: object) -> list[list[int]]:
-        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        tracker = Tracker(with_overrides(preset("paper"), {"confirmation.min_hits": 3}, **_dotted(extra)))
         frames = [FrameContext.of(f, [[50.0, 50.0], [200.0, 50.0]], np.array([0.8, 0.4])) for f in range(1, 6)]
         return [sorted(tracker.step(frame).id.tolist()) for frame in frames]
 
@@ -366,7 +389,9 @@ def test_thresholds_follow_the_detectors_confidence_scale() -> None:
     scores = np.array([0.4] * 8 + [0.2] * 4)
 
     def shown(**extra: object) -> int:
-        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, confirm_min_mean_score=0.5, **extra))
+        tracker = Tracker(with_overrides(preset("paper"),
+                                         {"confirmation.min_hits": 3, "confirmation.min_mean_score": 0.5},
+                                         **_dotted(extra)))
         for f in range(1, 6):
             out = tracker.step(FrameContext.of(f, people + clutter, scores))
         return len(out)
@@ -382,7 +407,7 @@ def test_a_duplicate_track_on_one_person_is_removed() -> None:
     single = [FrameContext.of(f, [[51.5, 50.0]]) for f in range(6, 9)]
 
     def alive(**extra: object) -> list[int]:
-        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        tracker = Tracker(with_overrides(preset("paper"), {"confirmation.min_hits": 3}, **_dotted(extra)))
         counts = []
         for frame in double + single:
             tracker.step(frame)
@@ -401,7 +426,7 @@ def test_the_senior_of_two_duplicates_keeps_the_person() -> None:
     frames += [FrameContext.of(6, [[50.0, 50.0], [54.0, 50.0]]), FrameContext.of(7, [[54.0, 50.0]])]
 
     def last(**extra: object) -> tuple[list[int], list[list[float]]]:
-        tracker = Tracker(with_overrides(preset("paper"), min_hits=3, **extra))
+        tracker = Tracker(with_overrides(preset("paper"), {"confirmation.min_hits": 3}, **_dotted(extra)))
         out = [tracker.step(frame) for frame in frames][-1]
         return out.id.tolist(), out.xy.round(1).tolist()
 
