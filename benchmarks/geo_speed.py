@@ -39,7 +39,8 @@ def camera(frames: int) -> FramePoses:
     step = 0.3 / FPS
     east = np.cumsum(step * np.sin(np.radians(heading)))
     north = np.cumsum(step * np.cos(np.radians(heading)))
-    return FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), LAT0, LON0, east, north, np.full(frames, 60.0),
+    return FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), LAT0, LON0, east, north, np.full(frames,
+        60.0),
                       heading, np.full(frames, -90.0), np.zeros(frames), FPS)
 
 

@@ -52,9 +52,9 @@ def main() -> None:
     for f in range(args.frames):
         here = crowd.present[f]
         ids = crowd.ids[f][here]
-        image = renderer.render(flight.pose(f), crowd.xy[f][here], crowd.heading[f][here], crowd.moving[f][here],
+        image = renderer.render(flight.at(f), crowd.xy[f][here], crowd.heading[f][here], crowd.moving[f][here],
                                 Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), f,
-                                flight.pose(f - 1) if f else None)[0]
+                                flight.at(f - 1) if f else None)[0]
         points, features = localiser(cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
         frames.append((image, points, features))
     tracker = Tracker(replace(preset("crowdtrack"), classify=True, ddcf=True), classifier=load_classifier())

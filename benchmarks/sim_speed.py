@@ -47,10 +47,10 @@ def main() -> None:
         here = np.flatnonzero(crowd.present[f])
         ids = crowd.ids[f, here]
         t0, c0 = time.perf_counter(), time.process_time()
-        image, _, _, _ = renderer.render(flight.pose(f), crowd.xy[f, here], crowd.heading[f, here],
+        image, _, _, _ = renderer.render(flight.at(f), crowd.xy[f, here], crowd.heading[f, here],
                                       crowd.moving[f, here], Appearance(looks.hair[ids], looks.clothes[ids],
                                                                          looks.phase[ids]), f,
-                                      flight.pose(f - 1) if f else None)
+                                      flight.at(f - 1) if f else None)
         render_s += time.perf_counter() - t0
         render_cpu += time.process_time() - c0
         frames.append(image)

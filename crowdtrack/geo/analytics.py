@@ -83,7 +83,8 @@ def plane_homographies(poses: FramePoses, height_m: float = 0.0) -> np.ndarray:
 
     >>> from crowdtrack.geo.camera import Intrinsics, Pose, plane_homography
     >>> k = Intrinsics.from_hfov(1920, 1080, 69.0)
-    >>> p = FramePoses(k, 52.0, 17.0, *(np.array([v]) for v in (3.0, -2.0, 60.0, 30.0, -60.0, 1.0)), fps=25.0)
+    >>> p = FramePoses.from_arrays(k, 52.0, 17.0, *(np.array([v]) for v in (3.0, -2.0, 60.0, 30.0, -60.0, 1.0)),
+    ...     fps=25.0)
     >>> bool(np.allclose(plane_homographies(p)[0], plane_homography(k, p.pose(1))))
     True
     """
@@ -101,7 +102,7 @@ def visible(poses: FramePoses, frame: np.ndarray, east_north: np.ndarray, height
     Pass ``homographies`` (:func:`plane_homographies` for the same height) when calling repeatedly.
 
     >>> from crowdtrack.geo.camera import Intrinsics
-    >>> p = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.zeros(1), np.zeros(1),
+    >>> p = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.zeros(1), np.zeros(1),
     ...                np.full(1, 60.0), np.zeros(1), np.full(1, -90.0), np.zeros(1), fps=25.0)
     >>> visible(p, np.array([1, 1]), np.array([[41.0, 0.0], [42.0, 0.0]])).tolist()
     [True, False]
@@ -120,7 +121,8 @@ def observed_share(poses: FramePoses, samples: np.ndarray, num_frames: int, heig
     a counting line or zone the camera watched (a line outside the image counts nobody).
 
     >>> from crowdtrack.geo.camera import Intrinsics
-    >>> p = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.array([0.0, 500.0]), np.zeros(2),
+    >>> p = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.array([0.0, 500.0]),
+    ...     np.zeros(2),
     ...                np.full(2, 60.0), np.zeros(2), np.full(2, -90.0), np.zeros(2), fps=25.0)
     >>> observed_share(p, np.array([[0.0, 0.0], [100.0, 0.0]]), 2).tolist()
     [0.5, 0.0]

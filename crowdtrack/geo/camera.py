@@ -113,6 +113,48 @@ class Pose:
         return r_up @ r0 @ r_x @ r_z
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class PosePath:
+    """The camera's pose at every frame of a video, as parallel (F,) arrays of the :class:`Pose` fields.
+
+    The simulator plans its flights as one (``crowdtrack.sim.flight.fly``) and the telemetry's
+    poses are one (:class:`crowdtrack.geo.georef.FramePoses` holds it with the camera and the
+    map's origin), so both index the same arrays the same way.
+
+    Attributes:
+        east_m, north_m: camera position in local ENU, m.
+        alt_m: camera height above the ground plane, m.
+        heading_deg, pitch_deg, roll_deg: as in :class:`Pose`.
+        fps: frames per second of the video.
+    """
+
+    east_m: np.ndarray
+    north_m: np.ndarray
+    alt_m: np.ndarray
+    heading_deg: np.ndarray
+    pitch_deg: np.ndarray
+    roll_deg: np.ndarray
+    fps: float
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.east_m)
+        for name in ("north_m", "alt_m", "heading_deg", "pitch_deg", "roll_deg"):
+            if np.shape(getattr(self, name)) != n or len(n) != 1:
+                raise ValueError(f"{name} has shape {np.shape(getattr(self, name))}, expected {n}")
+
+    def __len__(self) -> int:
+        return len(self.east_m)
+
+    def at(self, index: int) -> Pose:
+        """The pose of 0-based frame ``index``.
+
+        >>> PosePath(*(np.zeros(2) for _ in range(2)), np.full(2, 60.0), *(np.zeros(2) for _ in range(3)), 25.0).at(1)
+        Pose(east_m=0.0, north_m=0.0, alt_m=60.0, heading_deg=0.0, pitch_deg=0.0, roll_deg=0.0)
+        """
+        return Pose(float(self.east_m[index]), float(self.north_m[index]), float(self.alt_m[index]),
+                    float(self.heading_deg[index]), float(self.pitch_deg[index]), float(self.roll_deg[index]))
+
+
 def project(intr: Intrinsics, pose: Pose, enu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixels ``(N, 2)`` of ENU points ``(N, 3)``, and ``(N,)`` depth along the optical axis, m.
 

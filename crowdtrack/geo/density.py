@@ -111,7 +111,7 @@ def density_grid(tracks: GroundTracks, poses: FramePoses, speeds: Speeds | None 
     a cell counts as seen when its centre is. ``speeds`` defaults to :func:`ground_speeds`.
 
     >>> from crowdtrack.geo.camera import Intrinsics
-    >>> p = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, *(np.zeros(2) for _ in range(2)),
+    >>> p = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, *(np.zeros(2) for _ in range(2)),
     ...                np.full(2, 60.0), np.zeros(2), np.full(2, -90.0), np.zeros(2), fps=1.0)
     >>> t = GroundTracks(np.array([1, 2]), np.array([5, 5]), np.array([0.5, 1.5]), np.array([0.5, 0.5]),
     ...                  *(np.zeros(2) for _ in range(3)), 1.0, 2, 52.0, 17.0)
@@ -150,7 +150,7 @@ def _first(poses: FramePoses, f: int) -> FramePoses:
     """The poses of frames 1..f (telemetry may run past the video)."""
     if len(poses) == f:
         return poses
-    return FramePoses(poses.intr, poses.origin_lat, poses.origin_lon, poses.east_m[:f], poses.north_m[:f],
+    return FramePoses.from_arrays(poses.intr, poses.origin_lat, poses.origin_lon, poses.east_m[:f], poses.north_m[:f],
                       poses.alt_m[:f], poses.heading_deg[:f], poses.pitch_deg[:f], poses.roll_deg[:f], poses.fps)
 
 

@@ -22,49 +22,58 @@ import numpy as np
 import pymap3d
 
 from crowdtrack.errors import InputError
-from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, ground_reach, image_border
+from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, PosePath, ground_reach, image_border
 
 
 @dataclass(frozen=True, slots=True)
 class FramePoses:
-    """The camera's pose at every frame 1..F, as parallel arrays in local ENU.
+    """The camera at every frame 1..F: its intrinsics, the map's origin, and its path in local ENU.
 
     Attributes:
         intr: the camera's intrinsics (one camera for the whole video).
         origin_lat, origin_lon: WGS84 of the local ENU origin (on the ground, height 0).
-        east_m, north_m: (F,) camera position, m.
-        alt_m: (F,) camera height above the ground plane, m.
-        heading_deg, pitch_deg, roll_deg: (F,) as in :class:`crowdtrack.geo.camera.Pose`.
-        fps: frames per second of the video.
+        path: the camera's pose at every frame (``east_m``, ``north_m``, ``alt_m``, the angles,
+            ``fps``; also readable here directly: ``poses.alt_m`` is ``poses.path.alt_m``).
     """
 
     intr: Intrinsics
     origin_lat: float
     origin_lon: float
-    east_m: np.ndarray
-    north_m: np.ndarray
-    alt_m: np.ndarray
-    heading_deg: np.ndarray
-    pitch_deg: np.ndarray
-    roll_deg: np.ndarray
-    fps: float
+    path: PosePath
 
     def __post_init__(self) -> None:
-        n = len(self.east_m)
-        for name in ("north_m", "alt_m", "heading_deg", "pitch_deg", "roll_deg"):
-            if np.shape(getattr(self, name)) != (n,):
-                raise InputError("poses", f"{name} has shape {np.shape(getattr(self, name))}, expected ({n},)")
-        if not np.all(np.isfinite(self.alt_m)) or np.any(self.alt_m <= 0):
+        if not np.all(np.isfinite(self.path.alt_m)) or np.any(self.path.alt_m <= 0):
             raise InputError("poses", "camera heights must be finite and above the ground")
 
+    @classmethod
+    def from_arrays(cls, intr: Intrinsics, origin_lat: float, origin_lon: float, east_m: np.ndarray,
+                    north_m: np.ndarray, alt_m: np.ndarray, heading_deg: np.ndarray, pitch_deg: np.ndarray,
+                    roll_deg: np.ndarray, fps: float) -> FramePoses:
+        """Poses from the (F,) arrays of the :class:`Pose` fields.
+
+        Raises:
+            InputError: arrays of different lengths, or a camera not above the ground.
+        """
+        try:
+            path = PosePath(east_m, north_m, alt_m, heading_deg, pitch_deg, roll_deg, fps)
+        except ValueError as err:
+            raise InputError("poses", str(err)) from None
+        return cls(intr, origin_lat, origin_lon, path)
+
+    east_m = property(lambda self: self.path.east_m, doc="(F,) camera east, m.")
+    north_m = property(lambda self: self.path.north_m, doc="(F,) camera north, m.")
+    alt_m = property(lambda self: self.path.alt_m, doc="(F,) camera height above the ground plane, m.")
+    heading_deg = property(lambda self: self.path.heading_deg, doc="(F,) heading, degrees clockwise from north.")
+    pitch_deg = property(lambda self: self.path.pitch_deg, doc="(F,) gimbal pitch, degrees (-90 nadir).")
+    roll_deg = property(lambda self: self.path.roll_deg, doc="(F,) roll about the optical axis, degrees.")
+    fps = property(lambda self: self.path.fps, doc="Frames per second of the video.")
+
     def __len__(self) -> int:
-        return len(self.east_m)
+        return len(self.path)
 
     def pose(self, frame: int) -> Pose:
         """The pose of 1-based ``frame``, for :mod:`crowdtrack.geo.camera`'s one-pose functions."""
-        i = frame - 1
-        return Pose(float(self.east_m[i]), float(self.north_m[i]), float(self.alt_m[i]),
-                    float(self.heading_deg[i]), float(self.pitch_deg[i]), float(self.roll_deg[i]))
+        return self.path.at(frame - 1)
 
     def rotations(self) -> np.ndarray:
         """(F, 3, 3) camera-to-ENU rotations, the batched form of :meth:`Pose.rotation`."""
@@ -167,7 +176,8 @@ def georeference(poses: FramePoses, frame: np.ndarray, uv: np.ndarray, height_m:
 
     >>> from crowdtrack.geo.camera import pixel_to_ground
     >>> k = Intrinsics.from_hfov(3840, 2160, 73.0)
-    >>> p = FramePoses(k, 52.0, 17.0, *(np.array([v]) for v in (3.0, -2.0, 60.0, 30.0, -60.0, 1.0)), fps=25.0)
+    >>> p = FramePoses.from_arrays(k, 52.0, 17.0, *(np.array([v]) for v in (3.0, -2.0, 60.0, 30.0, -60.0, 1.0)),
+    ...     fps=25.0)
     >>> uv = np.array([[100.0, 2000.0]])
     >>> bool(np.allclose(georeference(p, np.array([1]), uv), pixel_to_ground(k, p.pose(1), uv, HEAD_HEIGHT_M)))
     True
@@ -233,9 +243,9 @@ def poses_from_telemetry(telemetry: object, intr: Intrinsics, fps: float,
     lon = np.asarray(telemetry.lon, dtype=float)  # type: ignore[attr-defined]
     lat0, lon0 = origin if origin is not None else (float(lat[0]), float(lon[0]))
     east_north = enu(lat, lon, lat0, lon0)
-    return FramePoses(intr, lat0, lon0, east_north[:, 0], east_north[:, 1],
-                      *(np.asarray(getattr(telemetry, k), dtype=float)
-                        for k in ("alt_m", "heading_deg", "pitch_deg", "roll_deg")), fps=fps)
+    return FramePoses.from_arrays(intr, lat0, lon0, east_north[:, 0], east_north[:, 1],
+                                  *(np.asarray(getattr(telemetry, k), dtype=float)
+                                    for k in ("alt_m", "heading_deg", "pitch_deg", "roll_deg")), fps=fps)
 
 
 def ground_tracks(frame: np.ndarray, track_id: np.ndarray, uv: np.ndarray, score: np.ndarray, poses: FramePoses,

@@ -246,7 +246,7 @@ def count_lines(tracks: GroundTracks, poses: FramePoses, lines: Sequence[Countin
 
     >>> from crowdtrack.geo.camera import Intrinsics
     >>> f = 8
-    >>> p = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.zeros(f), np.zeros(f),
+    >>> p = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, np.zeros(f), np.zeros(f),
     ...                np.full(f, 60.0), np.zeros(f), np.full(f, -90.0), np.zeros(f), fps=1.0)
     >>> east = np.linspace(-3.5, 3.5, f)  # one person walking east across a north-going line
     >>> t = GroundTracks(np.arange(1, f + 1), np.ones(f, int), east, np.zeros(f), *(np.zeros(f) for _ in range(3)),
@@ -344,7 +344,7 @@ def zone_stats(tracks: GroundTracks, poses: FramePoses, zones: Sequence[Zone]) -
     """Occupancy per frame, unique visitors, dwell times and observed share of each zone.
 
     >>> from crowdtrack.geo.camera import Intrinsics
-    >>> p = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, *(np.zeros(3) for _ in range(2)),
+    >>> p = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), 52.0, 17.0, *(np.zeros(3) for _ in range(2)),
     ...                np.full(3, 60.0), np.zeros(3), np.full(3, -90.0), np.zeros(3), fps=1.0)
     >>> t = GroundTracks(np.array([1, 2, 2, 3]), np.array([1, 1, 2, 2]), np.array([1.0, 1.0, 1.0, 50.0]),
     ...                  np.full(4, 1.0), *(np.zeros(4) for _ in range(3)), 1.0, 3, 52.0, 17.0)

@@ -46,7 +46,7 @@ def plan(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[Fl
     streams = np.random.SeedSequence(seed).spawn(5)
     flight = fly(config.flight, config.frames, config.fps, np.random.default_rng(streams[0]))
     intr = config.camera.intrinsics
-    corners = np.concatenate([footprint(intr, flight.pose(f), max_range_m=400.0)
+    corners = np.concatenate([footprint(intr, flight.at(f), max_range_m=400.0)
                               for f in range(0, len(flight), max(1, len(flight) // 20))])
     west, east = float(corners[:, 0].min()), float(corners[:, 0].max())
     south, north = float(corners[:, 1].min()), float(corners[:, 1].max())
@@ -87,7 +87,7 @@ def ground_truth(config: SimConfig, seed: int, base_dir: Path | None = None) -> 
     tables = []
     for f in range(config.frames):
         here = np.flatnonzero(crowd.present[f])
-        heads, keep, visible = visible_heads(intr, flight.pose(f), scene, crowd.xy[f, here])
+        heads, keep, visible = visible_heads(intr, flight.at(f), scene, crowd.xy[f, here])
         tables.append((np.full(int(keep.sum()), f + 1), crowd.ids[f, here][keep], heads[keep],
                        visible[keep].astype(float)))
     frame, ids, xy, conf = (np.concatenate([t[k] for t in tables]) for k in range(4))
@@ -126,11 +126,11 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
         for f in range(config.frames):
             here = np.flatnonzero(crowd.present[f])
             ids = crowd.ids[f, here]
-            pose = flight.pose(f)
+            pose = flight.at(f)
             image, heads, in_image, visible = renderer.render(
                 pose, crowd.xy[f, here], crowd.heading[f, here], crowd.moving[f, here],
                 Appearance(looks.hair[ids % len(looks.hair)], looks.clothes[ids % len(looks.hair)],
-                           looks.phase[ids % len(looks.hair)]), f, flight.pose(f - 1) if f else None)
+                           looks.phase[ids % len(looks.hair)]), f, flight.at(f - 1) if f else None)
             video.write(image)
             if images:
                 write_image(folder / "img1" / f"{f + 1:06d}.jpg", image)

@@ -18,7 +18,7 @@ import numpy as np
 import pymap3d
 
 from crowdtrack.errors import ConfigError, require
-from crowdtrack.geo.camera import Pose
+from crowdtrack.geo.camera import PosePath
 
 #: Header of ``telemetry.csv``.
 TELEMETRY_COLUMNS = ("frame", "time_s", "lat", "lon", "alt_m", "heading_deg", "gimbal_pitch_deg")
@@ -78,25 +78,8 @@ class FlightConfig:
         require(self, ("origin_lon",), lambda v: -180.0 <= v <= 180.0, "in [-180, 180]")
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Flight:
-    """Per-frame poses, as arrays (F,) of the :class:`Pose` fields."""
-
-    east_m: np.ndarray
-    north_m: np.ndarray
-    alt_m: np.ndarray
-    heading_deg: np.ndarray
-    pitch_deg: np.ndarray
-    roll_deg: np.ndarray
-    fps: float
-
-    def pose(self, frame: int) -> Pose:
-        """The pose of 0-based ``frame``."""
-        return Pose(float(self.east_m[frame]), float(self.north_m[frame]), float(self.alt_m[frame]),
-                    float(self.heading_deg[frame]), float(self.pitch_deg[frame]), float(self.roll_deg[frame]))
-
-    def __len__(self) -> int:
-        return len(self.alt_m)
+#: A simulated flight is the camera's path over the clip's frames (0-based: ``flight.at(0)`` is frame 1).
+Flight = PosePath
 
 
 def fly(config: FlightConfig, frames: int, fps: float, rng: np.random.Generator) -> Flight:

@@ -26,7 +26,7 @@ def poses(east: np.ndarray, north: np.ndarray | None = None, heading: np.ndarray
           pitch: float = -90.0, fps: float = 25.0, alt: float = 60.0) -> FramePoses:
     f = len(east)
     north = np.zeros(f) if north is None else north
-    return FramePoses(K, LAT0, LON0, np.asarray(east, float), np.asarray(north, float), np.full(f, alt),
+    return FramePoses.from_arrays(K, LAT0, LON0, np.asarray(east, float), np.asarray(north, float), np.full(f, alt),
                       np.broadcast_to(np.asarray(heading, float), (f,)).copy(), np.full(f, pitch), np.zeros(f), fps)
 
 
@@ -107,7 +107,7 @@ def test_speed_histogram_bins() -> None:
 def test_visible_is_camera_in_view() -> None:
     rng = np.random.default_rng(3)
     f = 20
-    p = FramePoses(K, LAT0, LON0, rng.uniform(-50, 50, f), rng.uniform(-50, 50, f), rng.uniform(20, 120, f),
+    p = FramePoses.from_arrays(K, LAT0, LON0, rng.uniform(-50, 50, f), rng.uniform(-50, 50, f), rng.uniform(20, 120, f),
                    rng.uniform(0, 360, f), rng.uniform(-90, -20, f), rng.uniform(-5, 5, f), 25.0)
     frame = rng.integers(1, f + 1, 5000)
     en = rng.uniform(-400, 400, (5000, 2))
@@ -228,7 +228,7 @@ def test_inconsistent_inputs_are_refused(t: GroundTracks, message: str) -> None:
 
 
 def test_other_origin_is_refused() -> None:
-    p = FramePoses(K, LAT0 + 0.01, LON0, *(np.zeros(2) for _ in range(2)), np.full(2, 60.0), np.zeros(2),
+    p = FramePoses.from_arrays(K, LAT0 + 0.01, LON0, *(np.zeros(2) for _ in range(2)), np.full(2, 60.0), np.zeros(2),
                    np.full(2, -90.0), np.zeros(2), 25.0)
     with pytest.raises(InputError, match="origin"):
         density_grid(tracks([1], [1], [0.0], [0.0], 25.0, 2), p)

@@ -19,7 +19,8 @@ LAT0, LON0 = 52.4064, 16.9252
 def small_case() -> tuple[FramePoses, object]:
     n = 50
     t = np.arange(n) / 25.0
-    poses = FramePoses(Intrinsics.from_hfov(1920, 1080, 69.0), LAT0, LON0, 2.0 * t, np.zeros(n), np.full(n, 50.0),
+    poses = FramePoses.from_arrays(Intrinsics.from_hfov(1920, 1080, 69.0), LAT0, LON0, 2.0 * t, np.zeros(n),
+        np.full(n, 50.0),
                        np.full(n, 30.0), np.full(n, -90.0), np.zeros(n), fps=25.0)
     frame = np.repeat(np.arange(1, n + 1), 2)[:-1]  # track 2 misses the last frame
     ids = np.tile([1, 2], n)[:-1]

@@ -21,7 +21,7 @@ K4 = Intrinsics.from_hfov(3840, 2160, 73.0)
 def poses_of(intr: Intrinsics, *pose: Pose, fps: float = 25.0) -> FramePoses:
     cols = [np.array([getattr(p, k) for p in pose]) for k in
             ("east_m", "north_m", "alt_m", "heading_deg", "pitch_deg", "roll_deg")]
-    return FramePoses(intr, 52.4064, 16.9252, *cols, fps=fps)
+    return FramePoses.from_arrays(intr, 52.4064, 16.9252, *cols, fps=fps)
 
 
 random_poses = st.lists(st.builds(Pose, east_m=st.floats(-500, 500), north_m=st.floats(-500, 500),
@@ -71,7 +71,8 @@ def sim_case(preset: str = "upcount-like", frames: int = 100, seed: int = 7):
     order = np.argsort(key)
     at = order[np.searchsorted(key[order], truth.frame * 10**7 + truth.id)]
     xy = crowd.xy[f[at], slot[at]]
-    poses = FramePoses(config.camera.intrinsics, 52.4064, 16.9252, flight.east_m, flight.north_m, flight.alt_m,
+    poses = FramePoses.from_arrays(config.camera.intrinsics, 52.4064, 16.9252, flight.east_m, flight.north_m,
+        flight.alt_m,
                        flight.heading_deg, flight.pitch_deg, flight.roll_deg, fps=config.fps)
     return truth, xy, poses
 
@@ -88,7 +89,8 @@ def test_telemetry_errors_stay_within_the_spec_bound(d_alt: float, d_heading_deg
     """Altitude off by dH moves a point by r dH / H (r: its distance from nadir), heading off by dpsi by r dpsi."""
     truth, xy, poses = sim_case()
     i = truth.frame - 1
-    off = replace(poses, alt_m=poses.alt_m * (1 + d_alt), heading_deg=poses.heading_deg + d_heading_deg)
+    off = replace(poses, path=replace(poses.path, alt_m=poses.alt_m * (1 + d_alt),
+                                      heading_deg=poses.heading_deg + d_heading_deg))
     got = georeference(off, truth.frame, truth.xy)
     r = np.hypot(xy[:, 0] - poses.east_m[i], xy[:, 1] - poses.north_m[i])
     drop = poses.alt_m[i] - HEAD_HEIGHT_M

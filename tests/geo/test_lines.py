@@ -30,7 +30,7 @@ FPS = 5.0
 
 
 def hover(f: int, east: np.ndarray | float = 0.0) -> FramePoses:
-    return FramePoses(K, LAT0, LON0, np.broadcast_to(np.asarray(east, float), (f,)).copy(), np.zeros(f),
+    return FramePoses.from_arrays(K, LAT0, LON0, np.broadcast_to(np.asarray(east, float), (f,)).copy(), np.zeros(f),
                       np.full(f, 60.0), np.zeros(f), np.full(f, -90.0), np.zeros(f), FPS)
 
 
@@ -294,7 +294,8 @@ def test_zone_samples_lie_inside() -> None:
 def test_a_zone_without_area_and_bins_shorter_than_a_frame_are_refused() -> None:
     with pytest.raises(ConfigError, match="no area"):
         Zone("flat", ((52.4064, 16.9252), (52.4065, 16.9253), (52.4066, 16.9254)))
-    p = FramePoses(K, LAT0, LON0, *(np.zeros(2) for _ in range(2)), np.full(2, 60.0), np.zeros(2), np.full(2, -90.0),
+    p = FramePoses.from_arrays(K, LAT0, LON0, *(np.zeros(2) for _ in range(2)), np.full(2, 60.0), np.zeros(2),
+        np.full(2, -90.0),
                    np.zeros(2), fps=FPS)
     t = GroundTracks(np.array([1]), np.array([1]), *(np.zeros(1) for _ in range(4)), np.ones(1), FPS, 2, LAT0, LON0)
     with pytest.raises(ConfigError, match="at least one frame"):

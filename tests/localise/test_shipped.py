@@ -26,8 +26,8 @@ def rendered_frame_bgr(preset: str = "tiny", seed: int = 7, frame: int = 5) -> n
     here = crowd.present[frame]
     ids = crowd.ids[frame][here]
     look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
-    image, _, _, _ = renderer.render(flight.pose(frame), crowd.xy[frame][here], crowd.heading[frame][here],
-                                     crowd.moving[frame][here], look, frame, flight.pose(frame - 1))
+    image, _, _, _ = renderer.render(flight.at(frame), crowd.xy[frame][here], crowd.heading[frame][here],
+                                     crowd.moving[frame][here], look, frame, flight.at(frame - 1))
     return np.ascontiguousarray(image[..., ::-1])
 
 

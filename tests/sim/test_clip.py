@@ -66,7 +66,7 @@ def test_the_clutter_is_listed_where_it_is_in_the_image(tiny: Path) -> None:
     listed = read_mot(tiny / "gt" / "clutter.txt")
     assert len(listed) and ((listed.xy >= 0) & (listed.xy < [320, 180])).all()
     frame = int(listed.frame[0])
-    uv, _ = project(config.camera.intrinsics, flight.pose(frame - 1),
+    uv, _ = project(config.camera.intrinsics, flight.at(frame - 1),
                     np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))]))
     here = listed.frame == frame
     assert np.allclose(listed.xy[here], uv[listed.id[here] - 1], atol=1e-9)
@@ -104,8 +104,8 @@ def test_rendered_frames_are_byte_identical_before_encoding() -> None:
         here = crowd.present[5]
         ids = crowd.ids[5][here]
         look = Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids])
-        image = renderer.render(flight.pose(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
-                                look, 5, flight.pose(4))[0]
+        image = renderer.render(flight.at(5), crowd.xy[5][here], crowd.heading[5][here], crowd.moving[5][here],
+                                look, 5, flight.at(4))[0]
         frames.append(image)
     assert frames[0].tobytes() == frames[1].tobytes()
     assert frames[0].std() > 5  # a textured scene, not a blank frame

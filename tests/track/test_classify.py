@@ -152,9 +152,9 @@ def test_shipped_weights_accept_people_and_reject_the_simulators_clutter(preset_
         here = crowd.present[f]
         ids = crowd.ids[f][here]
         image, heads, in_image, visible = renderer.render(
-            flight.pose(f), crowd.xy[f][here], crowd.heading[f][here], crowd.moving[f][here],
-            Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), f, flight.pose(f - 1))
-        uv, depth = project(intr, flight.pose(f), np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))]))
+            flight.at(f), crowd.xy[f][here], crowd.heading[f][here], crowd.moving[f][here],
+            Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), f, flight.at(f - 1))
+        uv, depth = project(intr, flight.at(f), np.column_stack([scene.clutter_xy, np.zeros(len(scene.clutter_xy))]))
         seen = (depth > 0) & (uv >= 0).all(axis=1) & (uv[:, 0] < intr.width) & (uv[:, 1] < intr.height)
         radius = object_radius(float(flight.alt_m[f]))
         people.append(classifier.probabilities(image, heads[in_image & visible], radius))

@@ -193,15 +193,15 @@ def test_a_simulated_moving_drone_is_followed() -> None:
     for f in range(0, 24):
         here = crowd.present[f]
         ids = crowd.ids[f][here]
-        image, heads, _, _ = renderer.render(flight.pose(f), crowd.xy[f][here], crowd.heading[f][here],
+        image, heads, _, _ = renderer.render(flight.at(f), crowd.xy[f][here], crowd.heading[f][here],
                                              crowd.moving[f][here],
                                              Appearance(looks.hair[ids], looks.clothes[ids], looks.phase[ids]), f,
-                                             flight.pose(f - 1) if f else None)
+                                             flight.at(f - 1) if f else None)
         motion = cmc.update(image, exclude=heads)
         if f == 0:
             continue
         assert motion.ok
-        h = plane_homography(intr, flight.pose(f), 1.7) @ np.linalg.inv(plane_homography(intr, flight.pose(f - 1), 1.7))
+        h = plane_homography(intr, flight.at(f), 1.7) @ np.linalg.inv(plane_homography(intr, flight.at(f - 1), 1.7))
         truth = np.column_stack([grid, np.ones(len(grid))]) @ h.T
         truth = truth[:, :2] / truth[:, 2:]
         errors.append(np.hypot(*(_apply(motion.warp, grid) - truth).T).max())
