@@ -24,13 +24,13 @@ import numpy as np
 import torch
 
 from crowdtrack.io.weights import load_classifier, load_localiser
-from crowdtrack.jobs._online import frame_context
 from crowdtrack.sim.clip import plan
 from crowdtrack.sim.config import load_preset
 from crowdtrack.sim.render import Appearance, Renderer
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import preset
 from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import FrameContext
 
 
 def main() -> None:
@@ -64,7 +64,7 @@ def main() -> None:
         t0 = time.perf_counter()
         motion = cmc.update(image, exclude=points[:, :2])
         t1 = time.perf_counter()
-        tracker.step(frame_context(f, image, points, features, float(flight.alt_m[f - 1]),
+        tracker.step(FrameContext.from_localiser(f, image, points, features, float(flight.alt_m[f - 1]),
                                    motion.warp if motion.ok else None))
         t2 = time.perf_counter()
         cmc_ms.append((t1 - t0) * 1e3)

@@ -134,6 +134,19 @@ class FrameContext:
                              f"got {self.frame_size}")
 
     @classmethod
+    def from_localiser(cls, index: int, rgb: np.ndarray, found: np.ndarray, features: np.ndarray | None = None,
+                       altitude_m: float | None = None, warp: np.ndarray | None = None) -> FrameContext:
+        """A frame from the localiser's output: ``found`` (N, 3) rows of x, y, confidence, and its
+        feature map, with the RGB frame itself (for the crop classifier) and its size.
+
+        >>> ctx = FrameContext.from_localiser(1, np.zeros((4, 6, 3), np.uint8), np.array([[1.0, 2.0, 0.9]]))
+        >>> ctx.points.tolist(), ctx.scores.tolist(), ctx.frame_size
+        ([[1.0, 2.0]], [0.9], (6, 4))
+        """
+        return cls(index, found[:, :2].astype(np.float64), found[:, 2].astype(np.float64), altitude_m=altitude_m,
+                   warp=warp, image=rgb, features=features, frame_size=(rgb.shape[1], rgb.shape[0]))
+
+    @classmethod
     def of(cls, index: int, points: np.ndarray, scores: np.ndarray | None = None, **extra: object) -> FrameContext:
         """A frame from array-likes (scores default to 1).
 

@@ -80,13 +80,6 @@ def altitude_at(altitudes: np.ndarray | None, index: int, default: float | None 
     return float(altitudes[min(index, len(altitudes)) - 1])
 
 
-def frame_context(index: int, rgb: np.ndarray, found: np.ndarray, features: np.ndarray, altitude: float | None,
-                  warp: np.ndarray | None) -> FrameContext:
-    """What the tracker gets for a frame from the localiser's output ``found`` (N, 3: x, y, confidence)."""
-    return FrameContext(index, found[:, :2].astype(np.float64), found[:, 2].astype(np.float64), altitude_m=altitude,
-                        warp=warp, image=rgb, features=features, frame_size=(rgb.shape[1], rgb.shape[0]))
-
-
 class _Online:
     """One run's state: the tracker, CMC, the stage clocks, the counts and the annotated video."""
 
@@ -118,7 +111,7 @@ class _Online:
             self.cmc_failures += index > 1 and not motion.ok
         t2 = time.perf_counter()
         altitude = altitude_at(self.altitudes, index, self.settings.altitude_m)
-        shown = self.tracker.step(frame_context(index, rgb, found, features, altitude, warp))
+        shown = self.tracker.step(FrameContext.from_localiser(index, rgb, found, features, altitude, warp))
         t3 = time.perf_counter()
         self.seconds["localise"] += t1 - t0
         self.seconds["cmc"] += t2 - t1

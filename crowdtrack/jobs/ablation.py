@@ -41,7 +41,7 @@ from crowdtrack.io.mot import read_mot
 from crowdtrack.io.source import open_source
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.io.weights import load_classifier, load_localiser
-from crowdtrack.jobs._online import altitude_at, frame_context
+from crowdtrack.jobs._online import altitude_at
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
@@ -51,7 +51,7 @@ from crowdtrack.track.config import TrackerConfig, preset, with_overrides
 from crowdtrack.track.dcf import AUTHORS_DCF
 from crowdtrack.track.sequence import tracks_table
 from crowdtrack.track.tracker import Tracker
-from crowdtrack.types import MotTable, TrackedPoints
+from crowdtrack.types import FrameContext, MotTable, TrackedPoints
 
 ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')", "crowdtrack")
 
@@ -133,7 +133,8 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
         alt = altitude_at(altitudes, index)
         detections.append((np.full(len(found), index), found[:, :2].astype(np.float64), found[:, 2].astype(np.float64)))
         for key, row in configs.items():
-            ctx = frame_context(index, rgb, found, features, alt, motion.warp if row.cmc and motion.ok else None)
+            warp = motion.warp if row.cmc and motion.ok else None
+            ctx = FrameContext.from_localiser(index, rgb, found, features, alt, warp)
             t2 = time.perf_counter()
             outputs[key].append(trackers[key].step(ctx))
             seconds[key] += time.perf_counter() - t2
