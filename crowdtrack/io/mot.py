@@ -9,7 +9,14 @@ the boxes as written (``x + w`` exactly as TrackEval does it), and files with ot
 
 The reader refuses what TrackEval would misread or crash on, with the file and line: a missing
 file, too few columns, a value that is not a number, NaN or infinity, a frame below 1 or beyond
-the sequence length, a non-integer frame or id, and the same id twice in one frame.
+the sequence length, a non-integer frame or id, and the same id twice in one frame. It also
+refuses numbers no real file holds, which would overflow later arithmetic: frames beyond
+:data:`MAX_FRAME` and coordinates beyond :data:`MAX_COORDINATE` px.
+
+Clean comma-separated files are parsed by pyarrow's CSV reader (``_mot_arrow.py``); any other
+file (whitespace-separated, blank lines inside, non-ASCII bytes, a bad value) goes through numpy's
+``loadtxt`` and, where that refuses, a line-by-line parser that names the first bad line. All
+three give the same values for a file any of them reads.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io._mot_arrow import parse_clean
 from crowdtrack.types import MotTable
 
 #: Columns every line must have: frame, id, x, y, w, h, confidence.
@@ -30,6 +38,19 @@ MIN_COLUMNS = 7
 
 #: Ids above this lose precision in the float32 parser of the authors' TrackEval fork.
 MAX_ID = 2**24
+
+#: Detection ids mean nothing (MOTChallenge's det.txt writes -1) and are kept as read, any
+#: integer below this magnitude: beyond it float64 no longer holds every integer.
+MAX_DETECTION_ID = 2**53
+
+#: Frames beyond this are refused (46 days at 25 fps); it also keeps the frame's cast to int64 exact.
+MAX_FRAME = 10**8
+
+#: x, y, w and h beyond this magnitude (px) are refused: no image is that large, and such numbers
+#: break the evaluation's arithmetic (a box at 1e300 px ended in an IndexError of its grid join).
+MAX_COORDINATE = 1e6
+
+_BOX_COLUMNS = ("x", "y", "w", "h")
 
 _SPLIT_WHITESPACE = re.compile(r"\s+")
 
@@ -52,7 +73,9 @@ def read_mot(
         path: the ``.txt`` file. An empty file is a valid, empty table.
         num_frames: when given, frames beyond it are refused (TrackEval refuses them too).
         what: a word for error messages ("ground truth", "prediction").
-        unique_ids: refuse the same id twice in a frame (off for detections, whose ids mean nothing).
+        unique_ids: ids are track ids: integers in ``[0, MAX_ID)``, none twice in a frame. Off for
+            detections, whose ids mean nothing: any integer (MOTChallenge's ``-1`` included),
+            repeats allowed.
 
     Returns:
         The table of rows, frames 1-based.
@@ -70,16 +93,26 @@ def read_mot(
     path = Path(path)
     if not path.is_file():
         raise InputError(path, f"{what} file not found")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise InputError(path, f"not a text file ({err.reason} at byte {err.start})") from None
-    parsed = _parse_text(text, path)
+    data = path.read_bytes()
+    values = parse_clean(data, MIN_COLUMNS)
+    if values is not None:
+        parsed = _Parsed(values, np.arange(1, len(values) + 1))
+    else:
+        parsed = _parse_text(_decode(data, path), path)
     return _validate(parsed, path, num_frames=num_frames, unique_ids=unique_ids)
 
 
+def _decode(data: bytes, path: Path) -> str:
+    """The file's text with universal newlines (``\\r\\n`` and ``\\r`` read as ``\\n``), as ``open`` reads it."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"not a text file ({err.reason} at byte {err.start})") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+
+
 def _parse_text(text: str, path: Path) -> _Parsed:
-    """Parse all lines: numpy's C reader for clean files, a line-by-line parser otherwise."""
+    """Parse all lines: numpy's C reader where it can, a line-by-line parser otherwise."""
     if not text or text.isspace():
         return _Parsed(np.zeros((0, MIN_COLUMNS)), np.zeros(0, dtype=np.int64))
     first_line = text[:text.find("\n")] if "\n" in text else text
@@ -135,42 +168,91 @@ def _parse_slow(numbered: list[tuple[int, str]], comma: bool, path: Path) -> _Pa
     return _Parsed(rows, np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered)))
 
 
-def _first_bad(mask: np.ndarray, parsed: _Parsed) -> int:
-    return int(parsed.line_of_row[np.flatnonzero(mask)[0]])
+def _refuse(bad: np.ndarray, parsed: _Parsed, path: Path, problem: str) -> None:
+    """Raise ``problem`` on the first line whose row ``bad`` marks, if any."""
+    if bad.any():
+        raise InputError(path, problem, line=int(parsed.line_of_row[np.flatnonzero(bad)[0]]))
+
+
+def _check_frames(frame_f: np.ndarray, parsed: _Parsed, path: Path, num_frames: int | None) -> None:
+    _refuse(frame_f != np.floor(frame_f), parsed, path, "frame is not an integer")
+    _refuse(frame_f < 1, parsed, path, "frame < 1 (MOT frames are 1-based)")
+    if num_frames is not None:
+        _refuse(frame_f > num_frames, parsed, path, f"frame beyond the sequence length {num_frames} (seqinfo.ini)")
+    _refuse(frame_f > MAX_FRAME, parsed, path, f"frame beyond {MAX_FRAME:,} (MAX_FRAME): not a real frame number")
+
+
+def _check_ids(id_f: np.ndarray, parsed: _Parsed, path: Path, track_ids: bool) -> None:
+    if track_ids:
+        bad = (id_f != np.floor(id_f)) | (id_f < 0) | (id_f >= MAX_ID)
+        _refuse(bad, parsed, path, f"id must be an integer in [0, {MAX_ID})")
+    else:
+        bad = (id_f != np.floor(id_f)) | (np.abs(id_f) >= MAX_DETECTION_ID)
+        _refuse(bad, parsed, path, "detection id must be an integer of magnitude below 2**53 (MAX_DETECTION_ID)")
+
+
+def _check_boxes(box: np.ndarray, parsed: _Parsed, path: Path) -> None:
+    far = np.abs(box) > MAX_COORDINATE
+    bad = far.any(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        col = int(np.flatnonzero(far[row])[0])
+        _refuse(bad, parsed, path, f"{_BOX_COLUMNS[col]} = {box[row, col]:g} px is beyond {MAX_COORDINATE:,.0f} px "
+                                   "in magnitude (MAX_COORDINATE): no image is that large")
 
 
 def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None, unique_ids: bool) -> MotTable:
     v = parsed.values
-    bad = ~np.isfinite(v).all(axis=1)
-    if bad.any():
-        raise InputError(path, "NaN or infinite value", line=_first_bad(bad, parsed))
-    frame_f, id_f = v[:, 0], v[:, 1]
-    bad = frame_f != np.floor(frame_f)
-    if bad.any():
-        raise InputError(path, "frame is not an integer", line=_first_bad(bad, parsed))
-    bad = frame_f < 1
-    if bad.any():
-        raise InputError(path, "frame < 1 (MOT frames are 1-based)", line=_first_bad(bad, parsed))
-    if num_frames is not None:
-        bad = frame_f > num_frames
-        if bad.any():
-            raise InputError(
-                path, f"frame beyond the sequence length {num_frames} (seqinfo.ini)", line=_first_bad(bad, parsed)
-            )
-    bad = (id_f != np.floor(id_f)) | (id_f < 0) | (id_f >= MAX_ID)
-    if bad.any():
-        raise InputError(path, f"id must be an integer in [0, {MAX_ID})", line=_first_bad(bad, parsed))
-    frame = frame_f.astype(np.int64)
-    ids = id_f.astype(np.int64)
-    order = np.arange(len(frame)) if np.all(frame[1:] >= frame[:-1]) else np.argsort(frame, kind="stable")
-    table = MotTable(frame=frame[order], id=ids[order], box=v[order, 2:6], conf=v[order, 6])
+    columns = _integer_columns(v, num_frames, unique_ids)
+    if columns is None:
+        _explain(parsed, path, num_frames, unique_ids)
+        raise AssertionError("a row failed the range checks but no check names it")  # unreachable
+    frame, ids = columns
+    if np.all(frame[1:] >= frame[:-1]):  # the usual case: no reordering, no fancy-index copies
+        table = MotTable(frame=frame, id=ids, box=np.ascontiguousarray(v[:, 2:6]), conf=v[:, 6].copy())
+        order = None
+    else:
+        order = np.argsort(frame, kind="stable")
+        table = MotTable(frame=frame[order], id=ids[order], box=v[order, 2:6], conf=v[order, 6])
     dup = table.duplicate_mask() if unique_ids else np.zeros(len(table), dtype=bool)
     if dup.any():
-        row = order[np.flatnonzero(dup)[0]]
+        row = int(np.flatnonzero(dup)[0]) if order is None else int(order[np.flatnonzero(dup)[0]])
         raise InputError(
             path, f"id {int(ids[row])} appears twice in frame {int(frame[row])}", line=int(parsed.line_of_row[row])
         )
     return table
+
+
+def _integer_columns(v: np.ndarray, num_frames: int | None, track_ids: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """Frames and ids as int64 when every row passes every check, else None.
+
+    The usual case is found with one min and one max per column (NaN or infinity anywhere fails the
+    comparisons), so a valid file costs no per-check masks; ``_explain`` finds the first bad row
+    of a file that fails. The casts come after the range checks: they cannot overflow.
+    """
+    if len(v) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    top = MAX_FRAME if num_frames is None else min(num_frames, MAX_FRAME)
+    id_lo, id_hi = (0, MAX_ID - 1) if track_ids else (1 - MAX_DETECTION_ID, MAX_DETECTION_ID - 1)
+    in_range = (1 <= lo[0] and hi[0] <= top and id_lo <= lo[1] and hi[1] <= id_hi
+                and lo[2:6].min() >= -MAX_COORDINATE and hi[2:6].max() <= MAX_COORDINATE
+                and np.isfinite(lo[6]) and np.isfinite(hi[6]))
+    if not in_range:
+        return None
+    frame, ids = v[:, 0].astype(np.int64), v[:, 1].astype(np.int64)
+    if not (np.array_equal(frame, v[:, 0]) and np.array_equal(ids, v[:, 1])):  # a fractional frame or id
+        return None
+    return frame, ids
+
+
+def _explain(parsed: _Parsed, path: Path, num_frames: int | None, track_ids: bool) -> None:
+    """Raise the first failed check, naming its first bad line (checks in a fixed order)."""
+    v = parsed.values
+    _refuse(~np.isfinite(v).all(axis=1), parsed, path, "NaN or infinite value")
+    _check_frames(v[:, 0], parsed, path, num_frames)
+    _check_ids(v[:, 1], parsed, path, track_ids)
+    _check_boxes(v[:, 2:6], parsed, path)
 
 
 def format_mot_lines(table: MotTable, visibility: np.ndarray | None = None) -> Iterable[str]:

@@ -1,0 +1,83 @@
+"""The fast path of the MOT reader: pyarrow's C++ CSV parser on clean, comma-separated files.
+
+``read_mot`` used numpy's ``loadtxt`` (2 - 4 s for 1.9 million rows); pyarrow's parser reads the
+same file in about 0.6 s on one core. It is used only where its result is, by construction, the
+one the line-by-line reader in ``mot.py`` gives, so that the two never disagree on a file:
+
+* printable ASCII, tabs and line ends only: no byte that Python's ``str.splitlines`` takes for a
+  line end (form feed, ``\\x1c`` ...) or that might not decode, so lines are the same in both;
+* a comma in the first line (the comma dialect; whitespace-separated files take the slow path);
+* every line a row of the same number of columns, at least seven: empty lines are not skipped
+  but make the parse fail, so row ``i`` is line ``i + 1`` and errors name the right line;
+* no quoting, no null spellings: ``"1"`` or an empty field fails the parse as it fails ``float``;
+* every value finite: NaN, infinity and overflowing exponents go to the slow path, which names
+  the line and the problem exactly as before.
+
+Anything else returns ``None`` and the caller falls back. pyarrow parses decimal text to the
+nearest double (fast_float), as Python's ``float`` does, so the values are bit-identical;
+``tests/io/test_mot_fuzz.py`` checks both claims against the slow path on random files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Bytes a clean file may hold: printable ASCII, tab, LF and CR.
+_CLEAN_BYTES = bytes(range(0x20, 0x7F)) + b"\t\n\r"
+
+#: Files this large are parsed on all cores (smaller ones parse in well under 0.1 s on one).
+_THREADED_BYTES = 32 << 20
+
+
+def parse_clean(data: bytes, columns: int) -> np.ndarray | None:
+    """The first ``columns`` columns of a clean comma-separated file, or None when it is not clean.
+
+    Args:
+        data: the file's bytes.
+        columns: how many leading columns to return (the rest are split off but not converted).
+
+    Returns:
+        ``(N, columns)`` float64, row ``i`` read from line ``i + 1``; None when the file is not one
+        this parser reads exactly as the line-by-line reader would (see the module docstring).
+
+    >>> parse_clean(b"1,2,3\\r\\n4,5,6e1\\n", 3).tolist()
+    [[1.0, 2.0, 3.0], [4.0, 5.0, 60.0]]
+    >>> parse_clean(b"1,2,3\\n\\n4,5,6\\n", 3) is None  # a blank line: the slow path numbers lines
+    True
+    """
+    if data.translate(None, _CLEAN_BYTES):
+        return None
+    end = len(data)
+    while end and data[end - 1] in b" \t\r\n":  # trailing blank lines carry no row ...
+        end -= 1
+    first_break = min((i for i in (data.find(b"\n", 0, end), data.find(b"\r", 0, end)) if i >= 0), default=end)
+    if end == 0 or b"," not in data[:first_break]:
+        return None
+    # ... but pyarrow needs the last line's end (it infers the columns from a terminated line).
+    end += 2 if data[end:end + 2] == b"\r\n" else data[end:end + 1] in (b"\n", b"\r")
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    names = [f"f{c}" for c in range(columns)]
+    try:
+        table = pcsv.read_csv(
+            pa.py_buffer(memoryview(data)[:end]),
+            read_options=pcsv.ReadOptions(autogenerate_column_names=True, use_threads=end >= _THREADED_BYTES),
+            parse_options=pcsv.ParseOptions(delimiter=",", quote_char=False, double_quote=False, escape_char=False,
+                                            newlines_in_values=False, ignore_empty_lines=False),
+            convert_options=pcsv.ConvertOptions(include_columns=names, column_types=dict.fromkeys(names, pa.float64()),
+                                                null_values=[], strings_can_be_null=False,
+                                                quoted_strings_can_be_null=False),
+        )
+    except (pa.ArrowInvalid, pa.ArrowKeyError):  # unparsable, or fewer columns than asked for
+        return None
+    values = np.empty((table.num_rows, columns), order="F")  # column-major: each column is written and read whole
+    for c, name in enumerate(names):
+        column = table.column(name)
+        if column.null_count:
+            return None
+        start = 0
+        for chunk in column.chunks:
+            values[start:start + len(chunk), c] = chunk.to_numpy(zero_copy_only=True)
+            start += len(chunk)
+    return values if np.isfinite(values).all() else None
