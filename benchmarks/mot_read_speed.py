@@ -101,7 +101,9 @@ def main() -> None:
         readers[f"read_mot at {args.baseline}"] = load_baseline(args.baseline)
     results: dict[str, list[MotTable]] = {}
     for name, reader in readers.items():
-        reader(gt_files[0]) if gt_files else None  # imports (pyarrow) outside the timing
+        if gt_files:  # the first call imports pyarrow: timed on its own, outside the best-of runs
+            wall, cpu, _ = best_of(1, lambda reader=reader: reader(gt_files[0]))
+            print(f"{name:28s} first call:    {wall:6.2f} s wall, {cpu:6.2f} s CPU ({gt_files[0].parent.parent.name})")
         wall, cpu, table = best_of(args.repeat, lambda reader=reader: reader(big))
         print(f"{name:28s} large file:    {wall:6.2f} s wall, {cpu:6.2f} s CPU")
         if gt_files:

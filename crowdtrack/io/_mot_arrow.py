@@ -78,6 +78,8 @@ def parse_clean(data: bytes, columns: int) -> np.ndarray | None:
             return None
         start = 0
         for chunk in column.chunks:
-            values[start:start + len(chunk), c] = chunk.to_numpy(zero_copy_only=True)
+            # The data buffer as such: Array.to_numpy would import pandas where it is installed (0.5 s).
+            data_buffer = np.frombuffer(chunk.buffers()[1], dtype=np.float64)
+            values[start:start + len(chunk), c] = data_buffer[chunk.offset:chunk.offset + len(chunk)]
             start += len(chunk)
     return values if np.isfinite(values).all() else None

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -272,3 +274,11 @@ def test_motchallenge_detections_with_id_minus_one_are_tracked(tmp_path: Path) -
     assert len(np.unique(tracks.id)) == 3 and len(tracks) > 0
     expected = people[None] + np.column_stack([1.5 * tracks.frame, -0.5 * tracks.frame])[:, None]
     assert np.all(np.min(np.linalg.norm(expected - tracks.xy[:, None], axis=2), axis=1) < 1.0)
+
+
+def test_reading_does_not_import_pandas(tmp_path: Path) -> None:
+    # pyarrow's Array.to_numpy imports pandas where it is installed: half a second per process.
+    p = _write(tmp_path, f"{ROW1}\n{ROW2}\n")
+    code = ("import sys; from crowdtrack.io.mot import read_mot; "
+            f"assert len(read_mot({str(p)!r})) == 2; assert 'pandas' not in sys.modules, 'pandas imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)
