@@ -93,17 +93,17 @@ def main() -> None:
     big = folder / "tracks.txt"
     rows = write_big_file(big, args.rows)
     gt_files = sorted(Path(p) for p in glob.glob(str(args.gt / "*" / "*" / "gt" / "gt.txt")))
-    gt_rows = sum(len(read_mot(p)) for p in gt_files)
-    print(f"large file: {rows:,} rows, {big.stat().st_size / 1e6:.0f} MB; ground truth: {len(gt_files)} files, "
-          f"{gt_rows:,} rows, {sum(p.stat().st_size for p in gt_files) / 1e6:.0f} MB")
     readers = {"read_mot": read_mot}
     if args.baseline:
         readers[f"read_mot at {args.baseline}"] = load_baseline(args.baseline)
+    for name, reader in readers.items():  # the first call imports pyarrow: timed on its own
+        wall, cpu, _ = best_of(1, lambda reader=reader: reader(gt_files[0] if gt_files else big))
+        print(f"{name:28s} first call:    {wall:6.2f} s wall, {cpu:6.2f} s CPU (imports included)")
+    gt_rows = sum(len(read_mot(p)) for p in gt_files)
+    print(f"large file: {rows:,} rows, {big.stat().st_size / 1e6:.0f} MB; ground truth: {len(gt_files)} files, "
+          f"{gt_rows:,} rows, {sum(p.stat().st_size for p in gt_files) / 1e6:.0f} MB")
     results: dict[str, list[MotTable]] = {}
     for name, reader in readers.items():
-        if gt_files:  # the first call imports pyarrow: timed on its own, outside the best-of runs
-            wall, cpu, _ = best_of(1, lambda reader=reader: reader(gt_files[0]))
-            print(f"{name:28s} first call:    {wall:6.2f} s wall, {cpu:6.2f} s CPU ({gt_files[0].parent.parent.name})")
         wall, cpu, table = best_of(args.repeat, lambda reader=reader: reader(big))
         print(f"{name:28s} large file:    {wall:6.2f} s wall, {cpu:6.2f} s CPU")
         if gt_files:
