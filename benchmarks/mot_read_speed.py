@@ -48,11 +48,10 @@ def write_big_file(path: Path, rows: int, seed: int = 0) -> int:
     return len(frame)
 
 
-def load_baseline(rev: str) -> Callable[..., MotTable]:
+def load_baseline(rev: str, folder: Path) -> Callable[..., MotTable]:
     """``read_mot`` as it was at git revision ``rev`` (it imports today's ``crowdtrack.types``)."""
     source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:crowdtrack/io/mot.py"], check=True,
                             capture_output=True, text=True).stdout
-    folder = Path(tempfile.mkdtemp(prefix="mot-baseline-"))
     (folder / "mot_baseline.py").write_text(source)
     spec = importlib.util.spec_from_file_location("mot_baseline", folder / "mot_baseline.py")
     assert spec is not None and spec.loader is not None
@@ -89,13 +88,18 @@ def main() -> None:
     parser.add_argument("--gt", type=Path, default=ROOT / ".." / "shared" / "data" / "gt")
     parser.add_argument("--baseline", default=None, help="git revision whose read_mot to time as well")
     args = parser.parse_args()
-    folder = Path(tempfile.mkdtemp(prefix="ct-motread-"))
+    with tempfile.TemporaryDirectory(prefix="ct-motread-") as tmp:
+        run(args, Path(tmp))
+
+
+def run(args: argparse.Namespace, folder: Path) -> None:
+    """The timings, with the large file (and the baseline's module) in ``folder``."""
     big = folder / "tracks.txt"
     rows = write_big_file(big, args.rows)
     gt_files = sorted(Path(p) for p in glob.glob(str(args.gt / "*" / "*" / "gt" / "gt.txt")))
     readers = {"read_mot": read_mot}
     if args.baseline:
-        readers[f"read_mot at {args.baseline}"] = load_baseline(args.baseline)
+        readers[f"read_mot at {args.baseline}"] = load_baseline(args.baseline, folder)
     for name, reader in readers.items():  # the first call imports pyarrow: timed on its own
         wall, cpu, _ = best_of(1, lambda reader=reader: reader(gt_files[0] if gt_files else big))
         print(f"{name:28s} first call:    {wall:6.2f} s wall, {cpu:6.2f} s CPU (imports included)")
