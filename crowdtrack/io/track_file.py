@@ -35,7 +35,7 @@ class TrackFileWriter:
     >>> with TrackFileWriter(path) as out:
     ...     out.write(TrackedPoints(1, np.array([7]), np.array([[10.0, 20.0]]), np.array([0.9]), np.array([False])))
     >>> open(path).read()
-    '1,7,0.0,10.0,20.0,20.0,0.9,-1,1,-1\n'
+    '1,7,0.0,10.0,20.0,20.0,0.9,-1,1,-1\\n'
     """
 
     def __init__(self, path: str | Path) -> None:

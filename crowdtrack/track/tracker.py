@@ -85,6 +85,7 @@ class _RowMaps(NamedTuple):
 class Tracker:
     """Online multi-point tracker.
 
+    >>> from crowdtrack.track.config import with_overrides
     >>> t = Tracker(with_overrides(TrackerConfig(), {"confirmation.min_hits": 2}))
     >>> [len(t.step(FrameContext.of(f, [[10.0 + f, 20.0]]))) for f in (1, 2, 3)]
     [0, 1, 1]

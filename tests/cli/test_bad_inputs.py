@@ -167,11 +167,8 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> World:
 #: failure: the to-do list. A fix turns its case into a strict XPASS, and its line comes out of here.
 TODAY: dict[str, str] = {
     # -- a traceback (an exception that is not a CrowdtrackError; exit 1) --------------------------------------------
-    "eval-pred-x-1e300": "IndexError traceback (index -9223372036854775712 out of bounds) in the scoring",
-    "eval-gt-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
     "eval-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
     "eval-json-disk-full": "OSError (ENOSPC) traceback, after the whole evaluation",
-    "eval-loc-dets-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
     "eval-loc-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
     "perturb-jitter-inf": "ValueError traceback (box/conf: NaN or infinite values) from MotTable",
     "sim-preset-not-utf8": "UnicodeDecodeError traceback from read_yaml",
@@ -194,8 +191,6 @@ TODAY: dict[str, str] = {
     "track-dets-gt-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
     "geo-frames-huge-srt": "MemoryError traceback (14.9 GiB array of 2e9 frame times)",
     # -- exit 0 with wrong, empty or partial output --------------------------------------------------------------------
-    "eval-pred-y-minus-1e300": "exit 0 with scores, and a numpy RuntimeWarning (invalid value in cast)",
-    "eval-pred-width-1e300": "exit 0 with scores, and a numpy RuntimeWarning (overflow in square)",
     "perturb-gt-x-1e300": "exit 0: the 1e300 coordinate is copied into the predictions",
     "perturb-seqinfo-length-huge": "exit 0: false tracks written at frames up to ~2e9",
     "localise-video-truncated-faststart": "exit 0 after 5 of the 20 frames the file's index lists, and FFmpeg's "
@@ -232,13 +227,10 @@ TODAY: dict[str, str] = {
     "ablation-gt-nan": "'running tiny' on stderr before the error: refused after the run started",
     "ablation-telemetry-altitude-negative": "'running tiny' on stderr before the error: refused after the run "
                                             "started",
-    "geo-tracks-x-1e300": "'report data: every point needs a finite lon and lat' (not naming tracks.txt), after "
-                          "the GeoJSON files, with numpy RuntimeWarnings",
     # -- one line, but it does not name the file or option at fault ----------------------------------------------------
     "sim-preset-hfov-zero": "'hfov_deg: must be in (0, 180)' without the preset file",
     "sim-preset-hfov-200": "'hfov_deg: must be in (0, 180)' without the preset file",
     "sim-preset-altitude-1e300": "'flight: the altitude goes from 1000...' (all 301 digits) without the preset file",
-    "geo-tracks-frame-huge": "blames telemetry.csv ('5 rows for 2000000000 frames'), not the tracks",
     "geo-seqinfo-frame-rate-nan": "'fps: must be > 0, got nan' without seqinfo.ini",
     "track-tracker-unknown": "says 'preset:' (another option of track) for --tracker",
     # -- refused in one line, but output left behind (work done before the check) --------------------------------------
