@@ -21,6 +21,15 @@ tracking hard, each with a knob (``DetectionNoise``):
 
 Presets ``dronecrowd`` and ``upcount`` are calibrated against the paper's localiser: see the
 replay benchmark in the README for the L-AP and baseline-tracker figures they give.
+
+Two structurally different detector models share this module's entry points, so that a tracker
+setting can be checked on more than one detector: ``crowding.py`` (recall, localisation and
+confidence that degrade with local density, occluders fixed in the scene, over-confident false
+positives) and ``peaky.py`` (a density-map localiser's peaks: duplicates, merges, bursts of false
+peaks on textured ground, jitter correlated in time). ``noise_preset`` knows all their presets
+(``<dataset>-crowding``, ``<dataset>-peaky``, calibrated to the same L-AP@10) and
+``simulate_detections`` runs whichever model it is given. The pieces they share (the scene's
+motion, the bursty chains) are in ``detector_parts.py``.
 """
 
 from __future__ import annotations
@@ -30,7 +39,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from crowdtrack.errors import ConfigError, require
+from crowdtrack.sim.crowding import CROWDING_PRESETS, CrowdingModel, simulate_crowding
+from crowdtrack.sim.detector_parts import hidden_states, scene_extent, scene_motion
+from crowdtrack.sim.peaky import PEAKY_PRESETS, PeakyModel, simulate_peaky
 from crowdtrack.types import MotTable
+
+__all__ = ["NOISE_PRESETS", "DetectionNoise", "DetectorModel", "noise_preset", "scene_motion", "simulate_detections"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,98 +84,30 @@ NOISE_PRESETS["dronecrowd-image-fp"] = replace(NOISE_PRESETS["dronecrowd"], stat
                                                static_fp_follow_scene=False)
 NOISE_PRESETS["upcount-image-fp"] = replace(NOISE_PRESETS["upcount"], static_fp_ratio=0.1, static_fp_follow_scene=False)
 
+#: The detector models: this module's, and the structurally different ones of ``crowding.py`` and ``peaky.py``.
+DetectorModel = DetectionNoise | CrowdingModel | PeakyModel
 
-def noise_preset(name: str) -> DetectionNoise:
-    """A named noise model (``dronecrowd``, ``upcount``, or either with ``-image-fp``: the earlier model)."""
-    if name not in NOISE_PRESETS:
-        raise ConfigError("preset", f"unknown noise preset {name!r}; choose one of {', '.join(NOISE_PRESETS)}")
-    return NOISE_PRESETS[name]
-
-
-def _transform(maps: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Points ``xy`` (..., 2) through homogeneous 3 x 3 ``maps`` broadcast against them."""
-    out = (maps[..., :2, :2] @ xy[..., None])[..., 0] + maps[..., :2, 2]
-    return out / ((maps[..., 2:, :2] @ xy[..., None])[..., 0, 0] + maps[..., 2, 2])[..., None]
+#: Every named detector model (``crowdtrack detsim --preset``): this model's presets, then the others'.
+DETECTOR_PRESETS: dict[str, DetectorModel] = {**NOISE_PRESETS, **CROWDING_PRESETS, **PEAKY_PRESETS}
 
 
-def _hidden_states(person: np.ndarray, frame: np.ndarray, miss: np.ndarray, burst: float,
-                   rng: np.random.Generator) -> np.ndarray:
-    """(N,) bool: whether each row's person is hidden in that frame (a two-state Markov chain per person).
+def noise_preset(name: str) -> DetectorModel:
+    """A named detector model.
 
-    Rows must be sorted by frame. A person leaves the hidden state with probability 1 / burst and
-    enters it with ``p_in = miss * p_out / (1 - miss)``, so the stationary miss rate is ``miss``.
+    ``dronecrowd`` and ``upcount`` (or either with ``-image-fp``: the earlier version) are this
+    module's model; ``<dataset>-crowding`` and ``<dataset>-peaky`` the models of ``crowding.py``
+    and ``peaky.py``, calibrated to the same L-AP@10 on that dataset.
+
+    >>> type(noise_preset("upcount-peaky")).__name__
+    'PeakyModel'
     """
-    p_out = 1.0 / burst
-    p_in = np.minimum(1.0, miss * p_out / (1.0 - miss))
-    hidden = np.zeros(len(person), dtype=bool)
-    state = rng.random(len(miss)) < miss  # start in the stationary distribution
-    bounds = np.searchsorted(frame, np.arange(frame.min(), frame.max() + 2)) if len(frame) else np.zeros(1, int)
-    for lo, hi in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
-        p = person[lo:hi]
-        u = rng.random(len(p))
-        s = state[p]
-        state[p] = np.where(s, u >= p_out, u < p_in[p])
-        hidden[lo:hi] = state[p]
-    return hidden
+    if name not in DETECTOR_PRESETS:
+        raise ConfigError("preset", f"unknown noise preset {name!r}; choose one of {', '.join(DETECTOR_PRESETS)}")
+    return DETECTOR_PRESETS[name]
 
 
-#: Consecutive sightings a frame needs for its scene-motion fit (fewer: the scene is taken as still).
-_MIN_MOTION_PAIRS = 5
-
-
-def scene_motion(gt: MotTable, num_frames: int) -> np.ndarray:
-    """(num_frames + 1, 3, 3) maps from frame 1's image to each frame's, estimated from the people.
-
-    Entry ``f`` maps a point of the scene as frame 1 saw it to where frame ``f`` sees it (entry 0 is
-    unused). Each frame's step is the similarity (rotation, scale, shift) fitted by least squares
-    to the annotated people seen in it and in the frame before, refitted once without the sightings
-    beyond twice the first fit's RMS residual: people walking every way average out, and what is
-    left is the camera's motion. A crowd walking one way biases it by part of their walk (a known
-    limitation; the annotations carry nothing else about the camera).
-    """
-    order = np.lexsort((gt.frame, gt.id))
-    frame, person, xy = gt.frame[order], gt.id[order], gt.xy[order]
-    pair = (person[1:] == person[:-1]) & (frame[1:] == frame[:-1] + 1)
-    at, a, b = frame[1:][pair], xy[:-1][pair], xy[1:][pair]
-    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]  # points as complex numbers
-    keep = np.ones(len(at), dtype=bool)
-    for _ in range(2):  # fit, then refit without the outliers of the first fit
-        z, t, count = _similarity_per_frame(at, za, zb, keep, num_frames)
-        residual = np.abs(z[at] * za + t[at] - zb)
-        rms = np.sqrt(np.bincount(at, weights=residual**2 * keep, minlength=num_frames + 1) / np.maximum(count, 1))
-        keep = residual <= 2.0 * rms[at] + 1e-9
-    step = np.tile(np.eye(3), (num_frames + 1, 1, 1))
-    fitted = count >= _MIN_MOTION_PAIRS
-    step[fitted, 0, 0], step[fitted, 0, 1], step[fitted, 0, 2] = z[fitted].real, -z[fitted].imag, t[fitted].real
-    step[fitted, 1, 0], step[fitted, 1, 1], step[fitted, 1, 2] = z[fitted].imag, z[fitted].real, t[fitted].imag
-    maps = step.copy()
-    for f in range(2, num_frames + 1):  # a loop over frames, not people: 3 x 3 products
-        maps[f] = step[f] @ maps[f - 1]
-    maps[1] = np.eye(3)
-    return maps
-
-
-def _similarity_per_frame(at: np.ndarray, za: np.ndarray, zb: np.ndarray, keep: np.ndarray, num_frames: int
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per frame, ``zb = z za + t`` for complex points (z: rotation and scale) over the kept pairs, and their count."""
-    n = num_frames + 1
-    w = keep.astype(float)
-    count = np.bincount(at, weights=w, minlength=n)
-
-    def mean(v: np.ndarray) -> np.ndarray:
-        total = np.bincount(at, weights=v.real * w, minlength=n) + 1j * np.bincount(at, weights=v.imag * w, minlength=n)
-        return total / np.maximum(count, 1)
-
-    ma, mb = mean(za), mean(zb)
-    da, db = za - ma[at], zb - mb[at]
-    num = mean(np.conj(da) * db)
-    den = np.bincount(at, weights=np.abs(da) ** 2 * w, minlength=n) / np.maximum(count, 1)
-    z = np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), 1.0)
-    return z, mb - z * ma, count
-
-
-def simulate_detections(gt: MotTable, num_frames: int, noise: DetectionNoise, rng: np.random.Generator) -> MotTable:
-    """Detections (id 0, 20 x 20 boxes) for one sequence's ground truth.
+def simulate_detections(gt: MotTable, num_frames: int, noise: DetectorModel, rng: np.random.Generator) -> MotTable:
+    """Detections (id 0, 20 x 20 boxes) for one sequence's ground truth, by whichever model ``noise`` configures.
 
     >>> gt = MotTable.from_points(np.arange(1, 101), np.ones(100, int), np.full((100, 2), 50.0), np.ones(100))
     >>> det = simulate_detections(gt, 100, DetectionNoise(static_fp_ratio=0, transient_fp_ratio=0),
@@ -169,26 +115,27 @@ def simulate_detections(gt: MotTable, num_frames: int, noise: DetectionNoise, rn
     >>> 40 < len(det) < 100, bool(np.all(det.id == 0))
     (True, True)
     """
+    if isinstance(noise, CrowdingModel):
+        return simulate_crowding(gt, num_frames, noise, rng)
+    if isinstance(noise, PeakyModel):
+        return simulate_peaky(gt, num_frames, noise, rng)
     gt = gt.annotated()
     order = np.argsort(gt.frame, kind="stable")
     gt = gt.take(order)
     ids, person = np.unique(gt.id, return_inverse=True)
     hard = rng.random(len(ids)) < noise.hard_fraction
     miss = np.where(hard, noise.hard_miss_rate, noise.miss_rate)
-    seen = ~_hidden_states(person, gt.frame, miss, noise.miss_burst, rng)
+    seen = ~hidden_states(person, gt.frame, miss, noise.miss_burst, rng)
     frames = [gt.frame[seen]]
     xy = [gt.xy[seen] + rng.normal(0.0, noise.jitter_px, (int(seen.sum()), 2))]
     conf = [rng.beta(*noise.true_conf, int(seen.sum()))]
     if len(gt):
         lo, hi = gt.xy.min(axis=0), gt.xy.max(axis=0)
         if noise.static_fp_follow_scene:  # fixed in the scene: drawn where frame 1 saw the annotated area
-            maps = scene_motion(gt, num_frames)
-            back = _transform(np.linalg.inv(maps)[gt.frame], gt.xy)
-            s_lo, s_hi = back.min(axis=0), back.max(axis=0)
+            extent = scene_extent(gt, num_frames)
             # static_fp_ratio per person in view, over the whole area the flight saw
-            cover = float(np.prod(s_hi - s_lo)) / max(float(np.prod(hi - lo)), 1e-9)
-            n_static = int(round(noise.static_fp_ratio * len(gt) / max(num_frames, 1) * max(cover, 1.0)))
-            spot_at = _transform(maps[1:, None], rng.uniform(s_lo, s_hi, (n_static, 2)))
+            n_static = int(round(noise.static_fp_ratio * len(gt) / max(num_frames, 1) * extent.cover))
+            spot_at = extent.to_image(rng.uniform(extent.scene_lo, extent.scene_hi, (n_static, 2)))
         else:  # fixed in the image, static_fp_ratio per person of the sequence
             n_static = int(round(noise.static_fp_ratio * len(ids)))
             spot_at = np.broadcast_to(rng.uniform(lo, hi, (n_static, 2)), (num_frames, n_static, 2))
