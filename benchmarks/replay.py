@@ -12,7 +12,12 @@ Usage::
 
     python benchmarks/replay.py [--data ../shared/data/gt] [--sequences N] [--presets paper,crowdtrack]
                                 [--synthetic N [--synthetic-seed 1000] [--skip-real]] [--set FIELD=VALUE ...]
-                                [--authors-code DIR]
+                                [--authors-code DIR] [--model classic,crowding,peaky]
+
+``--model`` picks the detector model(s): ``classic`` (``sim/detections.py``, the default),
+``crowding`` (``sim/crowding.py``) and ``peaky`` (``sim/peaky.py``), each dataset with that model's
+preset for it (``dronecrowd-crowding``, ``upcount-peaky``, ...); several, comma-separated, run one
+after the other, so that a setting can be judged on all of them at once.
 
 Peers run on the same detections besides the presets: ``gog`` (crowdtrack's offline baseline),
 ``norfair`` (when installed) and ``authors``, the authors' own tracker from a checkout of
@@ -180,6 +185,26 @@ def scaling(presets: list[str], sizes: tuple[int, ...] = (50, 200, 500, 1000, 20
         print(f"| {p} | " + " | ".join(f"{m:.2f} ms" for m in ms) + f" | {slope:.2f} |")
 
 
+def noise_names(models: list[str], noise: str | None, image_fixed_fp: bool) -> list[dict[str, str]]:
+    """Per detector model, the noise preset for each dataset's own (``dronecrowd``, ``upcount``).
+
+    ``classic`` is ``sim/detections.py``'s model (``-image-fp``: its earlier version); any other
+    model ``M`` has the presets ``<dataset>-M``. ``noise``, when given, replaces the dataset's own.
+    """
+    if image_fixed_fp and models != ["classic"]:
+        raise SystemExit("replay.py: --image-fixed-fp is a variant of the classic model only")
+    names = []
+    for model in models:
+        suffix = ("-image-fp" if image_fixed_fp else "") if model == "classic" else f"-{model}"
+        names.append({own: (noise or own) + suffix for own in ("dronecrowd", "upcount")})
+    try:
+        for name in (n for per_model in names for n in per_model.values()):
+            noise_preset(name)
+    except ConfigError as err:
+        raise SystemExit(f"replay.py: {err}") from None
+    return names
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path(__file__).parents[1] / "../shared/data/gt")
@@ -193,6 +218,8 @@ def main() -> None:
     parser.add_argument("--noise", default=None, help="one noise preset for both datasets (default: each its own)")
     parser.add_argument("--image-fixed-fp", action="store_true",
                         help="the earlier noise model, false positives fixed in the image (presets *-image-fp)")
+    parser.add_argument("--model", default="classic",
+                        help="detector models, comma-separated: classic, crowding, peaky (presets <dataset>-<model>)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="change a tracker setting of every tracker preset run (repeatable), e.g. max_age=60")
     parser.add_argument("--synthetic", type=int, default=0,
@@ -210,18 +237,16 @@ def main() -> None:
         raise SystemExit(f"replay.py: {err}") from None
     if "authors" in presets and args.authors_code is None:
         raise SystemExit("replay.py: preset 'authors' needs --authors-code DIR (a checkout of up-count/uav-dot-track)")
-    def noise_of(default: str) -> str:
-        return (args.noise or default) + ("-image-fp" if args.image_fixed_fp else "")
-
-    for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
-        replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, noise_of(noise),
-               args.noise_seed, overrides, args.authors_code)
-    for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
-        if args.synthetic:
-            last = args.synthetic_seed + args.synthetic - 1
-            replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
-                   synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets, noise_of(noise),
+    for noise_of in noise_names(args.model.split(","), args.noise, args.image_fixed_fp):
+        for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
+            replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, noise_of[noise],
                    args.noise_seed, overrides, args.authors_code)
+        for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
+            if args.synthetic:
+                last = args.synthetic_seed + args.synthetic - 1
+                replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
+                       synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets,
+                       noise_of[noise], args.noise_seed, overrides, args.authors_code)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in PEERS], overrides=overrides)
 

@@ -78,7 +78,8 @@ def detsim_command(
     gt: Annotated[Path, typer.Option(help="Ground-truth folder to derive detections from.")],
     out: Annotated[Path, typer.Option(help="Folder for the <seq>.txt detection files.")],
     preset: Annotated[str, typer.Option(help="Noise model: dronecrowd or upcount (-image-fp: the earlier model, "
-                                             "false positives fixed in the image).")] = "dronecrowd",
+                                             "false positives fixed in the image; -crowding, -peaky: the crowding "
+                                             "and density-map detector models).")] = "dronecrowd",
     seed: Seed = 0,
 ) -> None:
     """Simulate an imperfect point detector on real trajectories (the detection-noise model)."""
