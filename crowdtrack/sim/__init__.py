@@ -10,6 +10,8 @@ _PUBLIC = {
     "simulate_clip": "crowdtrack.sim.clip",
     "ground_truth": "crowdtrack.sim.clip",
     "DetectionNoise": "crowdtrack.sim.detections",
+    "CrowdingModel": "crowdtrack.sim.crowding",
+    "PeakyModel": "crowdtrack.sim.peaky",
     "noise_preset": "crowdtrack.sim.detections",
     "simulate_detections": "crowdtrack.sim.detections",
     "PerturbConfig": "crowdtrack.sim.perturb",

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from crowdtrack.errors import require
-from crowdtrack.sim.detector_parts import (
+from crowdtrack.sim._detector_parts import (
     SceneExtent,
     beta_mixture,
     check_beta,

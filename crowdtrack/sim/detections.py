@@ -29,7 +29,7 @@ positives) and ``peaky.py`` (a density-map localiser's peaks: duplicates, merges
 peaks on textured ground, jitter correlated in time). ``noise_preset`` knows all their presets
 (``<dataset>-crowding``, ``<dataset>-peaky``, calibrated to the same L-AP@10) and
 ``simulate_detections`` runs whichever model it is given. The pieces they share (the scene's
-motion, the bursty chains) are in ``detector_parts.py``.
+motion, the bursty chains) are in ``_detector_parts.py``.
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from crowdtrack.errors import ConfigError, require
+from crowdtrack.sim._detector_parts import hidden_states, scene_extent, scene_motion
 from crowdtrack.sim.crowding import CROWDING_PRESETS, CrowdingModel, simulate_crowding
-from crowdtrack.sim.detector_parts import hidden_states, scene_extent, scene_motion
 from crowdtrack.sim.peaky import PEAKY_PRESETS, PeakyModel, simulate_peaky
 from crowdtrack.types import MotTable
 

@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from crowdtrack.errors import ConfigError, require
-from crowdtrack.sim.detector_parts import (
+from crowdtrack.sim._detector_parts import (
     SceneExtent,
     check_beta,
     detections_table,

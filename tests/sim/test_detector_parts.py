@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from crowdtrack.sim._detector_parts import hidden_states, neighbour_counts, same_frame_pairs
 from crowdtrack.sim.detections import noise_preset, simulate_detections
-from crowdtrack.sim.detector_parts import hidden_states, neighbour_counts, same_frame_pairs
 from crowdtrack.types import MotTable
 
 
