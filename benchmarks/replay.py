@@ -221,7 +221,7 @@ def main() -> None:
     parser.add_argument("--model", default="classic",
                         help="detector models, comma-separated: classic, crowding, peaky (presets <dataset>-<model>)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="change a tracker setting of every tracker preset run (repeatable), e.g. lifecycle.max_age=60")
+                        help="change a tracker setting of every preset run (repeatable), e.g. lifecycle.max_age=60")
     parser.add_argument("--synthetic", type=int, default=0,
                         help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")
     parser.add_argument("--synthetic-seed", type=int, default=1000, help="seed of the first synthetic sequence")
