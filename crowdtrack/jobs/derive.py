@@ -24,12 +24,18 @@ def perturb_folder(gt_dir: str | Path, out_dir: str | Path, *, seed: int, config
 
 def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed: int,
                   seqmap: str | Path | None = None) -> list[Path]:
-    """Write one simulated detection file per ground-truth sequence (``crowdtrack detsim``)."""
+    """Write one simulated detection file per ground-truth sequence (``crowdtrack detsim``), in the
+    MOTChallenge detection layout (id -1)."""
     from crowdtrack.sim.detections import noise_preset, simulate_detections
 
     noise = noise_preset(preset)
     return _derive_folder(gt_dir, out_dir, seed, seqmap,
-                          lambda table, n, rng: simulate_detections(table, n, noise, rng))
+                          lambda table, n, rng: as_detections(simulate_detections(table, n, noise, rng)))
+
+
+def as_detections(table: MotTable) -> MotTable:
+    """The rows with id -1, as MOTChallenge's detection files (``det.txt``) carry them."""
+    return MotTable(table.frame, np.full(len(table), -1, np.int64), table.box, table.conf)
 
 
 def _derive_folder(gt_dir: str | Path, out_dir: str | Path, seed: int, seqmap: str | Path | None,

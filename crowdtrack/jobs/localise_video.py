@@ -19,7 +19,8 @@ from crowdtrack.types import MotTable
 
 def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: bool = False,
                    progress: Callable[[int], None] | None = None, batch: int = 1) -> Path:
-    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written as
+    """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, id -1
+    as in MOTChallenge's det.txt), written as
     each batch of ``batch`` frames is done; with ``features`` also ``<stem>_features.npz`` (one
     float16 array per frame, compressed)."""
     if batch < 1:
@@ -30,7 +31,7 @@ def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: b
 
     def write(fh: TextIO, first: int, frames: list[np.ndarray]) -> None:
         for f, (found, feats) in enumerate(localiser.batch(frames), start=first):
-            table = MotTable.from_points(np.full(len(found), f), np.arange(1, len(found) + 1), found[:, :2],
+            table = MotTable.from_points(np.full(len(found), f), np.full(len(found), -1), found[:, :2],
                                          found[:, 2])
             fh.write("".join(format_mot_lines(table)))
             if archive is not None:

@@ -170,7 +170,8 @@ def test_localise_a_video_writes_detections_and_features(tmp_path: Path) -> None
     clip = simulate_clip(replace(config, frames=3), 4, tmp_path, base)
     path = localise_video(load_localiser(_checkpoint(tmp_path), threshold=0.0), clip / "tiny.mp4",
                           tmp_path / "dets", features=True, batch=2)  # batches of 2, then 1
-    dets = read_mot(path)
+    dets = read_mot(path, what="detection", unique_ids=False)
+    assert (dets.id == -1).all()  # as MOTChallenge det.txt files
     assert set(dets.frame.tolist()) == {1, 2, 3}
     assert len(np.load(tmp_path / "dets" / "tiny_features.npz").files) == 3
 
