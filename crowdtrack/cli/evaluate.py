@@ -23,19 +23,27 @@ def eval_command(
     tap_grid: Annotated[bool, typer.Option(help="Also report T-AP over distances 1..25 px (JSON).")] = False,
     per_sequence: Annotated[bool, typer.Option(help="Print one row per sequence too.")] = False,
     jobs: Annotated[int, typer.Option(min=1, help="Worker processes (sequences are scored in parallel).")] = 1,
+    explain: Annotated[bool, typer.Option(help="Also split each sequence's unique-count error into causes (false "
+                                               "tracks, duplicates, fragments, people merged, brief or missed); "
+                                               "in --json too.")] = False,
+    brief_frames: Annotated[int, typer.Option(help="--explain: people never confirmed and in view fewer annotated "
+                                                   "frames than this are 'brief'.")] = 25,
 ) -> None:
-    """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE)."""
-    from crowdtrack.cli.report import eval_json, render_eval
+    """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE), and the
+    count errors: people in view per frame (Count-MAE, Count-nMAE, Count-bias) and the unique count's bias."""
+    from crowdtrack.cli.report import eval_json, render_eval, render_explain
     from crowdtrack.io.outputs import check_output_file
     from crowdtrack.jobs.evaluate import evaluate
     from crowdtrack.metrics.evaluate import EvalConfig
 
+    config = EvalConfig(tap_grid=tap_grid, brief_frames=brief_frames)
     check_output_file(json_out, "--json")
-    config = EvalConfig(tap_grid=tap_grid)
     result = evaluate(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs)
     render_eval(result, per_sequence=per_sequence)
+    if explain:
+        render_explain(result, config)
     if json_out is not None:
-        write_json(json_out, eval_json(result, config))
+        write_json(json_out, eval_json(result, config, explain=explain))
 
 
 def eval_loc_command(

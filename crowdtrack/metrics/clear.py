@@ -96,10 +96,33 @@ def compute_clear(data: SequenceData, pairs: PairSet, threshold: float = 0.0) ->
         return ClearResult(0, n_gt, 0, 0, 0, 0, data.num_gt_ids, 0, 0.0)
     if n_gt == 0:
         return ClearResult(0, 0, n_pred, 0, 0, 0, 0, 0, 0.0)
+    return clear_from_matching(data, *clear_matching(data, pairs, threshold))
+
+
+def clear_matching(data: SequenceData, pairs: PairSet, threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """CLEAR's per-frame matching: ``(match, match_sim)``, each (N_gt,).
+
+    ``match[i]`` is the predicted row matched to ground-truth row i (-1: none) and
+    ``match_sim[i]`` its similarity (0 for a continuation that no longer overlaps, and for an
+    unmatched row). The count diagnostic (:mod:`crowdtrack.metrics.counting`) builds on it.
+
+    >>> from crowdtrack.types import MotTable
+    >>> from crowdtrack.metrics.similarity import box_iou_pairs
+    >>> gt = MotTable.from_points(np.array([1]), np.array([1]), np.array([[5., 5.]]), np.ones(1))
+    >>> pr = MotTable.from_points(np.array([1, 1]), np.array([1, 2]), np.array([[40., 5.], [6., 5.]]), np.ones(2))
+    >>> clear_matching(SequenceData.from_tables(gt, pr, 1), box_iou_pairs(gt.frame, gt.box, pr.frame, pr.box))[0]
+    array([1])
+    """
+    if len(data.pred) == 0 or len(data.gt) == 0:
+        return np.full(len(data.gt), -1, dtype=np.int64), np.zeros(len(data.gt))
     keep = pairs.sim >= threshold - EPS
     if not keep.all():
         pairs = pairs.take(keep)
-    match, match_sim = _sequential_matching(data, pairs, threshold <= EPS)
+    return _sequential_matching(data, pairs, threshold <= EPS)
+
+
+def clear_from_matching(data: SequenceData, match: np.ndarray, match_sim: np.ndarray) -> ClearResult:
+    """CLEAR metrics from a matching made by :func:`clear_matching` (both sides non-empty)."""
     return _count(data, match, match_sim)
 
 
