@@ -43,8 +43,8 @@ def render_eval(result: Results, *, per_sequence: bool = False, console: Console
         table.add_column(col, justify="right")
     table.add_row(*(_fmt(summary, c) for c in PAPER_COLUMNS + EXTRA_COLUMNS))
     console.print(table)
-    counts = Table(title=f"counts: people in view per frame (pooled over {summary['Count-frames']} frames), "
-                         "unique count's signed error (mean over sequences)")
+    counts = Table(title=f"count errors: Count- per frame (all {summary['Count-frames']} frames), "
+                         "Tr- unique count (mean of sequences)")
     for col in COUNT_COLUMNS:
         counts.add_column(col, justify="right")
     counts.add_row(*(_fmt(summary, c) for c in COUNT_COLUMNS))

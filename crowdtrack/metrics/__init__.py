@@ -1,5 +1,6 @@
 """The paper's evaluation as pure functions: HOTA, T-mAP and T-AP, CLEAR (MOTA, ID switches), identity
-(IDF1), DroneCrowd's localisation L-AP, and the combination over sequences (Tr-MAE, Tr-nMAE).
+(IDF1), DroneCrowd's localisation L-AP, and the combination over sequences (Tr-MAE, Tr-nMAE); beside
+them the count errors (people in view per frame, and the unique count's error split into causes).
 No file is read here: :mod:`crowdtrack.jobs.evaluate` reads the folders.
 """
 
@@ -21,6 +22,10 @@ _PUBLIC = {
     "pooled_track_ap": "crowdtrack.metrics.tmap",
     "TrackAPResult": "crowdtrack.metrics.tmap",
     "localisation_ap": "crowdtrack.metrics.localisation",
+    "frame_counts": "crowdtrack.metrics.counting",
+    "FrameCounts": "crowdtrack.metrics.counting",
+    "explain_counts": "crowdtrack.metrics.counting",
+    "CountBreakdown": "crowdtrack.metrics.counting",
     "LocalisationResult": "crowdtrack.metrics.localisation",
 }
 __all__ = sorted(_PUBLIC)

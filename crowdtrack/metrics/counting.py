@@ -5,8 +5,8 @@ Two questions a crowd-safety officer asks of a tracker, and the metrics that ans
 **How many people are in view now?** (:class:`FrameCounts`.) For every frame ``t = 1 .. F`` of a
 sequence, ``gt_t`` is the number of annotated ground-truth rows of that frame (rows with
 ``int(conf) == 0`` are ignored, as everywhere in the evaluation) and ``pred_t`` the number of
-predicted rows of that frame. Frames without either count too (an error of 0, or of every
-prediction in an empty frame). Per sequence:
+predicted rows of that frame. Every frame counts, those with nobody in view included (an error
+of 0 when nothing is predicted there, else one per phantom person). Per sequence:
 
 * ``Count-MAE = mean_t |pred_t - gt_t|``, people;
 * ``Count-nMAE = mean_t |pred_t - gt_t| / max(gt_t, 1)``: the relative error of each frame, then
@@ -25,7 +25,10 @@ reported beside it (``-seq`` keys), each sequence weighing the same.
 GT_IDs`` per sequence (Tr-MAE is the mean of its absolute value). :func:`explain_counts` splits it
 into causes (:class:`CountBreakdown`). It starts from CLEAR's per-frame matching at the paper's
 threshold (:func:`crowdtrack.metrics.clear.clear_matching`: 20 x 20 px boxes, any overlap,
-IoU > 0, with TrackEval's continuation bonus), the matching behind MOTA and ID-SW.
+IoU > 0, with TrackEval's continuation bonus), the matching behind MOTA and ID-SW. At that
+threshold a continuing match is kept even when the boxes no longer overlap: an id that once
+takes over a person stays matched to them for as long as both are in view, and the breakdown
+reads it so too.
 
 1. *Who counts whom.* ``c(k, g)`` is the number of frames in which CLEAR matches predicted id k
    to ground-truth id g, ``n(k)`` and ``n(g)`` the rows of each. A pair can count a person when
@@ -65,6 +68,11 @@ The parts add up exactly, per sequence and pooled::
 
 so each cause's share of the count error can be read off, and each tracker change judged on the
 cause it targets. Every threshold above is a stated choice, not a fitted one.
+
+Both are computed with every evaluation (:func:`crowdtrack.metrics.evaluate.evaluate_sequence`
+puts them in ``SequenceResult.counts`` and ``.breakdown``; they reuse its pair search and CLEAR
+matching and cost about 4 % of its time); ``crowdtrack eval`` prints the count table under the
+paper's, and the breakdown with ``--explain``.
 """
 
 from __future__ import annotations
@@ -74,12 +82,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from crowdtrack.metrics._data import SequenceData
+from crowdtrack.metrics.clear import clear_matching
+from crowdtrack.metrics.similarity import box_iou_pairs, point_distance_pairs
 from crowdtrack.types import MotTable
 
 #: Default threshold of the "brief" cause: fewer annotated frames than the ``crowdtrack`` preset's
 #: confirmation (25 matched frames) needs.
 BRIEF_FRAMES = 25
-#: Default radius of the "shadowing" test, px: half the side of the paper's 20 x 20 px box.
+#: Default radius of the "shared" test, px: half the side of the paper's 20 x 20 px box.
 DUPLICATE_RADIUS_PX = 10.0
 
 
@@ -233,7 +243,7 @@ def breakdown_from_matching(data: SequenceData, match: np.ndarray, near: tuple[n
         match: (N_gt,) predicted row CLEAR matches to each ground-truth row, or -1
             (:func:`crowdtrack.metrics.clear.clear_matching`).
         near: ``(gt_row, pred_row)`` pairs of the same frame whose points lie within the
-            shadowing radius (any order).
+            "shared" radius ``duplicate_radius_px`` (any order).
         brief_frames: people never confirmed and annotated in fewer frames than this are "brief".
     """
     n_gt_ids, n_ids = data.num_gt_ids, data.num_pred_ids
@@ -334,9 +344,6 @@ def explain_counts(gt: MotTable, pred: MotTable, num_frames: int, *, brief_frame
     >>> b.counted, b.false_tracks, b.error
     (1, 1, 1)
     """
-    from crowdtrack.metrics.clear import clear_matching
-    from crowdtrack.metrics.similarity import box_iou_pairs, point_distance_pairs
-
     data = SequenceData.from_tables(gt, pred, num_frames)
     iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box)
     match = clear_matching(data, iou, threshold)[0]

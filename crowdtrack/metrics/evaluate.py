@@ -57,7 +57,7 @@ class EvalConfig:
             hard-coded 300 does (None: use each sequence's own length, the right choice).
         brief_frames: the count breakdown's "brief" people: never matched, and annotated in
             fewer frames than this (25: the ``crowdtrack`` preset's confirmation).
-        duplicate_radius_px: the count breakdown's shadowing radius, px (10: half a box side).
+        duplicate_radius_px: the count breakdown's "shared" radius, px (10: half a box side).
     """
 
     clear_threshold: float = 0.0
@@ -185,7 +185,7 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
     if data.num_gt_ids == 0:
         raise InputError(name, "ground truth has no annotated person (Tr-nMAE divides by the number of GT ids)")
     # One search serves every metric: a square window that holds the overlapping boxes, the points
-    # within tau and the shadowing radius, and the toolkit's box centres within T-AP's distance (they
+    # within tau and the "shared" radius, and the toolkit's box centres within T-AP's distance (they
     # sit (w - 1) / 2 from x, half a pixel from the centres searched here, hence the margin of 1 px).
     gt_xy, pred_xy = data.gt.xy, data.pred.xy
     window = max(max_box_side(data.gt.box, data.pred.box), config.point_tau, max(config.tap_distances) + 1.0,
@@ -193,7 +193,7 @@ def evaluate_sequence(name: str, gt: MotTable, pred: MotTable, num_frames: int,
     candidates = same_frame_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy, radius=window, p=np.inf)
     iou = box_iou_pairs(data.gt.frame, data.gt.box, data.pred.frame, data.pred.box, candidates)
     # One distance computation serves point HOTA (pairs closer than tau, with the arithmetic of
-    # point_similarity_pairs) and the count breakdown (pairs within the shadowing radius).
+    # point_similarity_pairs) and the count breakdown (pairs within its "shared" radius).
     g, k, dist = point_distance_pairs(data.gt.frame, gt_xy, data.pred.frame, pred_xy,
                                       max(config.point_tau, config.duplicate_radius_px), candidates)
     point_sim = np.maximum(0, 1 - dist / config.point_tau)

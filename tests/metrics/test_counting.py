@@ -145,6 +145,11 @@ CASES = [
     # person 1's frames split: id 1 in frames 1..20, id 2 in frames 21..40 (in sequence).
     pytest.param(lane(1, range(1, 41), 0), lane(1, range(1, 21), 0) + lane(2, range(21, 41), 0, dx=1.0),
                  {"counted": 1, "fragments": 1}, id="fragment"),
+    # as above, but id 2 takes over at frame 31 and lives on 10 frames on nobody: 10 own rows and
+    # 10 alone, a tie, which goes to own: still a fragment.
+    pytest.param(lane(1, range(1, 41), 0),
+                 lane(1, range(1, 31), 0) + lane(2, range(31, 41), 0) + [(f, 2, 900.0, 900.0) for f in range(41, 51)],
+                 {"counted": 1, "fragments": 1}, id="fragment-tie"),
     # person 2 is in view 10 frames (< 25) and nobody tracks them.
     pytest.param(lane(1, range(1, 41), 0) + lane(2, range(15, 25), 2), lane(1, range(1, 41), 0),
                  {"counted": 1, "brief": 1}, id="brief"),
@@ -191,6 +196,33 @@ def test_a_false_track_crossing_a_person_stays_a_false_track() -> None:
     crossing = [(f, 9, 100.0 + (f - 1), 50.0 + 6.0 * (f - 21)) for f in range(1, 23)]
     gt, pred = table(person), table(own + crossing)
     b = explain_counts(gt, pred, 50)
+    assert counts_of(b) == {"counted": 1, "false_tracks": 1}
+
+
+def test_a_false_track_crossing_an_untracked_person_counts_no_one() -> None:
+    # As above, but nobody tracks person 2: CLEAR matches id 9 to them in frames 20..22 only.
+    # 2 * 3 < min(22, 50): id 9 counts no one (a false track), and person 2, matched in 3 of 50
+    # frames (less than half), was missed.
+    crossing = [(f, 9, 100.0 + (f - 1), 250.0 + 6.0 * (f - 21)) for f in range(1, 23)]
+    gt = table(lane(1, range(1, 51), 0) + lane(2, range(1, 51), 2))
+    b = explain_counts(gt, table(lane(1, range(1, 51), 0) + crossing), 50)
+    assert counts_of(b) == {"counted": 1, "false_tracks": 1, "missed": 1}
+
+
+def test_a_track_that_outlives_its_person_still_counts_them() -> None:
+    # Id 1 follows person 1 in all 30 of their frames, then lives on for 70 frames on nobody:
+    # 2 * 30 >= min(100, 30), so it counts person 1 (the id is not an extra one).
+    tail = [(f, 1, 900.0, 900.0) for f in range(31, 101)]
+    b = explain_counts(table(lane(1, range(1, 31), 0)), table(lane(1, range(1, 31), 0) + tail), 100)
+    assert counts_of(b) == {"counted": 1}
+
+
+def test_equal_pairs_go_to_the_earlier_one() -> None:
+    # Person 1 (frames 1..40): id 1 on frames 1..20, id 2 on frames 21..40 and then 21 frames on
+    # nobody. Both pairs have 20 frames and are eligible (2 * 20 >= min(41, 40)); id 1's starts
+    # first and counts the person. Id 2's rows: 20 own, 21 alone: a false track.
+    rows = lane(1, range(1, 21), 0) + lane(2, range(21, 41), 0) + [(f, 2, 900.0, 900.0) for f in range(41, 62)]
+    b = explain_counts(table(lane(1, range(1, 41), 0)), table(rows), 61)
     assert counts_of(b) == {"counted": 1, "false_tracks": 1}
 
 
