@@ -120,7 +120,15 @@ class Results:
         return float(np.mean(values))
 
     def summary(self) -> dict[str, float | int]:
-        """The combined numbers, keyed as in ``crowdtrack eval --json``."""
+        """The combined numbers, keyed as in ``crowdtrack eval --json``.
+
+        After the paper's columns and our extras come the count metrics
+        (:mod:`crowdtrack.metrics.counting`): ``Count-MAE``, ``Count-nMAE`` and ``Count-bias``
+        pooled over all ``Count-frames`` frames of all sequences, the same as means of the
+        per-sequence values (``Count-MAE-seq``, ``Count-nMAE-seq``, ``Count-bias-seq``), and the
+        unique count's signed error as means over sequences: ``Tr-bias`` of ``IDs - GT_IDs`` and
+        ``Tr-nbias`` of ``(IDs - GT_IDs) / GT_IDs`` (Tr-MAE and Tr-nMAE are their absolute values').
+        """
         seqs = self.sequences
         err = np.array([s.count_error for s in seqs], dtype=float)
         nerr = err / np.array([s.gt_ids for s in seqs], dtype=float)
