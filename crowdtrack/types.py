@@ -179,3 +179,35 @@ class TrackedPoints:
 
     def __len__(self) -> int:
         return len(self.id)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackRows:
+    """Every track of a tracker after one frame, tentative ones included (``Tracker.rows``).
+
+    Attributes:
+        frame: the frame just stepped.
+        key: (T,) int64 a number naming each track from its birth (unlike ids, which come with
+            confirmation, every track has one).
+        id: (T,) int64 the track's id, 0 while tentative.
+        xy: (T, 2) float64 where the track is: its corrected position where it was matched in this
+            frame, its prediction where not.
+        predicted: (T, 2) float64 its prediction for this frame, before any detection.
+        matched: (T,) bool matched in this frame (by a detection, or carried by its correlation filter).
+        score: (T,) float64 the confidence of its last matched detection.
+        hits: (T,) int64 frames matched so far.
+        misses: (T,) int64 frames since its last match.
+    """
+
+    frame: int
+    key: np.ndarray
+    id: np.ndarray
+    xy: np.ndarray
+    predicted: np.ndarray
+    matched: np.ndarray
+    score: np.ndarray
+    hits: np.ndarray
+    misses: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.key)

@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from crowdtrack.track.config import TrackerConfig
+from crowdtrack.track.lag import LaggedOutput
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable, TrackedPoints
 
@@ -24,15 +25,22 @@ def iter_frames(det: MotTable, num_frames: int, altitude_m: np.ndarray | None = 
 
 def track_sequence(det: MotTable, num_frames: int, config: TrackerConfig, altitude_m: np.ndarray | None = None,
                    sink: Callable[[TrackedPoints], None] | None = None,
-                   frame_size: tuple[int, int] | None = None) -> list[TrackedPoints]:
-    """Track one sequence; every frame's output also goes to ``sink`` as soon as it exists."""
-    tracker = Tracker(config)
-    out = []
-    for ctx in iter_frames(det, num_frames, altitude_m, frame_size):
-        result = tracker.step(ctx)
-        out.append(result)
+                   frame_size: tuple[int, int] | None = None, lag: int = 0) -> list[TrackedPoints]:
+    """Track one sequence; every frame's output also goes to ``sink`` as soon as it is settled
+    (``lag`` frames late: :class:`crowdtrack.track.lag.LaggedOutput`; 0: at once, the strict
+    online output)."""
+    lagged = LaggedOutput(Tracker(config), lag)
+    out: list[TrackedPoints] = []
+
+    def emit(settled: list[TrackedPoints]) -> None:
+        out.extend(settled)
         if sink is not None:
-            sink(result)
+            for points in settled:
+                sink(points)
+
+    for ctx in iter_frames(det, num_frames, altitude_m, frame_size):
+        emit(lagged.step(ctx)[1])
+    emit(lagged.flush())
     return out
 
 

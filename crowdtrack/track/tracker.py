@@ -32,7 +32,7 @@ from crowdtrack.track.assign import best_matching, gated_pairs
 from crowdtrack.track.classify import CropClassifier, object_radius
 from crowdtrack.track.config import TrackerConfig
 from crowdtrack.track.dcf import FilterBank, carry
-from crowdtrack.types import FrameContext, TrackedPoints
+from crowdtrack.types import FrameContext, TrackedPoints, TrackRows
 
 # Columns of the float state: Kalman mean (px, py, vx, vy), per-axis covariance (pp, pv, vv, see
 # kalman.py), this frame's prediction (x, y), score of the last matched detection, position at
@@ -43,9 +43,10 @@ _SCORE_SUM, _CLS_SUM, _CLS_N = 14, 15, 16
 _N_FLOAT = 17
 # Columns of the integer state: id (0 while tentative), matched frames, current run of matches,
 # unmatched frames since the last match, frame of birth, frame of the last match, frames carried
-# by the correlation filters since the last real detection.
-_ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT, _CARRIED = 0, 1, 2, 3, 4, 5, 6
-_N_INT = 7
+# by the correlation filters since the last real detection, and a key that names the track from
+# its birth (ids come only with confirmation; the lagged output follows tracks by key).
+_ID, _HITS, _STREAK, _MISSES, _BORN, _LAST_HIT, _CARRIED, _KEY = 0, 1, 2, 3, 4, 5, 6, 7
+_N_INT = 8
 #: The scene-flow fit needs this many matched tracks.
 _MIN_FLOW_TRACKS = 10
 #: Detections a frame needs to update the running confidence quartile, and the update's rate per frame.
@@ -107,6 +108,7 @@ class Tracker:
         # confirmed tracks deleted in the last ``relink_frames`` frames: position, id, frame of last match
         self._lost_xy, self._lost_id, self._lost_frame = np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64)
         self.next_id = 1
+        self.next_key = 1
         self.innovation_std = self.config.kalman.measurement_std
         self.score_quartile: float | None = None  # running upper quartile of the detections' confidences
         self.seen_detections = False
@@ -533,12 +535,22 @@ class Tracker:
         counts = np.empty((n, _N_INT), np.int64)
         counts[:] = self._maps.birth_counts
         counts[:, _BORN] = counts[:, _LAST_HIT] = frame.index
+        counts[:, _KEY] = np.arange(self.next_key, self.next_key + n)
+        self.next_key += n
         if cfg.confirmation.first_frame and not self.seen_detections:
             counts[:, _ID] = np.arange(self.next_id, self.next_id + n)
             self.next_id += n
         self._f, self._i = np.concatenate([self._f, rows]), np.concatenate([self._i, counts])
         if cfg.confirmation.min_hits <= 1:  # confirmed at birth
             self._confirm(frame)
+
+    def rows(self) -> TrackRows:
+        """Every track after the last step, tentative ones too: what the lagged output
+        (:mod:`crowdtrack.track.lag`) needs to settle a frame with hindsight."""
+        i, f = self._i, self._f
+        return TrackRows(self.last_index or 0, i[:, _KEY].copy(), i[:, _ID].copy(), f[:, 0:2].copy(),
+                         f[:, _PRED].copy(), i[:, _MISSES] == 0, f[:, _SCORE].copy(), i[:, _HITS].copy(),
+                         i[:, _MISSES].copy())
 
     def _output(self, frame: FrameContext) -> TrackedPoints:
         cfg = self.config

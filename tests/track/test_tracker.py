@@ -150,7 +150,7 @@ def test_adaptive_gate_follows_the_measured_jitter() -> None:
         for f, p in enumerate(truth, start=1):
             tracker.step(FrameContext.of(f, p + rng.normal(0, jitter, p.shape)))
         radius = tracker.gate_radius(None)
-        assert (radius.min() > cfg.gate_px) == expect_wider
+        assert (radius.min() > cfg.gate.radius_px) == expect_wider
         if expect_wider:
             assert radius.min() == pytest.approx(5.0 * tracker.innovation_std)
             assert 4.0 < tracker.innovation_std < 8.0  # jitter of the detection plus the filter's own error
