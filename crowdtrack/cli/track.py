@@ -3,6 +3,7 @@ files, and in the paper's ablation."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -104,6 +105,12 @@ def track_dets_command(
                              "seqinfo.ini, if there).")
     ] = None,
     settings: Settings = None,
+    lag: Annotated[float | None, typer.Option(help="Write each frame this many seconds late, settled by what "
+                                                   "came after (tracks back-filled from their first detection, "
+                                                   "coasting gaps corrected); 0: strictly online. Default: 2 for "
+                                                   "the crowdtrack preset, 0 for the paper's.")] = None,
+    fps: Annotated[float | None, typer.Option(help="Frame rate of the sequences, for --lag (default: frameRate of "
+                                                   "--gt's seqinfo.ini, else 25).")] = None,
 ) -> None:
     """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
     from rich.progress import Progress
@@ -113,6 +120,7 @@ def track_dets_command(
     from crowdtrack.offline.gog import GOGConfig
     from crowdtrack.track.config import parse_settings, with_overrides
     from crowdtrack.track.config import preset as tracker_preset
+    from crowdtrack.track.lag import default_lag_s, lag_frames
 
     if method not in ("online", "gog"):
         raise ConfigError("--method", f"unknown method {method!r}; choose online or gog")
@@ -120,13 +128,20 @@ def track_dets_command(
         raise ConfigError("--set", "changes settings of the online tracker, not of gog")
     config = (with_overrides(tracker_preset(preset), parse_settings(settings or [])) if method == "online"
               else GOGConfig())
-    lengths, sizes = None, None
+    lengths, sizes, rates = None, None, {}
     if gt is not None:
         infos = [read_seqinfo(gt / n / "seqinfo.ini", n) for n in list_gt_sequences(gt)]
         lengths = {i.name: i.length for i in infos}
         sizes = {i.name: (i.width, i.height) for i in infos if i.width and i.height}
+        rates = {i.name: i.frame_rate for i in infos if i.frame_rate}
     if size is not None:
         sizes = frame_size(size)
+    if fps is not None and not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise ConfigError("--fps", f"must be a frame rate in (0, 1000], got {fps}")
+    lag_s = default_lag_s(preset) if lag is None else lag
+    lag_frames(lag_s, 25.0)  # refuses a bad --lag
+    names = sorted(p.stem for p in dets.glob("*.txt")) if dets.is_dir() else []
+    lags = {name: lag_frames(lag_s, fps or rates.get(name) or 25.0) for name in names} if method == "online" else 0
     with Progress(transient=True) as bar:
         task = bar.add_task("tracking", total=None)
 
@@ -134,7 +149,7 @@ def track_dets_command(
             bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
 
         written = track_detections(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
-                               progress=progress)
+                                   progress=progress, lag=lags)
     typer.echo(f"wrote {len(written)} track files to {out}")
 
 

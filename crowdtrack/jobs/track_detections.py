@@ -70,7 +70,8 @@ def _positive(value: float, spec: str) -> float:
 def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
                  altitude: str | None = None, num_frames: dict[str, int] | None = None,
                  frame_size: tuple[int, int] | dict[str, tuple[int, int]] | None = None,
-                 progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
+                 progress: Callable[[str, int, int], None] | None = None,
+                 lag: int | dict[str, int] = 0) -> list[Path]:
     """Track every ``<seq>.txt`` of a detection folder into ``out_dir/<seq>.txt``.
 
     Args:
@@ -80,6 +81,8 @@ def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerCo
         frame_size: (width, height) of the images, one for all sequences or per sequence (tracks
             coasting out of the image are then dropped, with ``drop_outside``).
         progress: called with (sequence, frame, frames) after every frame.
+        lag: frames each frame is written late, settled by hindsight (``crowdtrack.track.lag``),
+            one for all sequences or per sequence; 0: the strict online output.
     """
     det_dir, out_dir = Path(det_dir), Path(out_dir)
     files = sorted(det_dir.glob("*.txt")) if det_dir.is_dir() else []
@@ -113,6 +116,7 @@ def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerCo
                     progress(name, points.frame, n)
 
             size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
-            track_sequence(det, n, config, alt, sink, frame_size=size)
+            track_sequence(det, n, config, alt, sink, frame_size=size,
+                           lag=lag.get(name, 0) if isinstance(lag, dict) else lag)
         written.append(target)
     return written

@@ -40,6 +40,17 @@ from crowdtrack.types import FrameContext, TrackedPoints, TrackRows
 
 #: The lag of files and streams unless the user says otherwise, s.
 DEFAULT_LAG_S = 2.0
+#: Presets that reproduce the paper (or the authors' code): strictly online unless asked otherwise.
+ONLINE_PRESETS = ("paper", "paper-alt", "reference")
+
+
+def default_lag_s(preset: str) -> float:
+    """The lag a preset runs with by default: the paper's presets strictly online (0), ours 2 s.
+
+    >>> default_lag_s("crowdtrack"), default_lag_s("paper")
+    (2.0, 0.0)
+    """
+    return 0.0 if preset in ONLINE_PRESETS else DEFAULT_LAG_S
 
 
 def lag_frames(lag_s: float, fps: float) -> int:

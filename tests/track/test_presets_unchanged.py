@@ -2,7 +2,8 @@
 
 The digests were taken with the flat ``TrackerConfig`` of version 0.1.0 (``crowdtrack sample``'s real
 ground truth, ``crowdtrack detsim --seed 3``, then ``crowdtrack track-dets`` with each preset and
-``--altitude 80``, and GOG); a change that moves any preset's output by one bit fails here.
+``--altitude 80``, strictly online: ``--lag 0``; and GOG); a change that moves any preset's output by one
+bit fails here.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def test_each_presets_tracks_are_byte_equal_to_before(preset: str, detections: t
                                                        tmp_path: Path) -> None:
     gt, dets = detections
     args = ["track-dets", "--dets", str(dets), "--out", str(tmp_path), "--gt", str(gt)]
-    args += ["--method", "gog"] if preset == "gog" else ["--preset", preset, "--altitude", "80"]
+    args += ["--method", "gog"] if preset == "gog" else ["--preset", preset, "--altitude", "80", "--lag", "0"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     for name in ("dronecrowd-070", "upcount-0035"):
