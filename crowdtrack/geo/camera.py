@@ -1,6 +1,6 @@
 """The drone camera: a pinhole with a pose, between image pixels and local ground metres.
 
-Conventions (``../shared/specs/geo-and-app.md`` section 2): the world is local ENU (east, north,
+Conventions (also in ``docs/formats.md``, beside the camera file): the world is local ENU (east, north,
 up) in metres with the ground plane at ``up = 0``; the camera frame is OpenCV's (x right, y down,
 z forward); heading ``psi`` is clockwise from north, gimbal pitch ``theta`` is 0 at the horizon and
 -90 at nadir, roll ``phi`` turns about the optical axis. The rotation from camera to ENU is

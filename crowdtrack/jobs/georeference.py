@@ -302,7 +302,7 @@ PLAUSIBLE_MEDIAN_SPEED_MPS = 2.0
 
 
 def plausibility_warnings(median_speed_mps: float | None) -> list[str]:
-    """What in the results suggests the telemetry is off (the geo spec's check on walking speed)."""
+    """What in the results suggests the telemetry is off (a crowd walking implausibly fast)."""
     median = median_speed_mps or 0.0
     if median > PLAUSIBLE_MEDIAN_SPEED_MPS:
         return [f"the people's median ground speed is {median:.1f} m/s (people walk at about 1.4): the "

@@ -42,7 +42,7 @@ def network_state_dict(path: str, checkpoint: Mapping[str, Any]) -> dict[str, to
 
 
 def infer_architecture(state: Mapping[str, torch.Tensor], down_scale_without_pd: int = 2) -> DotArchitecture:
-    """Read DOT's architecture from its weights (spec A8); unknown layouts fall back to the paper's defaults.
+    """Read DOT's architecture from its weights; unknown layouts fall back to the paper's defaults.
 
     Args:
         state: the network state dict, ``network.`` stripped.

@@ -1,14 +1,14 @@
 """The paper's Dot Localisation network (DOT) with Pixel Distill (PD), checkpoint-compatible with the authors' weights.
 
-Why this module: the tracker needs DOT's head-0 logits (the detections, spec A6) and the 16-channel map that feeds
-that head (the DDCF features, spec A3), and it must load the authors' Lightning checkpoints without smp, timm or
-Lightning. So the layout here copies theirs key for key (spec A2, A8): ``pre`` (Pixel Distill, when used),
+Why this module: the tracker needs DOT's head-0 logits (the detections) and the 16-channel map that feeds
+that head (the DDCF features), and it must load the authors' Lightning checkpoints without smp, timm or
+Lightning. So the layout here copies theirs key for key: ``pre`` (Pixel Distill, when used),
 ``encoder`` (our MiT, :mod:`crowdtrack.localise.mit`), ``decoder`` (smp-style U-Net decoder, 5 blocks) and
 ``segmentation_head`` (5 Conv3×3 heads, of which the first 3 are used). For DroneCrowd (1920×1088 input, down 2) the
 state dict has 483 tensors.
 
 Geometry: the input (B,3,H,W) is brought to the mask size (H/down, W/down) by PD, or by bilinear resizing for plain
-DOT; the mask size must be divisible by 32 (960×544 is; 480×272 is not, spec A1).
+DOT; the mask size must be divisible by 32 (960×544 is; 480×272 is not).
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ class PixelDistillBranch(nn.Module):
 
 
 class PixelDistill(nn.Module):
-    """Learned down-sampling by ``down_scale`` in place of bilinear resizing (spec A2, the authors' PixelDistill).
+    """Learned down-sampling by ``down_scale`` in place of bilinear resizing (the authors' PixelDistill).
 
     PixelUnshuffle(2) splits the frame into 4 phases (channel = colour·4 + 2·dy + dx); branch i sees the RGB of
     phase i (channels i, i+4, i+8) and, for down 4, unshuffles it once more. The 4×16 branch outputs are fused by

@@ -1,4 +1,4 @@
-"""DOT-lite: a small U-Net with DOT's contract, fast enough for a CPU (spec A11).
+"""DOT-lite: a small U-Net with DOT's contract, fast enough for a CPU.
 
 Same outputs as the paper's DOT: head logits at the working resolution and at a half and a
 quarter of it (up-sampled to the working resolution, as the authors' wrapper does), and the
@@ -8,8 +8,8 @@ mask = image / 2, so one feature pixel is two frame pixels for the filters too; 
 be multiples of 32 (the working resolution of 16).
 
 For inference, ``fuse_for_inference`` folds every batch norm into its convolution, makes each
-convolution + ReLU one oneDNN call, and runs channels-last (about 1.3-1.7x faster on this CPU,
-spec A11); ``fold_input_normalisation`` then lets the network take raw uint8 BGR frames.
+convolution + ReLU one oneDNN call, and runs channels-last (about 1.3-1.7x faster on the
+development machine's CPU); ``fold_input_normalisation`` then lets the network take raw uint8 BGR frames.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from torch import nn
 
 @dataclass(frozen=True, slots=True)
 class DotLiteConfig:
-    """Channel widths (spec A11, probe L1: about 0.25 M parameters, 5 GFLOP per 960 x 544 frame)."""
+    """Channel widths (about 0.25 M parameters, 5 GFLOP per 960 x 544 frame)."""
 
     stem: int = 16
     encoder: tuple[int, ...] = (24, 32, 48, 64)

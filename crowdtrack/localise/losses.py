@@ -1,4 +1,4 @@
-"""The DOT loss (spec A5): a CenterNet focal term on every head, and a detection term on head 0.
+"""The DOT loss (the authors'): a CenterNet focal term on every head, and a detection term on head 0.
 
 ``focal``: positives are the target's 1-pixels, ``log(p) (1 - p)^2``; negatives
 ``log(1 - p) p^2 (1 - t)^4``; summed and divided by the number of positives.

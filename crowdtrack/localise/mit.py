@@ -1,8 +1,8 @@
 """SegFormer's Mix Transformer (MiT) encoder in plain PyTorch, laid out exactly like segmentation-models-pytorch.
 
 Why our own copy: the authors' DOT uses smp's ``get_encoder("mit_b2")``, but smp and timm cannot be imported beside
-this torch build (they need a matching torchvision; spec A9). This module rebuilds the encoder with smp's parameter
-names, shapes and output convention, so the authors' checkpoints load with ``strict=True`` (spec A2, A8), and it uses
+this torch build (they need a matching torchvision). This module rebuilds the encoder with smp's parameter
+names, shapes and output convention, so the authors' checkpoints load with ``strict=True``, and it uses
 :func:`torch.nn.functional.scaled_dot_product_attention`, which is also faster on the CPU than smp's explicit
 softmax.
 

@@ -1,6 +1,6 @@
 """What surrounds the network: training heatmaps from points, and points from predicted heatmaps.
 
-Both follow the authors' DOT code (``../shared/specs/dot-and-ddcf.md`` A4 and A6):
+Both follow the authors' DOT code (its target drawing and its peak finding):
 
 * a person's target is a CenterNet Gaussian of radius 1 on the mask grid: a 3 x 3 stamp of
   ``exp(-(dx^2 + dy^2) / (2 sigma^2))`` with sigma = 0.5 (1 at the centre, e^-2 at the

@@ -28,7 +28,7 @@ from crowdtrack.localise.losses import dot_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
 from crowdtrack.metrics.localisation import localisation_ap
 
-#: Per-channel RGB mean and std the frames are normalised with (DroneCrowd's, spec A1).
+#: Per-channel RGB mean and std the frames are normalised with (DroneCrowd's, as in the authors' code).
 RGB_MEAN = np.array([0.38051389, 0.38728308, 0.37517634], np.float32)
 RGB_STD = np.array([0.23425215, 0.2339074, 0.24194536], np.float32)
 

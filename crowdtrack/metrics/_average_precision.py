@@ -8,7 +8,7 @@ import numpy as np
 def voc_ap(recall: np.ndarray, precision: np.ndarray) -> float:
     """Area under the interpolated precision/recall curve (PASCAL VOC, all points), in [0, 1].
 
-    # ref: DroneCrowd toolkit VOCap.m (metrics.md section 7.3 step 6)
+    # ref: DroneCrowd toolkit VOCap.m (docs/evaluation.md, "Average precision")
 
     >>> voc_ap(np.array([0.5, 1.0]), np.array([1.0, 0.5]))
     0.75

@@ -7,7 +7,7 @@ into the matching (see ``_sequential_matching``), so only the few rows and predi
 need solving.
 
 With the paper's ``THRESHOLD 0.0`` a continuing pair keeps its bonus even when its boxes no longer
-overlap (``metrics.md`` section 4).
+overlap (``docs/evaluation.md``, "ID-SW").
 """
 
 from __future__ import annotations

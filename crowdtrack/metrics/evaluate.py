@@ -2,7 +2,7 @@
 
 Per sequence: HOTA on 20 x 20 box IoU (the paper's), point HOTA, CLEAR and Identity at the
 paper's threshold 0.0, the id counts, and the sequence's share of the pooled trajectory AP.
-Combined (``metrics.md`` section 2): HOTA, MOTA, MOTP, IDF1 and point HOTA are plain means over
+Combined (``docs/evaluation.md``, "Combining sequences"): HOTA, MOTA, MOTP, IDF1 and point HOTA are plain means over
 sequences; ID-SW, GT_IDs and IDs are sums; Tr-MAE and Tr-nMAE are mean and population standard
 deviation; T-mAP and T-AP@o pool all sequences' tracks.
 """
@@ -37,7 +37,7 @@ class EvalConfig:
 
     Attributes:
         clear_threshold: TrackEval ``THRESHOLD`` for CLEAR and Identity (paper: 0.0).
-        point_tau: zero-similarity distance of point HOTA, px (``metrics.md`` section 9: 20).
+        point_tau: zero-similarity distance of point HOTA, px (20, ``docs/evaluation.md``, "Point HOTA").
         tap_grid: also compute T-AP on the whole grid of distances 1..25 px.
         tap_gt_frame_limit: drop ground truth after this frame in T-AP, as the toolkit's
             hard-coded 300 does (None: use each sequence's own length, the right choice).

@@ -2,7 +2,7 @@
 
 The paper reports ``HOTA(0)``, the HOTA at the lowest alpha (0.05), on the IoU of 20 x 20 boxes,
 averaged over sequences (see :func:`crowdtrack.metrics.evaluate.paper_table`). The same function
-with a point-distance similarity gives the point HOTA we recommend (``metrics.md`` section 9).
+with a point-distance similarity gives the point HOTA we recommend (``docs/evaluation.md``, "Point HOTA").
 
 Bit-for-bit care: TrackEval's global alignment score divides by per-frame row and column sums of
 the dense similarity matrix. numpy sums a row pairwise and a column sequentially (a single column

@@ -7,7 +7,7 @@ the co-occurrence graph at a time. The optimum's weight is unique, so the result
 whichever optimum a solver picks.
 
 With the paper's ``THRESHOLD 0.0`` every pair present in the same frame is a potential match,
-whatever the distance (``metrics.md`` section 5): IDF1 then ignores position, which is why the
+whatever the distance (``docs/evaluation.md``, "IDF1"): IDF1 then ignores position, which is why the
 paper does not report it and crowdtrack prints it only beside the paper's columns.
 """
 

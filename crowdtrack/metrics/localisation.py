@@ -1,4 +1,4 @@
-"""DroneCrowd localisation AP: L-mAP and L-AP@10/15/20 (``metrics.md`` section 10).
+"""DroneCrowd localisation AP: L-mAP and L-AP@10/15/20 (``docs/evaluation.md``, "Localisation").
 
 In each frame, detections in order of decreasing confidence each take the nearest free ground-
 truth point within d px. That greedy rule is sequential inside a frame but independent across

@@ -5,7 +5,7 @@ they lie within 25 px (the *matched ratio*) reaches a threshold o. Predictions, 
 mean confidence, take greedily the free ground-truth track of highest ratio; the resulting
 true and false positives of all sequences are pooled into one precision/recall curve per o.
 T-AP@10 is the AP at o = 0.10 and T-mAP the mean over o in {0.10, 0.15, 0.20}
-(``metrics.md`` section 7 shows why the paper's columns are these, not a distance sweep).
+(``docs/evaluation.md``, "Why T-mAP is not a distance sweep", shows why the paper's columns are these).
 """
 
 from __future__ import annotations

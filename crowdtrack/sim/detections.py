@@ -1,7 +1,7 @@
 """Detection-noise model: what an imperfect point detector would report on real trajectories.
 
 No drone video can be had here, so the tracker is benchmarked on detections derived from the
-real hand-annotated trajectories of ``../shared/data``. The model reproduces what makes crowd
+real hand-annotated trajectories of DroneCrowd and UP-COUNT-TRACK. The model reproduces what makes crowd
 tracking hard, each with a knob (``DetectionNoise``):
 
 * **bursty misses**: every person is visible or hidden, switching by a two-state Markov chain, so a

@@ -18,7 +18,7 @@ The sampling positions are OpenCV's (``cv2.resize``, ``INTER_LINEAR``, inside th
 the batch equals the authors' per-crop ``crop -> cv2.resize -> / 255`` up to OpenCV's 8-bit
 fixed-point rounding: within one grey level, and the probabilities within 0.015 (tested).
 
-Weights: the authors' (``../shared/weights/cls_*_authors.pth``, a bare state dict with keys
+Weights: the authors' (their released ``cls_*.pth`` files, a bare state dict with keys
 ``conv1.* conv2.* fc.*``; trained on OpenCV's BGR frames, so their crops are fed in BGR), or our
 own (``crowdtrack train classifier``: a dict with ``state_dict`` and ``channels``, RGB). The
 shipped weights (``crowdtrack/track/weights/cls-sim.pt``, read by

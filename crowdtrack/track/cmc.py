@@ -7,8 +7,7 @@ transform (rotation, uniform scale, translation) fitted to the matches by RANSAC
 applies it to every track's Kalman state before association (``FrameContext.warp``,
 ``kalman.warp``).
 
-Decisions (the authors' ``SparseOpticalFlow`` and ``apply_warp`` differ, see
-``../shared/specs/reference-and-peers.md``):
+Decisions (the authors' ``SparseOpticalFlow`` and ``apply_warp`` differ as each point says):
 
 * **The whole translation, once.** A warp fitted on the image downscaled by s maps full-size
   points by the same linear part and s times the translation, plus a term for OpenCV's

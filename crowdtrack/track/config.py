@@ -1,7 +1,7 @@
 """Tracker configuration: the paper's defaults, the authors' code, and crowdtrack's improvements.
 
-Every behaviour that differs between the paper's text, the authors' code
-(``../shared/specs/reference-and-peers.md``) and what works best here is a field, so that the
+Every behaviour that differs between the paper's text, the authors' code (their tracker in
+``up-count/uav-dot-track``) and what works best here is a field, so that the
 ablation can switch each one alone (``dataclasses.replace``). Presets:
 
 * ``paper``: the paper's text. Gate 10 px, a track is confirmed after 30 matched frames (not
@@ -56,7 +56,7 @@ from crowdtrack.errors import ConfigError, require
 from crowdtrack.track.dcf import DcfConfig
 from crowdtrack.track.kalman import KalmanParams
 
-#: DroneCrowd's emulated altitude per sequence number (``../shared/data/README.md``): "small
+#: DroneCrowd's emulated altitude per sequence number (the paper, section 4.3.2): "small
 #: objects" sequences are taken as 100 m, "large objects" as 50 m.
 DRONECROWD_ALTITUDE_M = {
     **{n: 100.0 for n in (11, 15, 16, 22, 23, 24, 34, 35, 42, 43, 44, 61, 62, 63, 65, 69, 70, 74)},

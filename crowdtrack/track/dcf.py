@@ -2,8 +2,8 @@
 
 When a confirmed track finds no detection, a correlation filter learnt on the localiser's own
 feature map (16 channels at half the image's resolution: no extra network pass) around the track
-locates its person in the current frame's map. This is the paper's DDCF, ECO-style as in
-``../shared/specs/dot-and-ddcf.md`` (part B8), but as one bank of filters updated and evaluated
+locates its person in the current frame's map. This is the paper's DDCF (section 4.4), ECO-style,
+but as one bank of filters updated and evaluated
 together, never one object (and thread) per person:
 
 * multi-channel filter on the feature crop, a factorised projection of the 16 channels to
@@ -86,7 +86,7 @@ class DcfConfig:
         require(self, ("min_psr", "leftover_radii"), lambda v: v >= 0, ">= 0")
 
 
-#: The authors' DDCF where it differs from ours (``../shared/specs/dot-and-ddcf.md`` B1, B2, B4, Q5, Q7):
+#: The authors' DDCF where it differs from ours (their tracker's filter set-up, update and acceptance):
 #: 10 projected channels, a new filter learnt at the track's prediction, its search not moved with
 #: the camera, no limit on how long a filter carries its track (theirs stays while its estimates
 #: are accepted), leftover detections taken within one object diameter of the estimate. Their Q4
@@ -302,7 +302,7 @@ class Carried:
 def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.ndarray, previous: np.ndarray,
           features: np.ndarray, feature_scale: float, radius_px: float, leftover: np.ndarray,
           last_seen: np.ndarray | None = None, warp: np.ndarray | None = None) -> Carried:
-    """The paper's DDCF step (``../shared/specs/dot-and-ddcf.md`` B1 step 3) for the confirmed tracks
+    """The paper's DDCF step (section 4.5: filters for the unmatched confirmed tracks) for the confirmed tracks
     ``ids`` that found no detection, with their predictions (K, 2) and gate radii (K,).
 
     1. Filters of tracks no longer in ``ids`` (matched again) or past ``max_frames`` are dropped; the
@@ -315,7 +315,7 @@ def carry(bank: FilterBank, ids: np.ndarray, predicted: np.ndarray, gate: np.nda
        of ``1 - (d / r)^2``, the tracker's own assignment); the filter stays and keeps its estimate.
     3. Otherwise the estimate itself is the track's pseudo-detection if it lies within one object
        diameter of the track's own prediction (the authors compare it with every track's prediction,
-       ``dot-and-ddcf.md`` Q4); a filter whose estimate is refused is dropped.
+       a bug not reproduced); a filter whose estimate is refused is dropped.
     """
     k = len(ids)
     detection, pseudo = np.full(k, -1), np.full((k, 2), np.nan)
