@@ -4,7 +4,8 @@ The docstrings are Google style with a few reStructuredText habits that Markdown
 doctest sessions (``>>>`` lines, whose ``[0, 1, 1]`` outputs would read as links), literal blocks
 introduced by ``::`` and Sphinx roles such as ``:func:`track_video```. Before mkdocstrings
 parses a docstring this extension turns doctest sessions and ``::`` blocks into fenced code and
-roles into code spans; the source files are not changed.
+roles into code spans, and escapes lines that start with ``#`` (``# ref: ...`` notes), which Markdown
+would read as headings; the source files are not changed.
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ def markdown_docstring(text: str) -> str:
                 out.append(f"{pad}```")
                 out.append("")
             continue
+        if stripped.startswith("#"):  # a "# ref: ..." note, not a Markdown heading
+            line = line.replace("#", "\\#", 1)
         out.append(line)
         i += 1
     return "\n".join(out)
