@@ -23,7 +23,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +55,7 @@ class Settings:
         summary_every: rewrite ``summary.json`` every this many frames.
     """
 
-    tracker: TrackerConfig = field(default_factory=lambda: replace(preset("crowdtrack"), classify=True, ddcf=True))
+    tracker: TrackerConfig = field(default_factory=lambda: preset("crowdtrack").with_modules(cls=True, ddcf=True))
     cmc: bool = True
     cmc_config: CmcConfig = field(default_factory=CmcConfig)
     altitude_m: float | None = None
@@ -78,13 +78,6 @@ def altitude_at(altitudes: np.ndarray | None, index: int, default: float | None 
     if altitudes is None:
         return default
     return float(altitudes[min(index, len(altitudes)) - 1])
-
-
-def frame_context(index: int, rgb: np.ndarray, found: np.ndarray, features: np.ndarray, altitude: float | None,
-                  warp: np.ndarray | None) -> FrameContext:
-    """What the tracker gets for a frame from the localiser's output ``found`` (N, 3: x, y, confidence)."""
-    return FrameContext(index, found[:, :2].astype(np.float64), found[:, 2].astype(np.float64), altitude_m=altitude,
-                        warp=warp, image=rgb, features=features, frame_size=(rgb.shape[1], rgb.shape[0]))
 
 
 class _Online:
@@ -118,7 +111,7 @@ class _Online:
             self.cmc_failures += index > 1 and not motion.ok
         t2 = time.perf_counter()
         altitude = altitude_at(self.altitudes, index, self.settings.altitude_m)
-        shown = self.tracker.step(frame_context(index, rgb, found, features, altitude, warp))
+        shown = self.tracker.step(FrameContext.from_localiser(index, rgb, found, features, altitude, warp))
         t3 = time.perf_counter()
         self.seconds["localise"] += t1 - t0
         self.seconds["cmc"] += t2 - t1
