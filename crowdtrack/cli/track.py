@@ -159,6 +159,8 @@ def ablation_command(
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the JSON here.")] = None,
     remove_duplicates: Annotated[bool, typer.Option(
         help="Remove duplicate tracks in every paper row, as BoT-SORT does (not in the paper).")] = False,
+    lag: Annotated[float, typer.Option(help="The crowdtrack row's lag, s (the paper's rows are strictly "
+                                            "online).")] = 2.0,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
     from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
@@ -166,8 +168,11 @@ def ablation_command(
 
     check_output_folder(out, "--out")
     check_output_file(json_out, "--json")
+    from crowdtrack.track.lag import lag_frames
+
+    lag_frames(lag, 25.0)  # refuses a bad --lag before any work
     report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True),
-                      remove_duplicates=remove_duplicates)
+                      remove_duplicates=remove_duplicates, lag_s=lag)
     make_output_folder(out)
     text = markdown(report)
     (out / "ablation.md").write_text(text, encoding="utf-8")

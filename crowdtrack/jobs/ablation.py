@@ -49,6 +49,7 @@ from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator
 from crowdtrack.track.config import TrackerConfig, preset, with_overrides
 from crowdtrack.track.dcf import AUTHORS_DCF
+from crowdtrack.track.lag import DEFAULT_LAG_S, LaggedOutput, lag_frames
 from crowdtrack.track.sequence import tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable, TrackedPoints
@@ -58,10 +59,12 @@ ROWS = ("Baseline", "+CMC", "+ALT", "+CLS", "+DDCF", "+DDCF (authors')", "crowdt
 
 @dataclass(frozen=True, slots=True)
 class Row:
-    """One configuration of the ablation: a tracker, and whether it gets the CMC warp."""
+    """One configuration of the ablation: a tracker, whether it gets the CMC warp, and how late its
+    output is settled (seconds; 0: strictly online, as the paper's rows are)."""
 
     tracker: TrackerConfig
     cmc: bool
+    lag_s: float = 0.0
 
 
 #: Duplicate removal's reach in base gates (``--remove-duplicates``): 5 px at the paper's 10 px gate,
@@ -69,8 +72,9 @@ class Row:
 DUPLICATE_RADIUS = 0.5
 
 
-def rows(remove_duplicates: bool = False) -> dict[str, Row]:
-    """The paper's cumulative rows (each with duplicate removal if asked), then ours."""
+def rows(remove_duplicates: bool = False, lag_s: float = DEFAULT_LAG_S) -> dict[str, Row]:
+    """The paper's cumulative rows, strictly online as the paper wrote them (each with duplicate removal
+    if asked), then ours with the bounded lag of ``crowdtrack track`` (``lag_s``)."""
     paper = with_overrides(preset("paper"),
                            {"lifecycle.duplicate_radius": DUPLICATE_RADIUS if remove_duplicates else 0.0})
     alt = paper.with_modules(alt=True)
@@ -81,7 +85,7 @@ def rows(remove_duplicates: bool = False) -> dict[str, Row]:
         "+CLS": Row(alt.with_modules(cls=True), True),
         "+DDCF": Row(alt.with_modules(cls=True, ddcf=True), True),
         "+DDCF (authors')": Row(replace(alt.with_modules(cls=True, ddcf=True), dcf=AUTHORS_DCF), True),
-        "crowdtrack": Row(preset("crowdtrack").with_modules(cls=True, ddcf=True), True),
+        "crowdtrack": Row(preset("crowdtrack").with_modules(cls=True, ddcf=True), True, lag_s),
     }
 
 
@@ -115,8 +119,9 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
     """Every configuration's tracks of one sequence, their tracker seconds, the localiser's seconds, frames."""
     source = open_source(_video_of(folder))
     altitudes = read_altitudes(folder / "telemetry.csv") if (folder / "telemetry.csv").is_file() else None
-    trackers = {k: Tracker(r.tracker, classifier=classifier if r.tracker.classify else None)
-                for k, r in configs.items()}
+    fps = source.fps or 25.0
+    trackers = {k: LaggedOutput(Tracker(r.tracker, classifier=classifier if r.tracker.classify else None),
+                                lag_frames(r.lag_s, fps)) for k, r in configs.items()}
     outputs: dict[str, list[TrackedPoints]] = {k: [] for k in configs}
     seconds = dict.fromkeys(list(configs) + ["GOG"], 0.0)
     detections = []
@@ -136,9 +141,10 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
             warp = motion.warp if row.cmc and motion.ok else None
             ctx = FrameContext.from_localiser(index, rgb, found, features, alt, warp)
             t2 = time.perf_counter()
-            outputs[key].append(trackers[key].step(ctx))
+            outputs[key].extend(trackers[key].step(ctx)[1])
             seconds[key] += time.perf_counter() - t2
     for key, row in configs.items():
+        outputs[key].extend(trackers[key].flush())
         if row.cmc:
             seconds[key] += cmc_s
     f, xy, conf = (np.concatenate([d[i] for d in detections]) for i in range(3))
@@ -151,12 +157,13 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
 
 
 def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: CropClassifier | None = None,
-             progress: Callable[[str], None] | None = None, remove_duplicates: bool = False
-             ) -> dict[str, dict[str, dict[str, float]]]:
-    """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``."""
+             progress: Callable[[str], None] | None = None, remove_duplicates: bool = False,
+             lag_s: float = DEFAULT_LAG_S) -> dict[str, dict[str, dict[str, float]]]:
+    """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``
+    (``lag_s``: the ``crowdtrack`` row's lag; the paper's rows are strictly online)."""
     localiser = localiser or load_localiser()
     classifier = classifier or load_classifier()
-    configs = rows(remove_duplicates)
+    configs = rows(remove_duplicates, lag_s)
     report: dict[str, dict[str, dict[str, float]]] = {}
     for group, folders in find_sequences(data_dir).items():
         results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}

@@ -9,7 +9,8 @@ settled:
 
 * a track confirmed within the lag is written back from its first detection, so a person is drawn,
   and counted in view, from the frame they appeared (a track that never confirms is never written);
-* a position the tracker showed while a track coasted is settled by what became of the track (of
+* a position the tracker showed while a track coasted (for at most ``OutputConfig.coasting``
+  frames: the paper's presets show none) is settled by what became of the track (of
   its id: a relinked track continues it): matched again within the lag, it is kept and corrected,
   the prediction plus the error found at the new match spread over the gap in proportion to the
   time since the last match (a constant-velocity track's error grows linearly, and the
@@ -157,6 +158,7 @@ class LaggedOutput:
         here = (track_id[:n_old] > 0).nonzero()[0]  # the oldest frame's rows come first in the window
         observed = here[w.matched[here]]
         coasting = here[~w.matched[here]]
+        coasting = coasting[w.misses[coasting] <= self.hold]  # shown while coasting at all (OutputConfig.coasting)
         # an id seen matched in this frame (by any of its keys) needs no coasting position
         coasting = coasting[~np.isin(track_id[coasting], track_id[observed])]
         gap_xy, gap_score, gap_rows = self._fill_gaps(w, track_id, coasting, index)
@@ -179,12 +181,10 @@ class LaggedOutput:
 
     def _held(self, w: _Window, unsettled: np.ndarray) -> np.ndarray:
         """The coasting rows no later match settled that are still shown as the tracker showed them:
-        their track is still alive now (neither found again nor gone: undecided), and at most
-        ``OutputConfig.coasting`` frames from its last match."""
+        their track is still alive now (neither found again nor gone: undecided)."""
         if self.hold == 0 or len(unsettled) == 0:
             return np.zeros(0, np.int64)
-        alive = np.isin(w.key[unsettled], self._rows[-1].key)
-        return unsettled[alive & (w.misses[unsettled] <= self.hold)]
+        return unsettled[np.isin(w.key[unsettled], self._rows[-1].key)]
 
     def _fill_gaps(self, w: _Window, track_id: np.ndarray, coasting: np.ndarray, index: int
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
