@@ -40,18 +40,25 @@ def localise_command(
 
 def train_localiser_command(
     data: TrainingData,
-    out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt).")],
+    out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt, train.json).")],
     val: HeldOut = None,
+    init: Annotated[str | None, typer.Option(help="Fine-tune from these weights: 'shipped' or a DOT-lite best.pt "
+                                                  "(default: train from random weights).")] = None,
     config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
-    epochs: Annotated[int, typer.Option(min=1, help="Epochs.")] = 10,
-    steps: Annotated[int, typer.Option(min=1, help="Optimiser steps per epoch.")] = 100,
+    epochs: Annotated[int | None, typer.Option(min=1, help="Epochs (default 10; 4 with --init).")] = None,
+    steps: Annotated[int | None, typer.Option(min=1, help="Optimiser steps per epoch (default 100; 50 with "
+                                                          "--init).")] = None,
     batch: Annotated[int, typer.Option(min=1, help="Crops per step.")] = 8,
     crop: Annotated[int, typer.Option(help="Crop side, px (a multiple of 32).")] = 256,
-    lr: Annotated[float, typer.Option(help="Peak learning rate (AdamW, cosine decay).")] = 2e-3,
+    lr: Annotated[float | None, typer.Option(help="Peak learning rate (AdamW, cosine decay; default 2e-3, 5e-4 "
+                                                  "with --init).")] = None,
+    augment: Annotated[str, typer.Option(help="wide (every scale, rotation, light, blur, noise and compression) "
+                                              "or classic (the first shipped weights').")] = "wide",
     seed: Seed = 0,
     resume: Annotated[Path | None, typer.Option(help="Continue from this last.pt.")] = None,
 ) -> None:
-    """Train DOT-lite on frames with point labels (crowdtrack sim --images writes them)."""
+    """Train DOT-lite on frames with point labels (crowdtrack sim --images or crowdtrack annotate writes
+    them), from random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
     from rich.progress import Progress
 
     from crowdtrack.jobs.train import train_localiser
@@ -59,15 +66,20 @@ def train_localiser_command(
 
     if config != "dot-lite":
         raise ConfigError("--config", f"only dot-lite trains here so far, got {config!r}")
-    cfg = TrainConfig(epochs=epochs, steps_per_epoch=steps, batch=batch, crop=crop, lr=lr, seed=seed)
+    tune = init is not None
+    cfg = TrainConfig(epochs=epochs or (4 if tune else 10), steps_per_epoch=steps or (50 if tune else 100),
+                      batch=batch, crop=crop, lr=lr if lr is not None else (5e-4 if tune else 2e-3), seed=seed,
+                      augment=augment)
     with Progress() as bar:
-        task = bar.add_task("training", total=epochs * steps)
+        task = bar.add_task("training", total=cfg.epochs * cfg.steps_per_epoch)
 
         def progress(step: int, total: int, parts: dict[str, float]) -> None:
             bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
 
-        best = train_localiser(data, val, out, cfg, resume=resume, log=bar.console.print, progress=progress)
-    typer.echo(f"best checkpoint: {best}")
+        report = train_localiser(data, val, out, cfg, resume=resume, init=init, log=bar.console.print,
+                                 progress=progress)
+    typer.echo(f"validation L-AP@10 {report['before_ap10']:.1f} before, {report['best_ap10']:.1f} after "
+               f"(L-mAP {report['before_lmap']:.1f} -> {report['best_lmap']:.1f}); best checkpoint: {report['best']}")
 
 
 def train_classifier_command(

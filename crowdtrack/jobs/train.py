@@ -21,35 +21,69 @@ from crowdtrack.track.classify_train import ClassifierTrainConfig, train_classif
 
 
 def training_split(data: Path, val: Path | None, log: Callable[[str], None]) -> tuple[LabelledFrames, LabelledFrames]:
-    """The training and validation frames: ``val``'s, or the last sequence of ``data`` held out."""
+    """The training and validation frames: ``val``'s; or, without it, the last sequence of ``data``
+    held out; or, when ``data`` is one sequence (a few annotated frames), its last fifth."""
     if val is not None:
         return read_labelled_frames(data), read_labelled_frames(val)
+    whole = read_labelled_frames(data)
+    sequences = sorted({name.split("/")[0] for name in whole.names})
+    if len(sequences) == 1:
+        held = max(1, len(whole) // 5)
+        if len(whole) < 2:
+            raise InputError(data, "one frame cannot be split into training and validation; give --val")
+        log(f"validating on the last {held} of the {len(whole)} frames of {sequences[0]}")
+        return _frames(whole, range(len(whole) - held)), _frames(whole, range(len(whole) - held, len(whole)))
     held_out = read_labelled_frames(data, only_last=True)
     log(f"validating on the held-out sequence {held_out.names[0].split('/')[0]}")
     return read_labelled_frames(data, skip_last=True), held_out
 
 
+def _frames(frames: LabelledFrames, keep: range) -> LabelledFrames:
+    """The frames ``keep`` of ``frames``."""
+    index = list(keep)
+    return LabelledFrames([frames.names[i] for i in index], [frames.points[i] for i in index],
+                          lambda i: frames.read(index[i]),
+                          [frames.altitude_m[i] for i in index] if frames.altitude_m else [],
+                          [frames.clutter[i] for i in index] if frames.clutter else [])
+
+
 def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig = TrainConfig(), *,
-                    resume: Path | None = None, log: Callable[[str], None] = print,
-                    progress: Callable[[int, int, dict[str, float]], None] | None = None) -> Path:
+                    resume: Path | None = None, init: str | Path | None = None, log: Callable[[str], None] = print,
+                    progress: Callable[[int, int, dict[str, float]], None] | None = None) -> dict[str, float | str]:
     """Train DOT-lite on ``data``; ``out/last.pt`` after every epoch, ``out/best.pt`` (best validation
-    L-mAP). Returns the path of ``best.pt``.
+    L-mAP) and ``out/train.json`` (the validation scores before and after). Returns that report.
+
+    Args:
+        init: fine-tune from these weights instead of training from random ones: ``"shipped"`` (the
+            shipped DOT-lite) or a DOT-lite checkpoint (``best.pt``).
 
     Raises:
-        InputError: bad training folders, an output that cannot be written, or a ``resume`` file
-            that is not one of our ``last.pt`` checkpoints.
+        InputError: bad training folders, an output that cannot be written, a ``resume`` file that is
+            not one of our ``last.pt`` checkpoints, or an ``init`` that is not a DOT-lite checkpoint.
     """
+    from crowdtrack.io.outputs import write_json
+    from crowdtrack.io.weights import SHIPPED_LOCALISER
+    from crowdtrack.localise.infer import dot_lite_config
+
     out = Path(out)
     check_output_folder(out, "--out")
     state = _resume_state(resume) if resume is not None else None
+    start = None
+    if init is not None and state is None:
+        path = SHIPPED_LOCALISER if str(init) == "shipped" else Path(init)
+        start = read_weights(path, "localiser weights")
+        dot_lite_config(start, str(path))  # refuses anything but a DOT-lite checkpoint
     train_frames, val_frames = training_split(data, val, log)
     make_output_folder(out)
 
     def save(kind: str, checkpoint: dict) -> None:
         save_weights(checkpoint, out / f"{kind}.pt")
 
-    train(train_frames, val_frames, config, save=save, resume=state, log=log, progress=progress)
-    return out / "best.pt"
+    report = train(train_frames, val_frames, config, save=save, resume=state, init=start, log=log, progress=progress)
+    doc: dict[str, float | str] = {**report, "best": str(out / "best.pt"),
+                                   "init": str(init) if init is not None else "random"}
+    write_json(out / "train.json", doc)
+    return doc
 
 
 def _resume_state(path: Path) -> dict:

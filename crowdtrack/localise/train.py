@@ -15,14 +15,16 @@ cores crops and a higher learning rate (2e-3 by default) are what fits in an hou
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
 import torch
 
-from crowdtrack.errors import require
+from crowdtrack.errors import ConfigError, require
+from crowdtrack.localise.augment import wide_crop
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig
 from crowdtrack.localise.losses import dot_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
@@ -45,6 +47,10 @@ class TrainConfig:
         lr: peak learning rate of AdamW (cosine decay to 0 over the run).
         weight_decay: AdamW's.
         seed: everything random (crops, augmentation, initial weights).
+        augment: ``wide`` (:mod:`crowdtrack.localise.augment`: any scale from 0.5 to 1.8, any
+            rotation, gamma, colour casts, haze, blur, noise, compression; what the shipped weights
+            are trained with) or ``classic`` (scale 0.8-1.25, flips, contrast and brightness: the
+            augmentation of the first shipped weights).
     """
 
     epochs: int = 10
@@ -54,9 +60,12 @@ class TrainConfig:
     lr: float = 2e-3
     weight_decay: float = 1e-4
     seed: int = 0
+    augment: str = "wide"
 
     def __post_init__(self) -> None:
         require(self, ("epochs", "steps_per_epoch", "batch"), lambda v: v >= 1, ">= 1")
+        if self.augment not in ("wide", "classic"):
+            raise ConfigError("augment", f"must be wide or classic, got {self.augment!r}")
         require(self, ("crop",), lambda v: v >= 32 and v % 32 == 0, "a multiple of 32")
         require(self, ("lr",), lambda v: v > 0, "> 0")
 
@@ -100,11 +109,17 @@ def _sample(data: LabelledFrames, cfg: TrainConfig, rng: np.random.Generator, ca
         if k not in cache:
             cache[k] = data.read(k)
         img, pts = cache[k], data.points[k]
+        c = cfg.crop
+        if cfg.augment == "wide":
+            img, pts = wide_crop(img, pts, c, rng)
+            images.append(normalise(img))
+            targets.append(torch.from_numpy(heatmap_target(pts, (c, c), (c // 2, c // 2))))
+            points.append(pts)
+            continue
         scale = float(rng.uniform(0.8, 1.25))
         img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
         pts = pts * scale
         h, w = img.shape[:2]
-        c = cfg.crop
         if h < c or w < c:
             img = cv2.copyMakeBorder(img, 0, max(0, c - h), 0, max(0, c - w), cv2.BORDER_REFLECT)
             h, w = img.shape[:2]
@@ -146,28 +161,44 @@ def evaluate(model: DotLite, data: LabelledFrames, device: torch.device) -> tupl
 
 
 def train(data: LabelledFrames, val: LabelledFrames, cfg: TrainConfig = TrainConfig(), *,
-          save: Callable[[str, dict], None], resume: dict | None = None, log: Callable[[str], None] = print,
-          progress: Callable[[int, int, dict[str, float]], None] | None = None) -> float:
-    """Train DOT-lite on ``data``, validating on ``val`` after every epoch; returns the best L-mAP.
+          save: Callable[[str, dict], None], resume: dict | None = None, init: Mapping[str, Any] | None = None,
+          log: Callable[[str], None] = print,
+          progress: Callable[[int, int, dict[str, float]], None] | None = None) -> dict[str, float]:
+    """Train DOT-lite on ``data``, validating on ``val`` after every epoch; returns the validation
+    L-mAP and L-AP@10 before training (``before_*``, with ``init``'s weights or the random ones) and of
+    the best epoch (``best_*``).
 
     Args:
         save: called with ``("last", state)`` after every epoch (everything ``resume`` needs) and
             ``("best", state)`` when the epoch's L-mAP is the best so far (the model alone); writing
             them is the caller's job.
         resume: a ``"last"`` state to continue from, exactly.
+        init: a DOT-lite checkpoint's state to start from (fine-tuning) instead of random weights.
     """
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
     model = DotLite(DotLiteConfig()).to(device)
+    if init is not None:
+        model.load_state_dict(init["model"])
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total = cfg.epochs * cfg.steps_per_epoch
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, total) / total)))
     start, best = 0, -1.0
+    report: dict[str, float] = {}
     if resume is not None:
         model.load_state_dict(resume["model"])
         opt.load_state_dict(resume["optimizer"])
         sched.load_state_dict(resume["scheduler"])
         start, best = resume["epoch"] + 1, resume["best"]
+        report = {k: float(v) for k, v in resume.get("report", {}).items()}
+    else:
+        lmap0, ap0 = evaluate(model, val, device)
+        report = {"before_lmap": lmap0, "before_ap10": ap0, "best_lmap": lmap0, "best_ap10": ap0}
+        log(f"before training: validation L-mAP {lmap0:.1f}, L-AP@10 {ap0:.1f}")
+        if init is not None:  # the starting weights are the best so far: training must beat them
+            best = lmap0
+            save("best", {"model": model.state_dict(), "architecture": "dot-lite",
+                          "model_config": asdict(model.config), "epoch": -1, "val_lmap": lmap0, "val_ap10": ap0})
     cache: dict[int, np.ndarray] = {}
     for epoch in range(start, cfg.epochs):
         rng = np.random.default_rng([cfg.seed, epoch])  # each epoch its own stream: resuming repeats it exactly
@@ -184,12 +215,15 @@ def train(data: LabelledFrames, val: LabelledFrames, cfg: TrainConfig = TrainCon
             if progress is not None:
                 progress(epoch * cfg.steps_per_epoch + step + 1, total, {"loss": float(loss.detach()), **parts})
         lmap, ap10 = evaluate(model, val, device)
+        improved = lmap >= best
         best = max(best, lmap)
+        if improved:
+            report.update(best_lmap=lmap, best_ap10=ap10)
         save("last", {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
                       "epoch": epoch, "best": best, "config": asdict(cfg), "architecture": "dot-lite",
-                      "model_config": asdict(model.config), "val_lmap": lmap, "val_ap10": ap10})
-        if lmap >= best:
+                      "model_config": asdict(model.config), "val_lmap": lmap, "val_ap10": ap10, "report": report})
+        if improved:
             save("best", {"model": model.state_dict(), "architecture": "dot-lite",
                           "model_config": asdict(model.config), "epoch": epoch, "val_lmap": lmap, "val_ap10": ap10})
         log(f"epoch {epoch + 1}/{cfg.epochs}: validation L-mAP {lmap:.1f}, L-AP@10 {ap10:.1f}")
-    return best
+    return report

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -94,15 +95,16 @@ def test_a_short_training_run_lowers_the_loss(tmp_path: Path) -> None:
     simulate_clip(replace(config, frames=4), 2, tmp_path / "val", base, images=True)
     assert len(read_labelled_frames(tmp_path / "train")) == 60
     losses: list[dict[str, float]] = []
-    cfg = TrainConfig(epochs=2, steps_per_epoch=12, batch=4, crop=128, seed=3)
-    best = train_localiser(tmp_path / "train", tmp_path / "val", tmp_path / "ckpt", cfg, log=lambda _: None,
+    cfg = TrainConfig(epochs=2, steps_per_epoch=12, batch=4, crop=128, seed=3, augment="classic")
+    report = train_localiser(tmp_path / "train", tmp_path / "val", tmp_path / "ckpt", cfg, log=lambda _: None,
                  progress=lambda step, total, parts: losses.append(parts))
     first, last = losses[:4], losses[-4:]
     assert np.mean([p["loss"] for p in last]) < 0.9 * np.mean([p["loss"] for p in first])
     # 0.74-0.75 on an AMD EPYC with OpenCV 4.14 and 5.1 (the rendered clip's last grey levels
     # differ between machines and releases), below 0.7 where the test was written
     assert np.mean([p["focal"] for p in last]) < 0.8 * np.mean([p["focal"] for p in first])
-    assert best.exists() and (tmp_path / "ckpt" / "last.pt").exists()
+    assert Path(report["best"]).exists() and (tmp_path / "ckpt" / "last.pt").exists()
+    assert set(report) >= {"before_lmap", "before_ap10", "best_lmap", "best_ap10"}
 
 
 def test_training_data_must_exist_and_be_named_by_frame(tmp_path: Path) -> None:
@@ -238,3 +240,35 @@ def test_a_batch_gives_what_single_frames_give(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="one size"):
         loc.batch([frames[0], frames[0][:50]])
     assert loc.batch([]) == []
+
+
+def test_the_wide_augmentation_keeps_the_points_on_their_people() -> None:
+    """Bright dots at the labelled points stay under the points through every warp and effect."""
+    from crowdtrack.localise.augment import wide_crop
+
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(40, 460, (30, 2))
+    image = np.full((500, 500, 3), 40, np.uint8)
+    for x, y in pts.astype(int):
+        image[y - 3:y + 4, x - 3:x + 4] = 250
+    for _ in range(40):
+        crop, moved = wide_crop(image, pts, 128, rng)
+        assert crop.shape == (128, 128, 3) and ((moved >= 0) & (moved < 128)).all()
+        if len(moved):
+            grey = crop.astype(float).mean(axis=2)
+            at = grey[moved[:, 1].astype(int), moved[:, 0].astype(int)]
+            assert np.median(at) > np.median(grey) + 20  # a dot under the point, brighter than the crop
+
+
+def test_fine_tuning_starts_from_the_shipped_weights_and_reports_before_and_after(tmp_path: Path) -> None:
+    config, base = load_preset("tiny")
+    simulate_clip(replace(config, frames=10), 8, tmp_path / "data", base, images=True)
+    cfg = TrainConfig(epochs=1, steps_per_epoch=3, batch=2, crop=96, seed=1, lr=5e-4)
+    report = train_localiser(tmp_path / "data", None, tmp_path / "tuned", cfg, init="shipped", log=lambda _: None)
+    assert report["init"] == "shipped" and report["best_lmap"] >= report["before_lmap"]
+    assert load_localiser(tmp_path / "tuned" / "best.pt") is not None
+    doc = json.loads((tmp_path / "tuned" / "train.json").read_text())
+    assert doc["before_ap10"] == report["before_ap10"]
+    with pytest.raises(InputError, match="not a DOT-lite checkpoint"):
+        torch.save({"epoch": 1}, tmp_path / "other.pt")
+        train_localiser(tmp_path / "data", None, tmp_path / "x", cfg, init=tmp_path / "other.pt", log=lambda _: None)
