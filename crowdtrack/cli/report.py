@@ -43,8 +43,7 @@ def render_eval(result: Results, *, per_sequence: bool = False, console: Console
         table.add_column(col, justify="right")
     table.add_row(*(_fmt(summary, c) for c in PAPER_COLUMNS + EXTRA_COLUMNS))
     console.print(table)
-    counts = Table(title=f"count errors: Count- per frame (all {summary['Count-frames']} frames), "
-                         "Tr- unique count (mean of sequences)")
+    counts = Table(title=f"count errors: per frame over {summary['Count-frames']} frames; Tr-: unique count")
     for col in COUNT_COLUMNS:
         counts.add_column(col, justify="right")
     counts.add_row(*(_fmt(summary, c) for c in COUNT_COLUMNS))
