@@ -8,6 +8,9 @@ of the wrong kind; ``dump(config)`` gives the plain mapping back (``load(dump(c)
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
+import reprlib
 import types
 import typing
 from pathlib import Path
@@ -34,8 +37,8 @@ def load(cls: type[T], mapping: object, source: str | Path, where: str = "") -> 
     values: dict[str, Any] = {}
     for key, value in mapping.items():
         path = f"{where}.{key}" if where else str(key)
-        if key not in names:
-            raise InputError(source, f"unknown setting {path!r}; known here: {', '.join(sorted(names))}")
+        if not isinstance(key, str) or key not in names:
+            raise InputError(source, f"unknown setting {shown(path)}; known here: {', '.join(sorted(names))}")
         values[key] = _convert(hints[key], value, source, path)
     try:
         return cls(**values)
@@ -56,7 +59,7 @@ def _convert(hint: Any, value: object, source: str | Path, path: str) -> object:
         return _convert(options[0], value, source, path)
     if origin is tuple:
         if not isinstance(value, list | tuple):
-            raise InputError(source, f"{path} must be a list, got {value!r}")
+            raise InputError(source, f"{path} must be a list, got {shown(value)}")
         args = typing.get_args(hint)
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], v, source, f"{path}[{i}]") for i, v in enumerate(value))
@@ -78,7 +81,9 @@ def _scalar(hint: Any, value: object, source: str | Path, path: str) -> object:
         return value
     kinds, name = _SCALARS[hint]
     if (isinstance(value, bool) and hint is not bool) or not isinstance(value, kinds):
-        raise InputError(source, f"{path} must be {name}, got {value!r}")
+        raise InputError(source, f"{path} must be {name}, got {shown(value)}")
+    if hint is float and not math.isfinite(value):  # type: ignore[arg-type]
+        raise InputError(source, f"{path} must be a finite number, got {value}")
     return float(value) if hint is float else value  # type: ignore[arg-type]
 
 
@@ -94,12 +99,97 @@ def dump(config: object) -> dict[str, Any]:
     return plain(config)  # type: ignore[return-value]
 
 
-def read_yaml(path: str | Path) -> object:
-    """A YAML file's contents, with a clear error for a missing or malformed file."""
+#: Settings files (YAML, seqinfo.ini, seqmaps, camera files, lines and zones) are small; a larger
+#: file is not one of them (and is not read into memory to find that out).
+MAX_SETTINGS_BYTES = 16 * 1024**2
+
+
+def read_text(path: str | Path, what: str = "file", max_bytes: int = MAX_SETTINGS_BYTES) -> str:
+    """The UTF-8 text of a small settings file (a byte-order mark is dropped).
+
+    Raises:
+        InputError: a missing file, a folder, a file over ``max_bytes``, or bytes that are not UTF-8
+            (naming the line).
+    """
     path = Path(path)
     if not path.is_file():
-        raise InputError(path, "no such file")
+        raise InputError(path, f"no such {what}" if not path.is_dir() else f"is a folder, not a {what}")
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise InputError(path, f"is {size / 1024**2:.0f} MB; a {what} is at most {max_bytes // 1024**2} MB")
+    raw = path.read_bytes()
     try:
-        return yaml.safe_load(path.read_text())
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = raw[:err.start].count(b"\n") + 1
+        raise InputError(path, f"not UTF-8 text (byte 0x{raw[err.start]:02x} cannot be decoded); save the "
+                               "file as UTF-8", line=line) from None
+
+
+def yaml_error(path: str | Path, err: yaml.YAMLError) -> InputError:
+    """One line for a YAML parser's error: the file, the line, the problem and the column (the parser's
+    own message spans several lines and quotes the file)."""
+    mark = getattr(err, "problem_mark", None)
+    problem = " ".join(str(getattr(err, "problem", None) or "malformed").split())
+    context = getattr(err, "context", None)
+    if context:
+        problem = f"{problem} ({' '.join(str(context).split())})"
+    column = f", column {mark.column + 1}" if mark is not None else ""
+    return InputError(path, f"not valid YAML: {problem}{column}", line=mark.line + 1 if mark is not None else None)
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without anchors and aliases (``&a``, ``*a``): a settings file has no use
+    for them, and they make structures that refer to themselves or grow exponentially when walked
+    (a few hundred bytes can stand for billions of values)."""
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, "anchors and aliases (&name, *name) are not supported "
+                                              "here; write the values out", event.start_mark)
+        return super().compose_node(parent, index)
+
+
+def parse_yaml(text: str, path: str | Path) -> object:
+    """``text`` as YAML (safe: plain values only, no aliases), a malformed file refused in one line."""
+    try:
+        return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as err:
-        raise InputError(path, f"not valid YAML ({err})") from None
+        raise yaml_error(path, err) from None
+    except (ValueError, OverflowError, RecursionError) as err:  # e.g. a timestamp like 2026-13-45
+        raise InputError(path, f"not valid YAML: {' '.join(str(err).split())}") from None
+
+
+def parse_json(text: str, path: str | Path) -> object:
+    """``text`` as JSON, a malformed file refused in one line naming its line (NaN and Infinity, which
+    Python's reader takes but JSON has not, are refused too)."""
+    def constant(name: str) -> object:
+        raise ValueError(f"{name} is not a JSON number")
+
+    try:
+        return json.loads(text, parse_constant=constant)
+    except json.JSONDecodeError as err:
+        raise InputError(path, f"not valid JSON: {err.msg} (column {err.colno})", line=err.lineno) from None
+    except (ValueError, RecursionError) as err:  # a number of thousands of digits; nesting thousands deep
+        reason = "nested too deep" if isinstance(err, RecursionError) else " ".join(str(err).split())[:120]
+        raise InputError(path, f"not valid JSON: {reason}") from None
+
+
+def shown(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to about ``limit`` characters, for quoting a file's value in a message.
+
+    >>> shown("x" * 100, 20)
+    "'xxxxxxx...xxxxxxxx'"
+    """
+    short = reprlib.Repr()
+    short.maxstring = short.maxother = short.maxlong = limit
+    short.maxlist = short.maxtuple = short.maxdict = short.maxset = 4
+    short.maxlevel = 2
+    text = short.repr(value)
+    return text if len(text) <= limit + 10 else text[:limit] + "..."
+
+
+def read_yaml(path: str | Path) -> object:
+    """A YAML file's contents, with a one-line error for a missing, non-UTF-8 or malformed file."""
+    return parse_yaml(read_text(path, "YAML file"), path)

@@ -49,7 +49,7 @@ def test_bad_settings_name_the_file_and_the_key(doc: object, message: str) -> No
 
 
 def test_read_yaml_errors(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no such file"):
+    with pytest.raises(InputError, match="no such YAML file"):
         read_yaml(tmp_path / "none.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("a: [1, 2\n")

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
@@ -20,6 +24,34 @@ Settings = Annotated[list[str] | None, typer.Option(
     "--set", metavar="NAME=VALUE",
     help="Change one setting of the tracker preset (repeatable), e.g. --set gate.radius_px=12 "
          "(the fields of crowdtrack.track.config.TrackerConfig, dotted for the nested groups).")]
+
+
+@contextmanager
+def stop_on_sigint() -> Iterator[Callable[[], bool]]:
+    """Inside the block, the first Ctrl-C (SIGINT) asks a run to stop at its next frame boundary, where
+    it saves a checkpoint (the callable yielded says whether it was asked); a second one interrupts
+    at once. Outside the main thread (where signals cannot be caught) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    asked = [False]
+
+    def ask(signum: int, frame: object) -> None:
+        if asked[0]:
+            raise KeyboardInterrupt
+        asked[0] = True
+
+    previous = signal.signal(signal.SIGINT, ask)
+    try:
+        yield lambda: asked[0]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def warn(message: str) -> None:
+    """``crowdtrack: warning: <message>`` on one line on stderr: something the user must know about a
+    run that still did its work (a video that decoded short)."""
+    typer.echo(f"crowdtrack: warning: {' '.join(str(message).split())}", err=True)
 
 
 def write_json(path: Path, doc: object) -> None:

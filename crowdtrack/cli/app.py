@@ -15,7 +15,7 @@ import typer
 from typer.core import TyperGroup
 
 from crowdtrack.cli import data, evaluate, geo, localise, track
-from crowdtrack.errors import CrowdtrackError
+from crowdtrack.errors import CrowdtrackError, RunInterruptedError
 
 
 def one_line(text: str) -> str:
@@ -30,6 +30,10 @@ def one_line(text: str) -> str:
 #: The command line's own usage errors (an unknown option, a value out of its range): click's
 #: ``UsageError``, which typer re-exports only as the base of ``BadParameter``.
 _UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
+#: Exit code of a run the user interrupted (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
 
 
 def fail(message: str) -> None:
@@ -50,6 +54,12 @@ class _Commands(TyperGroup):
     def invoke(self, ctx: typer.Context) -> object:
         try:
             return super().invoke(ctx)
+        except RunInterruptedError as err:
+            typer.echo(f"crowdtrack: interrupted: {one_line(str(err))}", err=True)
+            raise typer.Exit(code=INTERRUPTED) from None
+        except KeyboardInterrupt:
+            typer.echo("crowdtrack: interrupted", err=True)
+            raise typer.Exit(code=INTERRUPTED) from None
         except CrowdtrackError as err:
             fail(str(err))
         except _UsageError as err:

@@ -85,6 +85,8 @@ def geo_command(
     head_height: Annotated[float | None, typer.Option(help="Height of the tracked points above the ground, m "
                                                            "(default 1.7: heads; 0 for feet).")] = None,
     no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the map files of an earlier run in --out "
+                                                                "(other files there are kept).")] = False,
 ) -> None:
     """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
     from crowdtrack.jobs.georeference import georeference, video_facts
@@ -93,7 +95,7 @@ def geo_command(
                           tile_url, raster, raster_bounds, head_height)
     facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
     summary = georeference(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
-                         video=video, report=not no_report)
+                         video=video, report=not no_report, overwrite=overwrite)
     echo_geo_summary(summary, out)
 
 

@@ -8,8 +8,8 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.cli._common import HeldOut, Seed, TrainingData, write_json
-from crowdtrack.errors import ConfigError
+from crowdtrack.cli._common import HeldOut, Seed, TrainingData, warn, write_json
+from crowdtrack.errors import ConfigError, check_range
 
 
 def localise_command(
@@ -29,12 +29,13 @@ def localise_command(
     from crowdtrack.io.weights import load_localiser
     from crowdtrack.jobs.localise_video import localise_video
 
+    check_range(threshold, "--threshold", 0.0, 1.0, high_open=True)
     check_output_folder(out, "--out")
     localiser = load_localiser(weights, threshold=threshold)
     with Progress(transient=True) as bar:
         task = bar.add_task(f"localising {video.name}", total=None)
         path = localise_video(localiser, video, out, features=features, batch=batch,
-                              progress=lambda frame: bar.update(task, completed=frame))
+                              progress=lambda frame: bar.update(task, completed=frame), warn=warn)
     typer.echo(f"wrote {path}")
 
 

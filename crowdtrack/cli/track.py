@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.cli._common import Settings, frame_size, write_json
+from crowdtrack.cli._common import Settings, frame_size, stop_on_sigint, warn, write_json
 from crowdtrack.errors import ConfigError
 
 
@@ -47,26 +47,36 @@ def track_command(
     no_report: Annotated[bool, typer.Option("--no-report", help="With --telemetry: the map files but no "
                                                                 "report.html.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the earlier run in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in --out from its last "
+                                                          "checkpoint (same SOURCE and options): the tracks come "
+                                                          "out as if it had never stopped.")] = False,
 ) -> None:
     """Track and count the people of a drone video, online, with every module of the paper; with
-    --telemetry, also put them on the map (crowdtrack geo's files and report.html)."""
+    --telemetry, also put them on the map (crowdtrack geo's files and report.html). Ctrl-C stops at
+    the next frame with a checkpoint that --resume continues from."""
     from rich.progress import Progress
 
     from crowdtrack.cli.geo import geo_options
     from crowdtrack.jobs.track_video import track_video
 
     options = geo_options(telemetry_offset=telemetry_offset, heading=heading, hfov=hfov)
-    with Progress(transient=True) as bar:
+    with Progress(transient=True) as bar, stop_on_sigint() as stop:
         task = bar.add_task("tracking", total=None)
 
         def progress(frame: int, fps: float) -> None:
             bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
 
+        def log(text: str) -> None:
+            if text.startswith("warning: "):
+                warn(text.removeprefix("warning: "))
+            else:
+                bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
+
         run = track_video(source, out, telemetry=telemetry, camera=camera, lines=lines, weights=weights,
                           tracker=tracker, overrides=settings or [], cmc=not no_cmc, alt=not no_alt,
                           cls=not no_cls, ddcf=not no_ddcf, altitude_m=altitude, dataset=preset, video=video,
-                          report=not no_report, geo_options=options, overwrite=overwrite, progress=progress,
-                          log=lambda text: bar.console.print(text, markup=False, highlight=False, soft_wrap=True))
+                          report=not no_report, geo_options=options, overwrite=overwrite, resume=resume,
+                          progress=progress, log=log, stop=stop)
     summary = run.summary
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
                f"wrote {out / 'tracks.txt'} and {out / 'summary.json'}"

@@ -45,6 +45,7 @@ class Intrinsics:
 
     def __post_init__(self) -> None:
         require(self, ("width", "height", "fx", "fy"), lambda v: v > 0, "> 0")
+        require(self, ("cx", "cy"), lambda v: v == v, "a finite number")
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float) -> Intrinsics:
@@ -57,7 +58,7 @@ class Intrinsics:
     @classmethod
     def from_focal(cls, width: int, height: int, focal_mm: float, sensor_width_mm: float) -> Intrinsics:
         """From a lens: ``f_px = f_mm * W / sensor_width_mm``."""
-        if focal_mm <= 0 or sensor_width_mm <= 0:
+        if not (0 < focal_mm < math.inf and 0 < sensor_width_mm < math.inf):
             raise ConfigError("focal_mm", "focal length and sensor width must be > 0")
         f = focal_mm * width / sensor_width_mm
         return cls(width, height, f, f, width / 2.0, height / 2.0)

@@ -13,11 +13,11 @@ Without a camera file the caller may assume a field of view; the outputs then ma
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from crowdtrack.config import parse_json, read_text, shown
 from crowdtrack.errors import ConfigError, CrowdtrackError, InputError
 from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics
 
@@ -49,38 +49,56 @@ def read_camera(path: str | Path) -> CameraFile:
             length in pixels, a field of view nor a lens, or values out of range.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(path, "camera file not found")
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(path, f"not JSON ({err})") from None
+    doc = parse_json(read_text(path, "camera file"), path)
     if not isinstance(doc, dict):
         raise InputError(path, "expected a JSON object with width, height and hfov_deg (or fx, or focal_mm)")
     unknown = sorted(set(doc) - _KNOWN_KEYS)
     if unknown:
         raise InputError(path, f"unknown keys {unknown}; known: {sorted(_KNOWN_KEYS)}")
     try:
-        head = float(doc.get("head_height_m", HEAD_HEIGHT_M))
-        if not 0.0 <= head < 10.0:  # NaN fails too
+        head = _number(doc, "head_height_m", HEAD_HEIGHT_M)
+        if not 0.0 <= head < 10.0:
             raise ConfigError("head_height_m", f"must be in [0, 10) m, got {head}")
         return CameraFile(_intrinsics(doc), *_origin(doc), head)
-    except (CrowdtrackError, TypeError, ValueError) as err:  # a number given as text, a list for a number
+    except CrowdtrackError as err:
         raise InputError(path, str(err)) from None
+
+
+#: The largest image side a camera file may give, px.
+MAX_SIDE = 100_000
+
+
+def _number(doc: dict, key: str, default: float | None = None) -> float:
+    """``doc[key]`` as a finite number (JSON numbers only: text, true/false and lists are refused)."""
+    value = doc.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(key, f"must be a finite number, got {shown(value)}")
+    return float(value)
+
+
+def _side(doc: dict, key: str) -> int:
+    value = doc[key]
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SIDE:
+        raise ConfigError(key, f"must be a whole number of pixels from 1 to {MAX_SIDE:,}, got {shown(value)}")
+    return value
 
 
 def _intrinsics(doc: dict) -> Intrinsics:
     if "width" not in doc or "height" not in doc:
         raise ConfigError("width/height", "the image size in pixels is missing")
-    width, height = int(doc["width"]), int(doc["height"])
+    width, height = _side(doc, "width"), _side(doc, "height")
     if "fx" in doc:
-        fx = float(doc["fx"])
-        return Intrinsics(width, height, fx, float(doc.get("fy", fx)), float(doc.get("cx", width / 2)),
-                          float(doc.get("cy", height / 2)))
+        fx = _number(doc, "fx")
+        return Intrinsics(width, height, fx, _number(doc, "fy", fx), _number(doc, "cx", width / 2),
+                          _number(doc, "cy", height / 2))
     if "hfov_deg" in doc:
-        return Intrinsics.from_hfov(width, height, float(doc["hfov_deg"]))
+        return Intrinsics.from_hfov(width, height, _number(doc, "hfov_deg"))
     if "focal_mm" in doc and "sensor_width_mm" in doc:
-        return Intrinsics.from_focal(width, height, float(doc["focal_mm"]), float(doc["sensor_width_mm"]))
+        return Intrinsics.from_focal(width, height, _number(doc, "focal_mm"), _number(doc, "sensor_width_mm"))
     raise ConfigError("hfov_deg", "give fx (pixels), hfov_deg, or focal_mm with sensor_width_mm")
 
 
@@ -90,7 +108,7 @@ def _origin(doc: dict) -> tuple[float | None, float | None]:
         return None, None
     if not isinstance(origin, dict) or not {"lat", "lon"} <= origin.keys():
         raise ConfigError("origin", 'expected {"lat": ..., "lon": ...}')
-    lat, lon = float(origin["lat"]), float(origin["lon"])
-    if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(lat) and math.isfinite(lon)):
+    lat, lon = _number(origin, "lat"), _number(origin, "lon")
+    if not (abs(lat) <= 90 and abs(lon) <= 180):
         raise ConfigError("origin", f"lat {lat}, lon {lon} out of range")
     return lat, lon

@@ -13,13 +13,16 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
 from crowdtrack.errors import InputError
 
 #: Files whose presence marks a folder as a crowdtrack run's (what ``--overwrite`` may clear).
-RUN_MARKERS = ("summary.json", "tracks.txt", "geo_summary.json", "batch.json")
+RUN_MARKERS = ("summary.json", "tracks.txt", "geo_summary.json", "batch.json", "track-dets.json")
+#: The folder a job writes a set of files into before it moves them into place together.
+STAGING = ".crowdtrack-partial"
 
 
 def _first_existing(path: Path) -> Path:
@@ -30,17 +33,38 @@ def _first_existing(path: Path) -> Path:
     return Path(".")
 
 
+def _reason(err: OSError) -> str:
+    return err.strerror or type(err).__name__
+
+
+def _probe_folder(folder: Path, path: Path, option: str) -> None:
+    """Create and remove a file in ``folder``: the only test of writing that holds for root, on
+    read-only mounts and in pseudo file systems (``os.access`` says yes to root everywhere)."""
+    try:
+        handle, probe = tempfile.mkstemp(prefix=".crowdtrack-probe-", dir=folder)
+    except OSError as err:
+        where = "" if folder == path else f" in {folder}"
+        raise InputError(path, f"cannot be written{where}: {_reason(err)} ({option})") from None
+    os.close(handle)
+    os.unlink(probe)
+
+
 def _check_creatable(path: Path, option: str, kind: str) -> None:
     """Refuse a path that cannot be created: under a file, or under a folder we may not write."""
     anchor = _first_existing(path.parent if kind == "file" else path)
     if anchor != path and not anchor.is_dir():
         raise InputError(path, f"cannot be created: {anchor} is a file, not a folder ({option})")
-    if anchor.is_dir() and anchor != path and not os.access(anchor, os.W_OK | os.X_OK):
-        raise InputError(path, f"cannot be created: no permission to write in {anchor} ({option})")
+    if anchor.is_dir() and anchor != path:
+        if not os.access(anchor, os.W_OK | os.X_OK):
+            raise InputError(path, f"cannot be created: no permission to write in {anchor} ({option})")
+        _probe_folder(anchor, path, option)
 
 
 def check_output_file(path: str | Path | None, option: str) -> None:
     """Refuse an output file path that cannot be written (None: no such output).
+
+    An existing regular file is opened for appending (which changes nothing in it); a device or
+    pipe (``/dev/stdout``) is taken as given.
 
     >>> check_output_file("/", "--json")
     Traceback (most recent call last):
@@ -52,8 +76,15 @@ def check_output_file(path: str | Path | None, option: str) -> None:
     path = Path(path)
     if path.is_dir():
         raise InputError(path, f"is a folder; give a file name ({option})")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise InputError(path, f"is not writable ({option})")
+    if path.exists():
+        if not os.access(path, os.W_OK):
+            raise InputError(path, f"is not writable ({option})")
+        if path.is_file():
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+            except OSError as err:
+                raise InputError(path, f"is not writable: {_reason(err)} ({option})") from None
+        return
     _check_creatable(path, option, "file")
 
 
@@ -71,6 +102,7 @@ def check_output_folder(path: str | Path, option: str, *, fresh: bool = False, o
     if path.is_dir():
         if not os.access(path, os.W_OK | os.X_OK):
             raise InputError(path, f"is not writable ({option})")
+        _probe_folder(path, path, option)
         held = [p for p in path.iterdir() if p.name not in set(keep)]
         if fresh and held and not overwrite:
             raise InputError(path, f"already holds files ({_listing(held)}); name a new or empty folder, or give "
@@ -106,17 +138,92 @@ def prepare_output_folder(path: str | Path, option: str, *, keep: Iterable[str] 
 
 
 def is_run_folder(path: Path) -> bool:
-    """Whether ``path`` holds a crowdtrack run (one of :data:`RUN_MARKERS`)."""
-    return any((path / name).is_file() for name in RUN_MARKERS)
+    """Whether ``path`` holds a crowdtrack run (one of :data:`RUN_MARKERS`, or a job's staging folder)."""
+    return any((path / name).is_file() for name in RUN_MARKERS) or (path / STAGING).is_dir()
+
+
+def check_owned_outputs(path: str | Path, option: str, owned: Iterable[str], *, overwrite: bool,
+                        beside: Iterable[str] = RUN_MARKERS) -> None:
+    """Refuse an output folder for a set of files (``owned``, e.g. ``crowdtrack geo``'s) that already holds
+    an earlier set unless ``overwrite``, or that holds files that are neither ours nor a crowdtrack
+    run's (``beside``: a ``crowdtrack track`` folder may receive its map files).
+
+    With ``overwrite`` only the ``owned`` files are replaced (:func:`remove_owned`), never others:
+    the folder may hold the very tracks being mapped.
+    """
+    path = Path(path)
+    check_output_folder(path, option)
+    if not path.is_dir():
+        return
+    names = {p.name for p in path.iterdir()}
+    owned, beside = set(owned), set(beside)
+    earlier = sorted(names & owned)
+    if earlier and not overwrite:
+        raise InputError(path, f"already holds the files of an earlier run ({', '.join(earlier[:3])}"
+                               f"{' ...' if len(earlier) > 3 else ''}); name a new or empty folder, or give "
+                               "--overwrite to replace them")
+    others = names - owned - {STAGING}
+    if others and not others & beside:
+        raise InputError(path, f"already holds other files ({_listing([path / n for n in others])}); name a new or "
+                               "empty folder")
+
+
+def remove_owned(path: str | Path, owned: Iterable[str]) -> None:
+    """Remove the ``owned`` files (and a staging folder left by an interrupted job) from ``path``."""
+    path = Path(path)
+    for name in (*owned, STAGING):
+        entry = path / name
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        elif entry.exists() or entry.is_symlink():
+            entry.unlink()
+
+
+def publish_staged(path: str | Path, last: str | None = None) -> list[str]:
+    """Move every file of ``path``'s staging folder into ``path`` (``last`` after the others: the file
+    that says the set is complete), then remove the staging folder; returns the names moved.
+
+    Files of one job thus appear together (each by a rename), and a job killed before this point
+    leaves only the staging folder, which the next run clears.
+    """
+    path = Path(path)
+    staging = path / STAGING
+    names = sorted(p.name for p in staging.iterdir())
+    for name in sorted(names, key=lambda n: n == last):
+        os.replace(staging / name, path / name)
+    staging.rmdir()
+    return names
 
 
 def write_json(path: str | Path, doc: object) -> Path:
-    """``doc`` as JSON, whole or not at all: written to a temporary file, then renamed over ``path``
-    (a reader never sees half a file, and an interrupted write leaves the earlier one)."""
+    """``doc`` as JSON, whole or not at all (see :func:`write_whole`)."""
+    return write_whole(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+
+
+def write_whole(path: str | Path, text: str) -> Path:
+    """``text`` written whole or not at all: to a temporary file, then renamed over ``path`` (a reader
+    never sees half a file, and an interrupted write leaves the earlier one).
+
+    A path that is not a regular file (``/dev/stdout``, a pipe) is written directly: renaming over
+    it would replace the device itself.
+
+    Raises:
+        InputError: naming ``path`` when the system refuses the write (a full disk, no permission).
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    try:
+        if path.exists() and not path.is_file():
+            with path.open("w", encoding="utf-8") as fh:
+                fh.write(text)
+            return path
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            tmp.replace(path)
+        finally:
+            tmp.unlink(missing_ok=True)
+    except OSError as err:
+        raise InputError(path, f"could not be written: {_reason(err)}") from None
     return path
 
 

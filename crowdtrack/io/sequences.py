@@ -11,13 +11,20 @@ Layouts (MOTChallenge, as TrackEval reads them)::
 from __future__ import annotations
 
 import configparser
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from crowdtrack.errors import InputError
+from crowdtrack.config import read_text
+from crowdtrack.errors import MAX_FRAMES, InputError
 from crowdtrack.io.mot import read_mot
 from crowdtrack.types import MotTable
+
+#: The largest image side a seqinfo.ini may give, px (as ``--frame-size`` takes).
+MAX_IMAGE_SIDE = 100_000
+#: The highest frame rate a seqinfo.ini may give.
+MAX_FRAME_RATE = 10_000.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,20 +47,27 @@ class GroundTruthSequence:
 
 
 def read_seqinfo(path: str | Path, name: str | None = None) -> SequenceInfo:
-    """Read a ``seqinfo.ini`` (keys are case-insensitive, as in the datasets' ``seqlength``)."""
+    """Read a ``seqinfo.ini`` (keys are case-insensitive, as in the datasets' ``seqlength``).
+
+    Raises:
+        InputError: a missing, non-UTF-8 or malformed file (naming its line), no ``[Sequence]``
+            section or ``seqLength``, a value that is not a positive finite number, a length
+            above :data:`~crowdtrack.errors.MAX_FRAMES` or an image side above
+            :data:`MAX_IMAGE_SIDE` (arrays are sized by them).
+    """
     path = Path(path)
-    if not path.is_file():
+    if not path.is_file() and not path.is_dir():
         raise InputError(path, "seqinfo.ini not found (needs [Sequence] with seqLength)")
-    parser = configparser.ConfigParser()
+    parser = configparser.ConfigParser(interpolation=None)  # a '%' in a value is text, not a reference
     try:
-        parser.read_string(path.read_text(encoding="utf-8"))
-    except (configparser.Error, UnicodeDecodeError) as err:
-        raise InputError(path, f"not a valid ini file: {err}") from None
+        parser.read_string(read_text(path, "seqinfo.ini"))
+    except configparser.Error as err:
+        raise _ini_error(path, err) from None
     if not parser.has_section("Sequence"):
         raise InputError(path, "no [Sequence] section")
     sec = parser["Sequence"]
 
-    def number(key: str, kind: type, required: bool = False) -> int | float | None:
+    def number(key: str, kind: type, required: bool = False, most: float | None = None) -> int | float | None:
         if key not in sec:
             if required:
                 raise InputError(path, f"[Sequence] has no {key}")
@@ -61,16 +75,19 @@ def read_seqinfo(path: str | Path, name: str | None = None) -> SequenceInfo:
         try:
             value = kind(sec[key])
         except ValueError:
-            raise InputError(path, f"{key} is not a number: {sec[key]!r}") from None
-        if value <= 0:
-            raise InputError(path, f"{key} must be positive, got {sec[key]!r}")
+            raise InputError(path, f"{key} is not {'a whole number' if kind is int else 'a number'}: "
+                                   f"{sec[key]!r}") from None
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(path, f"{key} must be a positive number, got {sec[key]!r}")
+        if most is not None and value > most:
+            raise InputError(path, f"{key} = {sec[key]} is more than crowdtrack takes ({most:,}); is it a typo?")
         return value
 
-    length = number("seqlength", int, required=True)
+    length = number("seqlength", int, required=True, most=MAX_FRAMES)
     assert isinstance(length, int)
-    width = number("imwidth", int)
-    height = number("imheight", int)
-    rate = number("framerate", float)
+    width = number("imwidth", int, most=MAX_IMAGE_SIDE)
+    height = number("imheight", int, most=MAX_IMAGE_SIDE)
+    rate = number("framerate", float, most=MAX_FRAME_RATE)
     return SequenceInfo(
         name=name or sec.get("name", path.parent.name),
         length=length,
@@ -80,23 +97,47 @@ def read_seqinfo(path: str | Path, name: str | None = None) -> SequenceInfo:
     )
 
 
+def _ini_error(path: Path, err: configparser.Error) -> InputError:
+    """One line for configparser's error (its own text spans lines and repeats the file name)."""
+    if isinstance(err, configparser.MissingSectionHeaderError):
+        return InputError(path, "not an ini file: it must start with a section header like [Sequence]",
+                          line=err.lineno)
+    if isinstance(err, configparser.DuplicateOptionError):
+        return InputError(path, f"{err.option!r} is given twice in [{err.section}]", line=err.lineno)
+    if isinstance(err, configparser.DuplicateSectionError):
+        return InputError(path, f"section [{err.section}] appears twice", line=err.lineno)
+    if isinstance(err, configparser.ParsingError) and err.errors:
+        lineno, line = err.errors[0][0], err.errors[0][1]
+        return InputError(path, f"not an ini file: cannot read {line.strip()[:60]!r} (expected key = value)",
+                          line=lineno)
+    return InputError(path, f"not a valid ini file: {' '.join(str(err).split())[:200]}")
+
+
 def read_seqmap(path: str | Path) -> list[str]:
-    """Sequence names of a TrackEval seqmap file (first line is the header ``name``)."""
+    """Sequence names of a TrackEval seqmap file (first line is the header ``name``).
+
+    Raises:
+        InputError: a missing or non-UTF-8 file, no ``name`` header, no sequence, a sequence listed
+            twice, or a name that is not a plain folder name (naming the line).
+    """
     path = Path(path)
     if not path.is_file():
-        raise InputError(path, "sequence map file not found")
-    lines = [ln.strip() for ln in path.read_text(encoding="utf-8").splitlines()]
+        raise InputError(path, "sequence map file not found" if not path.is_dir() else
+                         "is a folder, not a sequence map file")
+    lines = [ln.strip() for ln in read_text(path, "sequence map").splitlines()]
     if not lines or lines[0].lower() != "name":
         raise InputError(path, "a sequence map starts with the header line 'name'", line=1)
-    names = [ln.split(",")[0].strip() for ln in lines[1:] if ln]
+    names = [(i + 2, ln.split(",")[0].strip()) for i, ln in enumerate(lines[1:]) if ln]
     seen: set[str] = set()
-    for i, n in enumerate(names):
+    for line, n in names:
         if n in seen:
-            raise InputError(path, f"sequence {n!r} listed twice", line=i + 2)
+            raise InputError(path, f"sequence {n!r} listed twice", line=line)
+        if not n or n in (".", "..") or "/" in n or "\\" in n or "\x00" in n:
+            raise InputError(path, f"{n!r} is not a sequence folder name", line=line)
         seen.add(n)
     if not names:
         raise InputError(path, "lists no sequence")
-    return names
+    return [n for _, n in names]
 
 
 def list_gt_sequences(gt_dir: str | Path, seqmap: str | Path | None = None) -> list[str]:

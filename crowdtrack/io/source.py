@@ -22,7 +22,9 @@ import cv2
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.video import open_video
+from crowdtrack.io._native import NativeStderr
+from crowdtrack.io.images import image_size
+from crowdtrack.io.video import DecodeReport, open_video
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 _URL = re.compile(r"^(rtsp|rtsps|rtmp|udp|tcp|http|https|srt)://", re.IGNORECASE)
@@ -38,6 +40,10 @@ class FrameSource:
         frame_count: frames in the source when known (0 for a live stream).
         live: frames arrive in real time and may be dropped.
         dropped: frames a live source had to drop so far.
+        report: for a video file, what decoding it found (frames decoded of those listed, damaged
+            data), complete once the frames are exhausted.
+        first: the number of the first frame the source yields (1, or later for a resumed run).
+        size: (width, height) of the frames when known before they are read (a file, a folder).
     """
 
     name: str
@@ -45,43 +51,62 @@ class FrameSource:
     frame_count: int
     live: bool = False
     dropped: int = 0
+    report: DecodeReport | None = None
+    first: int = 1
+    size: tuple[int, int] | None = None
     _frames: Iterator[np.ndarray] = field(default=iter(()), repr=False)
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        yield from enumerate(self._frames, start=1)
+        yield from enumerate(self._frames, start=self.first)
+
+    def problem(self) -> str | None:
+        """What the user should be told about the source after reading it (a truncated or damaged video)."""
+        return self.report.problem() if self.report is not None else None
 
 
 #: A live stream silent for this long has ended (OpenCV's FFmpeg would wait 30 s).
 STREAM_TIMEOUT_S = 10.0
 
 
-def open_source(spec: str | Path, stream_timeout_s: float = STREAM_TIMEOUT_S) -> FrameSource:
+def open_source(spec: str | Path, stream_timeout_s: float = STREAM_TIMEOUT_S, start: int = 1) -> FrameSource:
     """The frame source ``spec`` names (see the module docstring); a live stream that sends nothing
-    for ``stream_timeout_s`` (to connect, or between frames) has ended.
+    for ``stream_timeout_s`` (to connect, or between frames) has ended. With ``start`` the frames
+    before it are skipped (a resumed run; not for a live stream).
 
     Raises:
         InputError: a missing path, an empty folder, a file or stream that yields no frame.
     """
     text = str(spec)
     if _URL.match(text):
+        if start != 1:
+            raise InputError(text, "a live stream cannot be resumed")
         return _stream(text, stream_timeout_s)
     path = Path(text)
     if path.is_dir():
-        return _folder(path)
-    if not path.is_file():
+        return _folder(path, start)
+    if not path.exists():
         raise InputError(path, "no such video file, frame folder or stream URL")
-    return _video(path)
+    return _video(path, start)
 
 
-def _video(path: Path) -> FrameSource:
-    fps, count, frames = open_video(path)
-    return FrameSource(path.stem, fps, count, _frames=frames)
+def is_stream(spec: str | Path) -> bool:
+    """Whether ``spec`` names a live stream (a URL) rather than a file or folder."""
+    return bool(_URL.match(str(spec)))
 
 
-def _folder(path: Path) -> FrameSource:
-    files = [p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
+def _video(path: Path, start: int = 1) -> FrameSource:
+    video = open_video(path, start)
+    return FrameSource(path.stem, video.fps, video.frame_count, report=video.report, first=start, size=video.size,
+                       _frames=video.frames)
+
+
+def _folder(path: Path, start: int = 1) -> FrameSource:
+    """A folder of numbered images; every image's format and size is checked before the first is read
+    (from its header: a folder of ten thousand frames is checked in about a second), so that a bad
+    frame in the middle does not end a long run."""
+    files = [p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
     if not files and (path / "img1").is_dir():  # a MOT sequence folder: its images
-        return _folder(path / "img1")
+        return _folder(path / "img1", start)
     if not files:
         raise InputError(path, f"no frames ({', '.join(IMAGE_SUFFIXES)}) in this folder")
     numbered = [p for p in files if re.search(r"\d+", p.stem)]
@@ -89,15 +114,59 @@ def _folder(path: Path) -> FrameSource:
         raise InputError(path, "frame images must carry their number in the name (000001.jpg, img_12.png, ...)")
     files.sort(key=lambda p: (int(re.findall(r"\d+", p.stem)[-1]), p.name))
     name = path.parent.name if path.name == "img1" else path.name
+    size = _same_size(files)
 
     def frames() -> Iterator[np.ndarray]:
-        for file in files:
-            bgr = cv2.imread(str(file), cv2.IMREAD_COLOR)
-            if bgr is None:
-                raise InputError(file, "not a readable image")
-            yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        shape = None
+        for file in files[start - 1:]:
+            rgb = read_image(file)
+            shape = shape or rgb.shape[:2]
+            if rgb.shape[:2] != shape:  # the headers agreed, but a rotation tag turned this one
+                raise InputError(file, f"is {rgb.shape[1]} x {rgb.shape[0]} px as decoded, the frames before it "
+                                       f"{shape[1]} x {shape[0]}: every frame of a folder must have the same size")
+            yield rgb
 
-    return FrameSource(name, 25.0, len(files), _frames=frames())
+    return FrameSource(name, 25.0, len(files), first=start, size=size, _frames=frames())
+
+
+def _same_size(files: list[Path]) -> tuple[int, int]:
+    """The (width, height) every image in ``files`` has, read from their headers (decoding the few whose
+    format has no header reader here).
+
+    Raises:
+        InputError: an image that is not one, or whose size differs from the first's.
+    """
+    size: tuple[int, int] | None = None
+    for file in files:
+        here = image_size(file)
+        if here is None:
+            rgb = read_image(file)
+            here = (rgb.shape[1], rgb.shape[0])
+        if size is None:
+            size = here
+        elif here != size:
+            raise InputError(file, f"is {here[0]} x {here[1]} px, but {files[0].name} is {size[0]} x {size[1]}: every "
+                                   "frame of a folder must have the same size")
+    assert size is not None
+    return size
+
+
+def read_image(path: Path) -> np.ndarray:
+    """An image file as RGB uint8, the decoder's own messages kept off the terminal.
+
+    Raises:
+        InputError: the file is not an image OpenCV can decode.
+    """
+    native = NativeStderr()
+    try:
+        with native:
+            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    finally:
+        native.close()
+    if bgr is None:
+        said = f" ({native.first_message})" if native.first_message else ""
+        raise InputError(path, f"not a readable image{said}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 class _LatestFrame:
@@ -140,10 +209,18 @@ class _LatestFrame:
 
 def _stream(url: str, timeout_s: float) -> FrameSource:
     ms = max(1, round(timeout_s * 1000))
-    capture = cv2.VideoCapture(url, cv2.CAP_FFMPEG,
-                               [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
-    if not capture.isOpened():
-        raise InputError(url, "cannot open the stream (is the address right and the stream up?)")
-    source = FrameSource("stream", float(capture.get(cv2.CAP_PROP_FPS) or 25.0), 0, live=True)
+    native = NativeStderr()  # only around opening: later reads run on the reader thread
+    try:
+        with native:
+            capture = cv2.VideoCapture(url, cv2.CAP_FFMPEG,
+                                       [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+            opened = capture.isOpened()
+    finally:
+        native.close()
+    if not opened:
+        said = f" ({native.first_message})" if native.first_message else ""
+        raise InputError(url, f"cannot open the stream{said} (is the address right and the stream up?)")
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    source = FrameSource("stream", float(fps) if 0 < fps <= 10_000 else 25.0, 0, live=True)
     source._frames = _LatestFrame(capture, source).frames()
     return source

@@ -170,8 +170,15 @@ def save_weights(state: Mapping[str, Any], path: str | Path) -> None:
     so an interrupted run never leaves half a checkpoint."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(dict(state), tmp)
-    tmp.replace(path)
+    try:
+        torch.save(dict(state), tmp)
+        tmp.replace(path)
+    except OSError as err:
+        raise InputError(path, f"could not be written: {err.strerror or type(err).__name__}") from None
+    except RuntimeError as err:  # torch.save's own wrapper of a refused write (a full disk, no permission)
+        raise InputError(path, f"could not be written: {' '.join(str(err).split())[:200]}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class InertPlaceholder:

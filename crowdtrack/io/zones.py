@@ -18,14 +18,12 @@ Every problem is an :class:`~crowdtrack.errors.InputError` naming the file and t
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from crowdtrack.config import parse_json, parse_yaml, read_text, shown
 from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.geo.lines import CountingLine, Zone
 
@@ -61,24 +59,14 @@ def read_lines_and_zones(path: str | Path) -> LinesAndZones:
     (52.4065, 16.9254)
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such lines/zones file")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise InputError(path, f"not UTF-8 text ({err.reason} at byte {err.start})") from None
+    text = read_text(path, "lines/zones file")
     if path.suffix.lower() in (".geojson", ".json"):
         return _from_geojson(path, text)
     return _from_yaml(path, text)
 
 
 def _from_yaml(path: Path, text: str) -> LinesAndZones:
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise InputError(path, f"not valid YAML ({getattr(err, 'problem', None) or err})",
-                         line=mark.line + 1 if mark is not None else None) from None
+    doc = parse_yaml(text, path)
     if not isinstance(doc, dict):
         raise InputError(path, "expected a mapping with 'lines' and/or 'zones' lists")
     unknown = sorted(str(k) for k in doc if k not in _TOP_KEYS)
@@ -108,7 +96,7 @@ def _yaml_entry(path: Path, kind: str, number: int, entry: object) -> CountingLi
     if "name" not in entry or "points" not in entry:
         raise InputError(path, f"{where}: needs both name and points")
     if isinstance(entry["name"], bool) or not isinstance(entry["name"], str | int) or str(entry["name"]) == "":
-        raise InputError(path, f"{where}: name must be a non-empty text, got {entry['name']!r}")
+        raise InputError(path, f"{where}: name must be a non-empty text, got {shown(entry['name'])}")
     name = str(entry["name"])
     pairs = _pairs(path, f"{kind} {name!r}", entry["points"])
     for lat, lon in pairs:
@@ -121,14 +109,14 @@ def _yaml_entry(path: Path, kind: str, number: int, entry: object) -> CountingLi
 def _pairs(path: Path, where: str, points: object, lon_first: bool = False) -> list[tuple[float, float]]:
     """(lat, lon) tuples from a list of two (GeoJSON: two or three) numbers each."""
     if not isinstance(points, list):
-        raise InputError(path, f"{where}: points must be a list of coordinate pairs, got {points!r}")
+        raise InputError(path, f"{where}: points must be a list of coordinate pairs, got {shown(points)}")
     out = []
     for p in points:
         sizes = (2, 3) if lon_first else (2,)
         ok = isinstance(p, list | tuple) and len(p) in sizes and all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in p)
         if not ok:
-            raise InputError(path, f"{where}: {p!r} is not a pair of numbers")
+            raise InputError(path, f"{where}: {shown(p)} is not a pair of numbers")
         out.append((float(p[1]), float(p[0])) if lon_first else (float(p[0]), float(p[1])))
     return out
 
@@ -156,10 +144,7 @@ def _finish(path: Path, lines: tuple[CountingLine, ...], zones: tuple[Zone, ...]
 
 
 def _from_geojson(path: Path, text: str) -> LinesAndZones:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(path, f"not valid JSON ({err.msg})", line=err.lineno) from None
+    doc = parse_json(text, path)
     if isinstance(doc, dict) and doc.get("type") == "Feature":
         doc = {"type": "FeatureCollection", "features": [doc]}
     if not (isinstance(doc, dict) and doc.get("type") == "FeatureCollection" and isinstance(doc.get("features"), list)):

@@ -9,9 +9,19 @@ features, each switchable (``Settings``). It writes as it goes:
 * ``tracks.txt``: MOT rows of the confirmed tracks (20 x 20 boxes; visibility 1 matched, 0 shown
   coasting), flushed every frame, so an interrupted run keeps every frame it finished;
 * ``summary.json``: unique count, count per frame, settings, frames per second and milliseconds
-  per frame of each stage, dropped frames of a live source; rewritten every ``summary_every``
-  frames and at the end;
+  per frame of each stage, dropped frames of a live source; written (whole, by a rename) before
+  the first frame, then at least once a second and at the end, its ``frames`` the last frame
+  complete in ``tracks.txt`` when it was written;
+* ``checkpoint.npz``: with each summary, the state the run can continue from (the tracker's
+  arrays, the correlation filters, the camera motion estimator's previous frame and corners, the
+  counts, and how many bytes of ``tracks.txt`` belong to the frames done), see
+  :mod:`crowdtrack.track.snapshot`; ``run(..., resume=...)`` continues from it and gives the same
+  ``tracks.txt``, byte for byte, as a run that was never interrupted; removed once the run is
+  finished;
 * with ``video``: ``tracks.mp4``, the frames with each confirmed person's point and trail.
+
+A ``stop`` callback (a SIGINT handler's flag) is asked after every frame: when it says so, the run
+writes its checkpoint and summary at that frame boundary and returns unfinished.
 
 Memory stays flat over a long video: only the tracker's state, the previous frame's features, the
 trails of the last ``TRAIL_FRAMES`` frames and one count per frame are kept (``benchmarks/long_run.py``:
@@ -28,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import InputError, check_range
+from crowdtrack.io.checkpoint import write_checkpoint
 from crowdtrack.io.outputs import write_json
 from crowdtrack.io.source import FrameSource
 from crowdtrack.io.track_file import TrackFileWriter
@@ -36,6 +47,7 @@ from crowdtrack.localise.infer import Localiser
 from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator, CmcConfig
 from crowdtrack.track.config import TrackerConfig, preset
+from crowdtrack.track.snapshot import capture, restore
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, TrackedPoints
 from crowdtrack.viz.annotate import TRAIL_FRAMES, annotate
@@ -52,7 +64,7 @@ class Settings:
         altitude_m: altitude of every frame when there is no telemetry (None: unknown, the gate
             stays at its base).
         video: also write the annotated video.
-        summary_every: rewrite ``summary.json`` every this many frames.
+        checkpoint_s: write the summary and the checkpoint at least this often, s.
     """
 
     tracker: TrackerConfig = field(default_factory=lambda: replace(preset("crowdtrack"), classify=True, ddcf=True))
@@ -60,16 +72,28 @@ class Settings:
     cmc_config: CmcConfig = field(default_factory=CmcConfig)
     altitude_m: float | None = None
     video: bool = False
-    summary_every: int = 100
+    checkpoint_s: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.altitude_m is not None and not self.altitude_m > 0:
-            raise ConfigError("altitude", f"must be a positive number of metres, got {self.altitude_m}")
-        if self.summary_every < 1:
-            raise ConfigError("summary_every", f"must be >= 1, got {self.summary_every}")
+        if self.altitude_m is not None:
+            check_range(self.altitude_m, "altitude", 0.0, MAX_ALTITUDE_M, low_open=True)
+        check_range(self.checkpoint_s, "checkpoint_s", 0.0, 3600.0, low_open=True)
 
+    def to_dict(self) -> dict[str, object]:
+        """The settings as JSON values (``summary.json``'s, and what a resumed run must match)."""
+        return {"tracker": asdict(self.tracker), "cmc": self.cmc, "cmc_config": asdict(self.cmc_config),
+                "altitude_m": self.altitude_m, "video": self.video}
+
+
+#: The highest altitude taken, m (telemetry's own bound: no drone flies higher above the crowd).
+MAX_ALTITUDE_M = 2000.0
 
 STAGES = ("decode", "localise", "cmc", "track", "write")
+
+#: The run's checkpoint in its folder.
+CHECKPOINT = "checkpoint.npz"
+#: Version of the checkpoint's layout (a checkpoint of another is not resumed).
+CHECKPOINT_VERSION = 1
 
 
 def altitude_at(altitudes: np.ndarray | None, index: int, default: float | None = None) -> float | None:
@@ -91,9 +115,11 @@ class _Online:
     """One run's state: the tracker, CMC, the stage clocks, the counts and the annotated video."""
 
     def __init__(self, source: FrameSource, out_dir: Path, settings: Settings, localiser: Localiser,
-                 classifier: CropClassifier | None, altitudes: np.ndarray | None) -> None:
+                 classifier: CropClassifier | None, altitudes: np.ndarray | None,
+                 about: dict[str, object] | None = None) -> None:
         self.source, self.out_dir, self.settings = source, out_dir, settings
         self.localiser, self.classifier, self.altitudes = localiser, classifier, altitudes
+        self.about = dict(about or {})
         self.tracker = Tracker(settings.tracker, classifier=classifier)
         self.cmc = CameraMotionEstimator(settings.cmc_config) if settings.cmc else None
         self.seconds = dict.fromkeys(STAGES, 0.0)
@@ -102,13 +128,24 @@ class _Online:
         self.writer: object | None = None
         self.trails: deque[TrackedPoints] = deque(maxlen=TRAIL_FRAMES)
         self.started = time.perf_counter()
+        self.earlier_wall = 0.0  # seconds of the runs this one resumes
+        self.resumed_at: list[int] = []
         self.finished = False
+        self.interrupted = False
+        self.tracks_bytes = 0  # bytes of tracks.txt that hold the frames done
         self.frame_size: list[int] | None = None  # [width, height], for geo-referencing the tracks later
+
+    @property
+    def frames_done(self) -> int:
+        return len(self.counts)
 
     def frame(self, index: int, rgb: np.ndarray) -> TrackedPoints:
         """Localise, compensate and track one frame; returns what is shown in it."""
         t0 = time.perf_counter()
         self.frame_size = self.frame_size or [int(rgb.shape[1]), int(rgb.shape[0])]
+        if [rgb.shape[1], rgb.shape[0]] != self.frame_size:
+            raise InputError(self.source.name, f"frame {index} is {rgb.shape[1]} x {rgb.shape[0]} px, the frames "
+                                               f"before it {self.frame_size[0]} x {self.frame_size[1]}")
         found, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
         t1 = time.perf_counter()
         warp = None
@@ -136,51 +173,101 @@ class _Online:
         self.trails.append(shown)
         self.writer.write(annotate(rgb[:h, :w], self.trails))  # type: ignore[attr-defined]
 
-    def summary(self, done: bool) -> dict[str, object]:
-        frames = len(self.counts)
-        wall = time.perf_counter() - self.started
-        settings = self.settings
+    def summary(self) -> dict[str, object]:
+        frames = self.frames_done
+        wall = time.perf_counter() - self.started + self.earlier_wall
+        report = self.source.report
         return {
-            "source": self.source.name, "frames": frames, "finished": done, "source_fps": self.source.fps,
+            "source": self.source.name, "frames": frames, "finished": self.finished,
+            "interrupted": self.interrupted, "resumed_at": self.resumed_at, "source_fps": self.source.fps,
             "frame_size": self.frame_size,
             "unique_count": int(self.tracker.next_id - 1), "count_per_frame": self.counts,
             "fps": frames / wall if wall > 0 else 0.0,
             "ms_per_frame": {k: 1e3 * v / max(frames, 1) for k, v in self.seconds.items()},
             "dropped_frames": self.source.dropped, "cmc_failures": self.cmc_failures,
-            "settings": {"tracker": asdict(settings.tracker), "cmc": settings.cmc,
-                         "cmc_config": asdict(settings.cmc_config), "altitude_m": settings.altitude_m,
-                         "telemetry": self.altitudes is not None,
+            "decoding": report.to_dict() if report is not None else None,
+            "settings": {**self.settings.to_dict(), "telemetry": self.altitudes is not None,
                          "classifier": self.classifier.source if self.classifier is not None else None},
+            **self.about,
         }
+
+    def checkpoint(self) -> None:
+        """Write ``checkpoint.npz`` and then ``summary.json`` for the frames done (each whole, by a rename;
+        a run killed between the two resumes from the checkpoint, which is the newer)."""
+        manifest, arrays = capture(self.tracker)
+        state: dict[str, object] = {"version": CHECKPOINT_VERSION, "frame": self.frames_done,
+                                    "tracks_bytes": self.tracks_bytes, "tracker": manifest,
+                                    "cmc_failures": self.cmc_failures, "seconds": self.seconds,
+                                    "frame_size": self.frame_size, "resumed_at": self.resumed_at,
+                                    "wall_s": time.perf_counter() - self.started + self.earlier_wall,
+                                    "settings": self.summary()["settings"], "about": self.about}
+        named = {f"tracker:{k}": v for k, v in arrays.items()}
+        if self.cmc is not None:
+            cmc_manifest, cmc_arrays = capture(self.cmc)
+            state["cmc"] = cmc_manifest
+            named.update({f"cmc:{k}": v for k, v in cmc_arrays.items()})
+        named["counts"] = np.asarray(self.counts, np.int64)
+        write_checkpoint(self.out_dir / CHECKPOINT, state, named)
+        write_json(self.out_dir / "summary.json", self.summary())
+
+    def restore(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Take up a checkpoint's state (its settings already checked to be this run's)."""
+        def part(prefix: str) -> dict[str, np.ndarray]:
+            return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+        restore(self.tracker, state["tracker"], part("tracker:"))
+        if self.cmc is not None:
+            restore(self.cmc, state["cmc"], part("cmc:"))
+        self.counts = [int(c) for c in arrays["counts"]]
+        self.cmc_failures = int(state["cmc_failures"])
+        self.seconds = {k: float(state["seconds"].get(k, 0.0)) for k in STAGES}
+        self.frame_size = state["frame_size"]
+        self.tracks_bytes = int(state["tracks_bytes"])
+        self.earlier_wall = float(state["wall_s"])
+        self.resumed_at = [*state["resumed_at"], self.frames_done]
 
 
 def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Localiser,
         classifier: CropClassifier | None = None, altitudes: np.ndarray | None = None,
-        progress: Callable[[int, float], None] | None = None) -> dict[str, object]:
+        progress: Callable[[int, float], None] | None = None, *,
+        resume: tuple[dict, dict[str, np.ndarray]] | None = None, stop: Callable[[], bool] | None = None,
+        about: dict[str, object] | None = None) -> dict[str, object]:
     """Track the people of ``source`` into ``out_dir``; return the summary (also in ``summary.json``).
 
     Args:
         altitudes: per-frame altitude (telemetry), index 0 for frame 1; frames beyond it keep the
             last value.
         progress: called after every frame with its number and the frames per second so far.
+        resume: a checkpoint (:func:`crowdtrack.io.checkpoint.read_checkpoint`) of an earlier run of
+            this source with these settings into ``out_dir``; ``source`` must start at the frame
+            after it (``open_source(..., start=frame + 1)``).
+        stop: asked after every frame; True ends the run there (checkpointed, unfinished).
+        about: more entries for the summary (what the caller knows of the source).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    online = _Online(source, out_dir, settings, localiser, classifier, altitudes)
+    online = _Online(source, out_dir, settings, localiser, classifier, altitudes, about)
+    if resume is not None:
+        online.restore(*resume)
+        if source.first != online.frames_done + 1:
+            raise ValueError(f"the source starts at frame {source.first}, the checkpoint is at {online.frames_done}")
     frames = iter(source)
+    online.checkpoint()
     try:
-        _loop(online, frames, progress)
+        _loop(online, frames, progress, stop)
     finally:  # an interrupted run still leaves a playable video and a summary of what it did
         if online.writer is not None:
             online.writer.close()  # type: ignore[attr-defined]
-        result = online.summary(online.finished)
-        write_json(out_dir / "summary.json", result)
-    return result
+        if online.finished:
+            write_json(out_dir / "summary.json", online.summary())
+            (out_dir / CHECKPOINT).unlink(missing_ok=True)
+    return online.summary()
 
 
-def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None
-          ) -> None:
+def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None,
+          stop: Callable[[], bool] | None) -> None:
     settings, out_dir = online.settings, online.out_dir
-    with TrackFileWriter(out_dir / "tracks.txt") as tracks_file:
+    last_checkpoint = time.monotonic()
+    with TrackFileWriter(out_dir / "tracks.txt", keep_bytes=online.tracks_bytes) as tracks_file:
         while True:
             t0 = time.perf_counter()
             item = next(frames, None)
@@ -190,12 +277,17 @@ def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: C
             index, rgb = item
             shown = online.frame(index, rgb)
             t1 = time.perf_counter()
-            tracks_file.write(shown)
+            online.tracks_bytes = tracks_file.write(shown)
             if settings.video:
                 online.draw(rgb, shown)
             online.seconds["write"] += time.perf_counter() - t1
-            if index % settings.summary_every == 0:
-                write_json(out_dir / "summary.json", online.summary(False))
+            if stop is not None and stop():
+                online.interrupted = True
+                online.checkpoint()
+                return
+            if time.monotonic() - last_checkpoint >= settings.checkpoint_s:
+                online.checkpoint()
+                last_checkpoint = time.monotonic()
             if progress is not None:
-                progress(index, index / (time.perf_counter() - online.started))
+                progress(index, (index - online.source.first + 1) / (time.perf_counter() - online.started))
     online.finished = True

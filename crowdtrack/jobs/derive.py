@@ -34,15 +34,17 @@ def detsim_folder(gt_dir: str | Path, out_dir: str | Path, *, preset: str, seed:
 
 def _derive_folder(gt_dir: str | Path, out_dir: str | Path, seed: int, seqmap: str | Path | None,
                    derive: Callable[[MotTable, int, np.random.Generator], MotTable]) -> list[Path]:
-    """``out_dir/<seq>.txt`` for every ground-truth sequence, from one seeded generator in sequence order."""
+    """``out_dir/<seq>.txt`` for every ground-truth sequence, from one seeded generator in sequence order.
+
+    Every sequence is read (and so checked) before the first file is written, and every file is
+    derived before any is written: a bad sequence or setting leaves nothing behind.
+    """
     out_dir = Path(out_dir)
     check_seed(seed)
     check_output_folder(out_dir, "--out")
+    sequences = [read_gt_sequence(gt_dir, name) for name in list_gt_sequences(gt_dir, seqmap)]
     rng = np.random.default_rng(seed)
-    written = []
-    for name in list_gt_sequences(gt_dir, seqmap):
-        seq = read_gt_sequence(gt_dir, name)
-        path = out_dir / f"{name}.txt"
-        write_mot(path, derive(seq.table, seq.info.length, rng))
-        written.append(path)
-    return written
+    derived = [(out_dir / f"{seq.info.name}.txt", derive(seq.table, seq.info.length, rng)) for seq in sequences]
+    for path, table in derived:
+        write_mot(path, table)
+    return [path for path, _ in derived]

@@ -16,19 +16,21 @@ settings that are choices rather than guesses (the points' height, the GPS smoot
 
 from __future__ import annotations
 
-import json
+import math
 from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError, check_frames, check_range
 from crowdtrack.geo.analysis import Analytics
 from crowdtrack.geo.camera import Intrinsics
 from crowdtrack.geo.geojson import finite, rounded
 from crowdtrack.geo.georef import Georeferenced, footprints, ground_tracks, lon_lat, poses_from_telemetry
 from crowdtrack.io.camera_file import CameraFile, read_camera
+from crowdtrack.io.outputs import write_json
+from crowdtrack.io.zones import LinesAndZones
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +75,23 @@ class GeoOptions:
             raise ConfigError("--raster", "give the background image and its bounds (--raster-bounds) together")
         if self.head_height_m is not None and not 0 <= self.head_height_m < 10:
             raise ConfigError("--head-height", f"must be in [0, 10) m, got {self.head_height_m}")
+        check_range(self.offset_s, "--telemetry-offset", -1e7, 1e7)
+        check_range(self.heading_deg, "--heading")
+        check_range(self.pitch_deg, "--pitch", -180.0, 0.0, low_open=True, high_open=True)  # below the horizon
+        check_range(self.roll_deg, "--roll", -90.0, 90.0, low_open=True, high_open=True)
+        check_range(self.hfov_deg, "--hfov", 0.0, 180.0, low_open=True, high_open=True)
+        check_range(self.footprint_every_s, "footprint_every_s", 0.0, 1e6, low_open=True)
+        check_range(self.cell_m, "--cell", 0.0, 1e4, low_open=True)
+        check_range(self.bin_s, "--bin", 0.0, 1e7, low_open=True)
+        if self.min_frames < 1:
+            raise ConfigError("min_frames", f"must be >= 1, got {self.min_frames}")
+        if self.raster_bounds is not None:
+            south, west, north, east = self.raster_bounds
+            if not all(math.isfinite(v) for v in self.raster_bounds) or not (
+                    -90 <= south < north <= 90 and -180 <= west < east <= 180):
+                given = ",".join(f"{v:g}" for v in self.raster_bounds)
+                raise ConfigError("--raster-bounds", f"must be SOUTH,WEST,NORTH,EAST in degrees with south < north "
+                                                     f"and west < east, got {given}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,10 +114,12 @@ def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | No
     """
     from crowdtrack.io.sequences import read_seqinfo
 
+    check_range(fps, "--fps", 0.0, 10_000.0, low_open=True)
+    check_frames(num_frames, "--frames")
     summary = _read_json(tracks_path.parent / "summary.json")
     seqinfo = telemetry_path.parent / "seqinfo.ini"
     info = read_seqinfo(seqinfo) if seqinfo.is_file() else None
-    fps = fps or summary.get("source_fps") or (info.frame_rate if info else None)
+    fps = fps or _number(summary.get("source_fps")) or (info.frame_rate if info else None)
     if not fps:
         raise InputError(tracks_path, "the video's frame rate is unknown: give --fps (no summary.json or "
                                       "seqinfo.ini beside the files)")
@@ -110,17 +131,49 @@ def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | No
 
 def _read_json(path: Path) -> dict:
     """A ``summary.json`` as a dict; an unreadable one is as good as none (it only fills defaults)."""
-    try:
-        doc = json.loads(path.read_text()) if path.is_file() else {}
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+    from crowdtrack.config import parse_json, read_text
+
+    if not path.is_file():
         return {}
-    return doc if isinstance(doc, dict) else {}
+    try:
+        doc = parse_json(read_text(path, "summary.json"), path)
+    except InputError:
+        return {}
+    if not isinstance(doc, dict):
+        return {}
+    size = doc.get("frame_size")
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and 0 < v <= 100_000 for v in size)):
+        doc.pop("frame_size", None)
+    frames = doc.get("frames")
+    if not (isinstance(frames, int) and not isinstance(frames, bool) and 0 < frames <= MAX_FRAMES):
+        doc.pop("frames", None)
+    return doc
+
+
+def _number(value: object) -> float | None:
+    """A positive finite number from a JSON value, else None."""
+    if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value > 0:
+        return float(value)
+    return None
 
 
 def camera_for(camera_path: Path | None, facts: VideoFacts, hfov_deg: float | None) -> CameraFile:
-    """The camera file's intrinsics (and origin, for sim clips), or a field of view on the video's size."""
+    """The camera file's intrinsics (and origin, for sim clips), or a field of view on the video's size.
+
+    Raises:
+        InputError: a camera file for another image size than the video's (when that is known).
+        ConfigError: both a camera file and ``hfov_deg``, or neither (or no frame size for it).
+    """
     if camera_path is not None:
-        return read_camera(camera_path)
+        if hfov_deg is not None:
+            raise ConfigError("--hfov", f"the camera file {camera_path} gives the field of view; give --camera or "
+                                        "--hfov, not both")
+        cam = read_camera(camera_path)
+        size = (cam.intr.width, cam.intr.height)
+        if facts.width and facts.height and size != (facts.width, facts.height):
+            raise InputError(camera_path, f"describes {size[0]} x {size[1]} images, but the video is {facts.width} x "
+                                          f"{facts.height}: give this video's camera file (or --hfov)")
+        return cam
     if facts.width is None or facts.height is None:
         raise ConfigError("--camera", "give a camera file (or --hfov with a summary.json that knows the frame size)")
     if hfov_deg is None:
@@ -173,12 +226,10 @@ def options_dict(options: GeoOptions) -> dict:
     return doc
 
 
-def analyse(geo: Georeferenced, options: GeoOptions, lines_path: Path | None) -> Analytics:
-    """Counts, speeds, density and flow, and the counting lines and zones of ``lines_path``."""
+def analyse(geo: Georeferenced, options: GeoOptions, shapes: LinesAndZones | None) -> Analytics:
+    """Counts, speeds, density and flow, and the counting lines and zones of ``shapes``."""
     from crowdtrack.geo.analysis import analyse as analyse_ground
-    from crowdtrack.io.zones import read_lines_and_zones
 
-    shapes = read_lines_and_zones(lines_path) if lines_path is not None else None
     return analyse_ground(geo, shapes.lines if shapes else (), shapes.zones if shapes else (), cell_m=options.cell_m,
                           bin_s=options.bin_s, min_frames=options.min_frames)
 
@@ -205,14 +256,23 @@ def write_files(geo: Georeferenced, stats: Analytics, out_dir: Path, options: Ge
     return names
 
 
-def check_outputs(out_dir: Path, video: Path | None, options: GeoOptions) -> None:
-    """Refuse what would fail at the end, before any work: an output folder that is a file, a video
-    or background image that is not there."""
-    from crowdtrack.io.outputs import check_output_folder
+#: What ``crowdtrack geo`` writes into its folder (what ``--overwrite`` replaces, and only that).
+GEO_FILES = ("tracks.geojson", "tracks.csv", "drone.geojson", "density.geojson", "lines_zones.geojson",
+             "report.html", "video.mp4", "geo_summary.json")
 
-    check_output_folder(out_dir, "--out")
-    if video is not None and not video.exists():
-        raise InputError(video, "no such video file or frames folder")
+
+def check_outputs(out_dir: Path, video: Path | None, options: GeoOptions, overwrite: bool = False) -> None:
+    """Refuse what would fail at the end, before any work: an output folder that is a file or holds an
+    earlier map (without ``overwrite``), a video or background image that is not there or not one.
+    """
+    from crowdtrack.io.outputs import check_owned_outputs
+    from crowdtrack.io.source import open_source
+
+    check_owned_outputs(out_dir, "--out", GEO_FILES, overwrite=overwrite)
+    if video is not None:
+        if not video.exists():
+            raise InputError(video, "no such video file or frames folder")
+        open_source(video)  # decodes the first frame: a file that is not a video is refused here
     if options.raster is not None and not options.raster.is_file():
         raise InputError(options.raster, "no such background image")
 
@@ -220,10 +280,14 @@ def check_outputs(out_dir: Path, video: Path | None, options: GeoOptions) -> Non
 def georeference(tracks_path: str | Path, telemetry_path: str | Path, out_dir: str | Path, *,
                  camera: str | Path | None = None, facts: VideoFacts | None = None,
                  options: GeoOptions = GeoOptions(), lines: str | Path | None = None, video: str | Path | None = None,
-                 report: bool = True, title: str | None = None) -> dict:
+                 report: bool = True, title: str | None = None, overwrite: bool = False) -> dict:
     """Geo-reference the tracks in ``tracks_path`` with the drone's telemetry and write the GeoJSON/CSV
     files, ``geo_summary.json`` and (with ``report``) ``report.html`` into ``out_dir``; returns the
     summary (``geo_summary.json``'s content).
+
+    Every input is read and checked before anything is written; the files are made in a staging
+    folder inside ``out_dir`` and moved into place together, ``geo_summary.json`` last, so that an
+    interrupted run never leaves a report beside tracks it was not made from.
 
     Args:
         tracks_path: MOT tracks, e.g. the ``tracks.txt`` of ``crowdtrack track``.
@@ -234,38 +298,49 @@ def georeference(tracks_path: str | Path, telemetry_path: str | Path, out_dir: s
             tracks, or a ``seqinfo.ini`` beside the telemetry).
         lines: counting lines and zones (YAML or GeoJSON, in lat/lon).
         video: the video (or frames folder) to show beside the map in the report.
+        overwrite: replace the map files of an earlier run in ``out_dir`` (other files are kept).
     """
     import time
+
+    from crowdtrack.io.outputs import STAGING, make_output_folder, publish_staged, remove_owned
+    from crowdtrack.io.zones import read_lines_and_zones
 
     tracks_path, telemetry_path, out_dir = Path(tracks_path), Path(telemetry_path), Path(out_dir)
     camera = Path(camera) if camera is not None else None
     lines = Path(lines) if lines is not None else None
     video = Path(video) if video is not None else None
     facts = facts or video_facts(tracks_path, telemetry_path)
-    check_outputs(out_dir, video if report else None, options)
+    check_outputs(out_dir, video if report else None, options, overwrite)
+    shapes = read_lines_and_zones(lines) if lines is not None else None
+    raster = None
+    if report and options.raster is not None and options.raster_bounds is not None:
+        from crowdtrack.viz.report import raster_layer
+
+        raster = raster_layer(options.raster, options.raster_bounds)
     t0 = time.perf_counter()
     geo = georeference_files(tracks_path, telemetry_path, camera, facts, options)
     t1 = time.perf_counter()
-    stats = analyse(geo, options, lines)
+    stats = analyse(geo, options, shapes)
     t2 = time.perf_counter()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = write_files(geo, stats, out_dir, options)
+    make_output_folder(out_dir)
+    remove_owned(out_dir, GEO_FILES)
+    staging = make_output_folder(out_dir / STAGING)
+    files = write_files(geo, stats, staging, options)
     t3 = time.perf_counter()
     if report:
-        from crowdtrack.viz.report import raster_layer, write_report
+        from crowdtrack.viz.report import write_report
         from crowdtrack.viz.report_data import report_data
 
         name = title or f"crowdtrack: {tracks_path.parent.name}/{tracks_path.name}"
-        raster = raster_layer(options.raster, options.raster_bounds) \
-            if options.raster is not None and options.raster_bounds is not None else None
         data = report_data(geo, stats, title=name, video_name="video.mp4" if video else None,
                            tile_url=options.tile_url, raster=raster)
-        write_report(out_dir, data, video, title=name)
+        write_report(staging, data, video, title=name)
         files.append("report.html")
     summary = geo_summary(geo, stats, options, files, telemetry_path,
                           {"georeference": t1 - t0, "analytics": t2 - t1, "files": t3 - t2,
                            "report": time.perf_counter() - t3})
-    (out_dir / "geo_summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    write_json(staging / "geo_summary.json", summary)
+    publish_staged(out_dir, last="geo_summary.json")
     return summary
 
 

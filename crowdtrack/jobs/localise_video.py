@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TextIO
 
@@ -12,18 +12,25 @@ import numpy as np
 from crowdtrack.errors import ConfigError
 from crowdtrack.io.mot import format_mot_lines
 from crowdtrack.io.outputs import prepare_output_folder
-from crowdtrack.io.video import read_frames
+from crowdtrack.io.video import open_video
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.types import MotTable
 
 
 def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: bool = False,
-                   progress: Callable[[int], None] | None = None, batch: int = 1) -> Path:
+                   progress: Callable[[int], None] | None = None, batch: int = 1,
+                   warn: Callable[[str], None] | None = None) -> Path:
     """``out_dir/<video stem>.txt``: MOT detection rows (20 x 20 boxes, ids 1.. per frame), written as
     each batch of ``batch`` frames is done; with ``features`` also ``<stem>_features.npz`` (one
-    float16 array per frame, compressed)."""
+    float16 array per frame, compressed).
+
+    The video is opened (its first frame decoded) before the output folder is made. A video that
+    decodes short of the frames its container lists, or with damaged data, is localised as far as
+    it goes and ``warn`` is told (``<video>: <what was found>``).
+    """
     if batch < 1:
         raise ConfigError("batch", f"must be at least 1, got {batch}")
+    opened = open_video(Path(video))
     prepare_output_folder(out_dir, "--out")
     path = out_dir / f"{video.stem}.txt"
     archive = zipfile.ZipFile(out_dir / f"{video.stem}_features.npz", "w", zipfile.ZIP_DEFLATED) if features else None
@@ -42,15 +49,25 @@ def localise_video(localiser: Localiser, video: Path, out_dir: Path, features: b
 
     try:
         with open(path, "w") as fh:
-            pending: list[np.ndarray] = []
-            for f, rgb in enumerate(read_frames(video), start=1):
-                pending.append(np.ascontiguousarray(rgb[..., ::-1]))
-                if len(pending) == batch:
-                    write(fh, f - batch + 1, pending)
-                    pending = []
-            if pending:
-                write(fh, f - len(pending) + 1, pending)
+            for first, frames in _batches(opened.frames, batch):
+                write(fh, first, frames)
     finally:
         if archive is not None:
             archive.close()
+    problem = opened.report.problem()
+    if problem is not None and warn is not None:
+        warn(f"{video}: {problem}")
     return path
+
+
+def _batches(frames: Iterator[np.ndarray], size: int) -> Iterator[tuple[int, list[np.ndarray]]]:
+    """(first frame number, up to ``size`` BGR frames) in order; the last batch may be shorter."""
+    pending: list[np.ndarray] = []
+    first = 1
+    for f, rgb in enumerate(frames, start=1):
+        pending.append(np.ascontiguousarray(rgb[..., ::-1]))
+        if len(pending) == size:
+            yield first, pending
+            pending, first = [], f + 1
+    if pending:
+        yield first, pending

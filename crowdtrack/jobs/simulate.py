@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
-from crowdtrack.errors import ConfigError, check_seed
+from crowdtrack.errors import ConfigError, InputError, check_seed
 from crowdtrack.io.outputs import check_output_folder
 from crowdtrack.sim.config import MAX_FRAMES
 
@@ -28,7 +28,8 @@ def simulate(preset: str = "tiny", out: str | Path = ".", *, seed: int = 0, fram
     ``gt/clutter.txt``, ``ground.csv`` (ground positions), ``telemetry.csv``, ``camera.json``,
     ``seqinfo.ini`` and ``sim.yaml`` (the settings and seed).
     """
-    from crowdtrack.sim.clip import simulate_clip
+    from crowdtrack.io.memory import check_fits
+    from crowdtrack.sim.clip import memory_estimate, simulate_clip
     from crowdtrack.sim.config import load_preset
 
     check_seed(seed)
@@ -39,5 +40,13 @@ def simulate(preset: str = "tiny", out: str | Path = ".", *, seed: int = 0, fram
     config, base = load_preset(preset)
     config = replace(config, **({"frames": frames} if frames is not None else {}),
                      **({"name": name} if name is not None else {}))
-    return simulate_clip(config, seed, out, base, progress=progress, images=images,
-                         preset=Path(preset).stem if base is not None else preset)
+    check_fits(memory_estimate(config), f"a clip of {config.frames:,} frames of {config.crowd.people:,} people "
+                                        f"at {config.camera.width} x {config.camera.height}",
+               "--frames" if frames is not None else "--preset")
+    try:
+        return simulate_clip(config, seed, out, base, progress=progress, images=images,
+                             preset=Path(preset).stem if base is not None else preset)
+    except ConfigError as err:
+        if base is None or err.field == "out":  # a shipped preset (the options are at fault), or the folder
+            raise
+        raise InputError(preset, str(err)) from None  # a setting of the user's preset file

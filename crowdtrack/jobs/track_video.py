@@ -11,17 +11,27 @@ the camera and the heading are known, geo-references the tracks and writes the m
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from crowdtrack.errors import ConfigError, InputError
-from crowdtrack.io.outputs import check_output_folder, make_output_folder
-from crowdtrack.jobs._online import Settings, run
+import numpy as np
+
+from crowdtrack.errors import ConfigError, InputError, RunInterruptedError, check_range
+from crowdtrack.io.outputs import check_output_folder, make_output_folder, write_json
+from crowdtrack.io.source import FrameSource
+from crowdtrack.jobs._online import CHECKPOINT, CHECKPOINT_VERSION, MAX_ALTITUDE_M, Settings, run
 from crowdtrack.jobs.georeference import GeoOptions
+from crowdtrack.track.config import PRESETS as TRACKER_PRESETS
 from crowdtrack.track.config import TrackerConfig, parse_settings, with_overrides
 from crowdtrack.track.config import preset as tracker_preset
 from crowdtrack.types import MotTable
+
+if TYPE_CHECKING:
+    from crowdtrack.localise.infer import Localiser
+    from crowdtrack.track.classify import CropClassifier
 
 #: Altitude assumed without telemetry, per dataset kind: DroneCrowd's emulated 100 m, UP-COUNT-TRACK's mid 60 m.
 DATASET_ALTITUDE_M = {"dronecrowd": 100.0, "upcount": 60.0}
@@ -87,14 +97,50 @@ class Run:
 
 def online_settings(tracker: str | TrackerConfig = "crowdtrack", overrides: Sequence[str] | Mapping[str, object] = (),
                     *, cmc: bool = True, alt: bool = True, cls: bool = True, ddcf: bool = True,
-                    altitude_m: float | None = None, video: bool = False) -> Settings:
+                    altitude_m: float | None = None, video: bool = False, option: str = "--tracker") -> Settings:
     """The online system's settings from a tracker preset (or configuration), ``--set`` style
     overrides (``["gate.radius_px=12"]`` or a mapping) and the four modules' switches."""
-    config = tracker_preset(tracker) if isinstance(tracker, str) else tracker
-    values = parse_settings(list(overrides)) if not isinstance(overrides, Mapping) else dict(overrides)
+    config = tracker_config(tracker, option) if isinstance(tracker, str) else tracker
+    values = read_settings(overrides) if not isinstance(overrides, Mapping) else dict(overrides)
     config = with_overrides(config, **values)
     config = replace(config, classify=cls, ddcf=ddcf, altitude_gating=config.altitude_gating and alt)
+    check_range(altitude_m, "--altitude", 0.0, MAX_ALTITUDE_M, low_open=True)
     return Settings(tracker=config, cmc=cmc, altitude_m=altitude_m, video=video)
+
+
+def dataset_altitude(dataset: str | None, altitude_m: float | None, telemetry: Path | None) -> float | None:
+    """The altitude to assume: ``altitude_m`` if given, else the dataset's (``--preset``) without telemetry."""
+    if dataset is not None and dataset not in DATASET_ALTITUDE_M:
+        raise ConfigError("--preset", f"unknown preset {dataset!r}; choose dronecrowd or upcount")
+    if altitude_m is None and telemetry is None and dataset is not None:
+        return DATASET_ALTITUDE_M[dataset]
+    return altitude_m
+
+
+def tracker_config(name: str, option: str = "--tracker") -> TrackerConfig:
+    """A tracker preset by name, an unknown one refused naming ``option``."""
+    if name not in TRACKER_PRESETS:
+        raise ConfigError(option, f"unknown tracker {name!r}; choose one of {', '.join(TRACKER_PRESETS)}")
+    return tracker_preset(name)
+
+
+def read_settings(items: Sequence[str]) -> dict[str, object]:
+    """``--set NAME=VALUE`` items as values; a value YAML cannot take (a date like 2026-13-45) is
+    refused as a setting, not as a crash of the YAML reader."""
+    try:
+        return parse_settings(list(items))
+    except (ValueError, OverflowError, RecursionError) as err:
+        raise ConfigError("--set", f"cannot read a value: {' '.join(str(err).split())[:120]}") from None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Inputs:
+    """What a tracking run reads before its first frame."""
+
+    frames: FrameSource
+    altitudes: np.ndarray | None
+    unmapped: str | None
+    resume: tuple[dict, dict] | None
 
 
 def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | None = None,
@@ -103,17 +149,18 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 cmc: bool = True, alt: bool = True, cls: bool = True, ddcf: bool = True,
                 altitude_m: float | None = None, dataset: str | None = None, video: bool = False,
                 report: bool = True, geo_options: GeoOptions | None = None, overwrite: bool = False,
-                progress: Callable[[int, float], None] | None = None,
-                log: Callable[[str], None] | None = None) -> Run:
+                resume: bool = False, progress: Callable[[int, float], None] | None = None,
+                log: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None) -> Run:
     """Track and count the people of a drone video, online; with ``telemetry``, also put them on the map.
 
     Args:
         source: a video file (MP4, MOV, AVI, MKV), a folder of numbered frames, or a stream URL.
-        out: the run's folder (refused when it holds files, unless ``overwrite``).
+        out: the run's folder (refused when it holds files, unless ``overwrite`` or ``resume``).
         telemetry: the flight's telemetry (crowdtrack CSV, DJI .SRT, AirData/FlightReader CSV,
             UP-COUNT-TRACK GPS txt): its altitude drives the altitude-aware parts, and with a
             known camera and heading the tracks go on the map.
-        camera: the camera file for the map (default: ``camera.json`` in or beside ``source``).
+        camera: the camera file for the map (default: ``camera.json`` in or beside ``source``,
+            unless the field of view is given in ``geo_options``).
         lines: counting lines and zones for the map (YAML or GeoJSON, in lat/lon).
         weights: a localiser checkpoint, or a folder with ``dot-lite.pt`` (or ``best.pt``) and/or
             ``cls.pt`` (default: the shipped weights).
@@ -126,15 +173,18 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         video: also write ``tracks.mp4`` with points and trails.
         report: with the map, also write ``report.html``.
         geo_options: how to geo-reference (heading, field of view, time offset, ...).
+        overwrite: replace the earlier run in ``out`` (the folder is emptied first).
+        resume: continue the interrupted run in ``out`` from its checkpoint (the same source and
+            options as the first time); the tracks are the same as those of an uninterrupted run.
         progress: called after every frame with its number and the frames per second so far.
         log: called with what the user should know (the notes of the returned run, as they arise).
+        stop: asked after every frame; True stops the run there, checkpointed for ``resume``.
 
     Raises:
         CrowdtrackError: for a bad input or option, before any frame is processed.
+        RunInterruptedError: when ``stop`` ended the run (after its checkpoint was written).
     """
-    from crowdtrack.io.source import open_source
     from crowdtrack.io.weights import load_classifier, load_localiser
-    from crowdtrack.jobs.georeference import telemetry_altitudes
 
     notes: list[str] = []
 
@@ -147,27 +197,121 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     telemetry = Path(telemetry) if telemetry is not None else None
     geo = GeoRequest(Path(camera) if camera is not None else None, geo_options or GeoOptions(),
                      Path(lines) if lines is not None else None, report)
-    if dataset is not None and dataset not in DATASET_ALTITUDE_M:
-        raise ConfigError("preset", f"unknown preset {dataset!r}; choose dronecrowd or upcount")
-    if altitude_m is None and telemetry is None and dataset is not None:
-        altitude_m = DATASET_ALTITUDE_M[dataset]
+    altitude_m = dataset_altitude(dataset, altitude_m, telemetry)
     settings = online_settings(tracker, overrides, cmc=cmc, alt=alt, cls=cls, ddcf=ddcf, altitude_m=altitude_m,
                                video=video)
     localiser_path, classifier_path = weight_files(Path(weights) if weights is not None else None)
-    check_output_folder(out, "--out", fresh=True, overwrite=overwrite)
-    frames = open_source(str(source))
-    altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
-        if telemetry is not None else None
-    unmapped = why_not_mapped(str(source), telemetry, geo) if telemetry is not None else None
-    if unmapped:
-        note(f"{unmapped}: the tracks will not be put on the map")
+    if resume and overwrite:
+        raise ConfigError("--resume", "continues the run in --out; --overwrite would replace it: give one of them")
+    if not resume:
+        check_output_folder(out, "--out", fresh=True, overwrite=overwrite)
+    inputs = _read_inputs(str(source), out, telemetry, geo, settings, resume)
+    if inputs.unmapped:
+        note(f"{inputs.unmapped}: the tracks will not be put on the map")
     localiser = load_localiser(localiser_path)
     classifier = load_classifier(classifier_path) if settings.tracker.classify else None
-    make_output_folder(out, clear=overwrite)
-    summary = run(frames, out, settings, localiser, classifier, altitudes, progress)
-    if telemetry is not None and not unmapped:
+    if inputs.resume is None and resume:  # a finished run: only the map may be missing
+        summary = _finished_summary(out)
+        note(f"the run in {out} is finished ({summary['frames']} frames); nothing to resume")
+    else:
+        if not resume:
+            make_output_folder(out, clear=overwrite)
+        summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note)
+    if telemetry is not None and not inputs.unmapped and "geo" not in summary:
         summary["geo"] = _map_tracks(str(source), out, telemetry, summary, geo, note)
+        write_json(out / "summary.json", summary)
     return Run(out, summary, tuple(notes))
+
+
+def _track(source: str, out: Path, inputs: _Inputs, settings: Settings, localiser: Localiser,
+           classifier: CropClassifier | None, progress: Callable[[int, float], None] | None,
+           stop: Callable[[], bool] | None, note: Callable[[str], None]) -> dict:
+    """The online run itself; a video that decoded short of its frames (or damaged) is noted."""
+    about = {"source_path": source, "source_bytes": _source_bytes(source)}
+    summary = run(inputs.frames, out, settings, localiser, classifier, inputs.altitudes, progress,
+                  resume=inputs.resume, stop=stop, about=about)
+    if summary["interrupted"]:
+        raise RunInterruptedError(f"{out}: stopped after frame {summary['frames']}; continue with the same "
+                                  "command and --resume")
+    problem = inputs.frames.problem()
+    if problem:
+        note(f"warning: {source}: {problem}")
+        summary["warnings"] = [f"{source}: {problem}"]
+        write_json(out / "summary.json", summary)
+    return summary
+
+
+def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest, settings: Settings,
+                 resume: bool) -> _Inputs:
+    """Open the source (after the checkpoint's frame, when resuming), read the telemetry's altitudes and
+    check everything the map needs, so that no problem is found after the tracking."""
+    from crowdtrack.io.source import is_stream, open_source
+    from crowdtrack.jobs.georeference import telemetry_altitudes
+
+    state = _checkpoint(out, source, settings) if resume else None
+    start = int(state[0]["frame"]) + 1 if state is not None else 1
+    frames = open_source(source, start=start)
+    altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
+        if telemetry is not None else None
+    unmapped = why_not_mapped(source, telemetry, geo) if telemetry is not None else None
+    if telemetry is not None and not unmapped and not is_stream(source):
+        check_map_inputs(source, telemetry, geo, frames)
+    return _Inputs(frames, altitudes, unmapped, state)
+
+
+def _checkpoint(out: Path, source: str, settings: Settings) -> tuple[dict, dict] | None:
+    """The checkpoint ``--resume`` continues from (None: the run is finished), checked to be of this
+    source with these settings."""
+    from crowdtrack.io.checkpoint import read_checkpoint
+    from crowdtrack.io.source import is_stream
+
+    if is_stream(source):
+        raise ConfigError("--resume", "a live stream cannot be resumed (its frames are gone)")
+    if settings.video:
+        raise ConfigError("--resume", "a run with --video cannot be resumed (its tracks.mp4 is not continued); "
+                                      "start it again with --overwrite")
+    summary_path = out / "summary.json"
+    if not (out / CHECKPOINT).is_file():
+        summary = _finished_summary(out) if summary_path.is_file() else None
+        if summary is None:
+            raise InputError(out, "holds no run to resume (no checkpoint.npz or summary.json); start it without "
+                                  "--resume")
+        return None
+    state, arrays = read_checkpoint(out / CHECKPOINT)
+    if state.get("version") != CHECKPOINT_VERSION:
+        raise InputError(out / CHECKPOINT, "written by another version of crowdtrack; start the run again with "
+                                           "--overwrite")
+    about = state.get("about", {})
+    if about.get("source_bytes") != _source_bytes(source) or Path(about.get("source_path", "")).name != Path(
+            source).name:
+        raise InputError(out, f"the run there tracked {about.get('source_path')!r}, not {source!r} (or the file has "
+                              "changed since); resume it with its own source")
+    now = json.loads(json.dumps(settings.to_dict()))
+    then = {k: v for k, v in state.get("settings", {}).items() if k in now}
+    if now != then:
+        differ = sorted(k for k in now if now[k] != then.get(k))
+        raise InputError(out, f"the run there was started with other settings ({', '.join(differ)}); resume it "
+                              "with the options it was started with")
+    return state, arrays
+
+
+def _finished_summary(out: Path) -> dict:
+    from crowdtrack.config import parse_json, read_text
+
+    summary = parse_json(read_text(out / "summary.json", "summary.json"), out / "summary.json")
+    if not isinstance(summary, dict) or not summary.get("finished"):
+        raise InputError(out / "summary.json", "is not a finished run's, and there is no checkpoint to resume from")
+    return summary
+
+
+def _source_bytes(source: str) -> int | None:
+    """Size of a video file (a folder: its number of entries), to tell a resumed source from another."""
+    path = Path(source)
+    if path.is_file():
+        return path.stat().st_size
+    if path.is_dir():
+        return sum(1 for _ in path.iterdir())
+    return None
 
 
 def weight_files(weights: Path | None) -> tuple[Path | None, Path | None]:
@@ -204,18 +348,38 @@ def why_not_mapped(source: str, telemetry: Path, geo: GeoRequest) -> str | None:
     return None
 
 
+def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: FrameSource) -> None:
+    """Read what the map step after tracking will read (the camera file, the lines, the telemetry against
+    the video's length) and refuse what it would refuse, before the first frame."""
+    from crowdtrack.io.telemetry import align, read_telemetry
+    from crowdtrack.io.zones import read_lines_and_zones
+    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera
+
+    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
+    width, height = frames.size or (None, None)
+    camera_for(camera, VideoFacts(frames.frame_count, frames.fps, width, height), geo.options.hfov_deg)
+    if geo.lines is not None:
+        read_lines_and_zones(geo.lines)
+    if frames.frame_count > 0:
+        tel = read_telemetry(telemetry, geo.options.telemetry_format)
+        align(tel, frames.frame_count, frames.fps, offset_s=geo.options.offset_s, heading_deg=geo.options.heading_deg,
+              pitch_deg=geo.options.pitch_deg, roll_deg=geo.options.roll_deg)
+
+
 def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: GeoRequest,
                 note: Callable[[str], None]) -> dict:
     """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) with the camera of
     ``--camera``, a ``camera.json`` in or beside the source, or ``--hfov``."""
     from crowdtrack.jobs.georeference import VideoFacts, find_camera, georeference
 
-    camera = geo.camera or find_camera(source)
+    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
     w, h = summary["frame_size"] or (None, None)
-    facts = VideoFacts(summary["frames"], summary["source_fps"], w, h)
+    claimed = (summary.get("decoding") or {}).get("frames_claimed") or 0
+    facts = VideoFacts(max(summary["frames"], claimed), summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
     result = georeference(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
-                        lines=geo.lines, video=video, report=geo.report, title=f"crowdtrack: {summary['source']}")
+                          lines=geo.lines, video=video, report=geo.report, title=f"crowdtrack: {summary['source']}",
+                          overwrite=True)
     note(f"on the map: {', '.join(result['files'])} in {out}"
          + (f" (assumed: {', '.join(result['assumed'])})" if result["assumed"] else ""))
     return {"files": result["files"], "assumed": result["assumed"]}

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.errors import ConfigError, InputError, check_range
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fold_input_normalisation, fuse_for_inference
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
 from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
@@ -38,6 +38,7 @@ class Localiser:
         if tile % 32 or tile_overlap % 32 or tile < 2 * tile_overlap + 64:
             raise ConfigError("tile", f"tiles of {tile} px with {tile_overlap} px overlap: both must be multiples "
                                       "of 32 and a tile at least twice the overlap + 64")
+        check_range(threshold, "threshold", 0.0, 1.0, high_open=True)
         self.model = model.eval()
         self.threshold = threshold
         self.tile, self.tile_overlap = tile, tile_overlap

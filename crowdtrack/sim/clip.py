@@ -41,6 +41,18 @@ from crowdtrack.types import MotTable
 MAX_MOSAIC_PX = 40_000_000
 
 
+#: Bytes the crowd's arrays take per frame and person slot (positions, heading, id, flags).
+CROWD_BYTES = 40
+
+
+def memory_estimate(config: SimConfig) -> float:
+    """Bytes a clip takes while it is made: the crowd over all frames, the ground mosaic (RGB and its
+    layers) and a few frames of the renderer."""
+    people = config.crowd.people if config.trajectories is None else 1000
+    frame = config.camera.width * config.camera.height * 3
+    return config.frames * max(people, 1) * CROWD_BYTES + MAX_MOSAIC_PX * 6 + 12 * frame
+
+
 def plan(config: SimConfig, seed: int, base_dir: Path | None = None) -> tuple[Flight, Crowd, Scene]:
     """The clip's flight, crowd and scene (what does not depend on rendering)."""
     streams = np.random.SeedSequence(seed).spawn(5)
@@ -108,10 +120,10 @@ def simulate_clip(config: SimConfig, seed: int, out_dir: Path, base_dir: Path | 
     folder = out_dir / config.name
     if folder.exists() and any(folder.iterdir()):
         raise ConfigError("out", f"{folder} exists and is not empty")
+    flight, crowd, scene = plan(config, seed, base_dir)  # every setting checked before a folder is made
     (folder / "gt").mkdir(parents=True, exist_ok=True)
     if images:
         (folder / "img1").mkdir()
-    flight, crowd, scene = plan(config, seed, base_dir)
     streams = np.random.SeedSequence(seed).spawn(5)
     intr = config.camera.intrinsics
     looks = Appearance.random(crowd.num_ids + 1, config.look, np.random.default_rng(streams[3]))

@@ -25,6 +25,8 @@ PRESET_NAMES = ("dronecrowd-like", "upcount-like", "dense", "tiny", "demo")
 
 #: Frames a clip may have: ten hours at 25 fps (each frame is rendered, so a longer one is a typo).
 MAX_FRAMES = 900_000
+#: The largest image side a clip may have, px (8K video is 7680 x 4320).
+MAX_IMAGE_SIDE = 8192
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +38,9 @@ class CameraConfig:
     hfov_deg: float = 69.0
 
     def __post_init__(self) -> None:
-        require(self, ("width", "height"), lambda v: v >= 16 and v % 2 == 0, "even and >= 16")
+        require(self, ("width", "height"), lambda v: 16 <= v <= MAX_IMAGE_SIDE and v % 2 == 0,
+                f"even and from 16 to {MAX_IMAGE_SIDE:,} px")
+        require(self, ("hfov_deg",), lambda v: 0 < v < 180, "in (0, 180) degrees")
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -89,8 +93,8 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         require(self, ("frames",), lambda v: 1 <= v <= MAX_FRAMES, f"between 1 and {MAX_FRAMES:,}")
-        require(self, ("fps",), lambda v: v > 0, "> 0")
-        require(self, ("ground_m_per_px",), lambda v: v >= 0, ">= 0")
+        require(self, ("fps",), lambda v: 0 < v <= 1000, "in (0, 1000]")
+        require(self, ("ground_m_per_px",), lambda v: 0 <= v <= 100, "in [0, 100] m")
         require(self, ("video_crf",), lambda v: 0 <= v <= 51, "in [0, 51]")
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise ConfigError("name", f"must be a plain folder name, got {self.name!r}")

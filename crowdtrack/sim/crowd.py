@@ -23,6 +23,9 @@ import numpy as np
 from crowdtrack.errors import ConfigError, require
 from crowdtrack.types import MotTable
 
+#: People a simulated crowd may have at once (the dense preset has 2,500).
+MAX_PEOPLE = 100_000
+
 
 @dataclass(frozen=True, slots=True)
 class CrowdConfig:
@@ -59,13 +62,17 @@ class CrowdConfig:
     stop_s: tuple[float, float] = (2.0, 8.0)
 
     def __post_init__(self) -> None:
-        require(self, ("people", "clusters", "flows"), lambda v: v >= 0, ">= 0")
+        require(self, ("people",), lambda v: 0 <= v <= MAX_PEOPLE, f"from 0 to {MAX_PEOPLE:,}")
+        require(self, ("clusters", "flows"), lambda v: 0 <= v <= 1000, "from 0 to 1,000")
         require(self, ("standing_fraction", "group_fraction"), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         require(self, ("cluster_radius_m", "heading_spread_deg", "turn_deg_per_s", "stop_rate_per_s"),
                 lambda v: v >= 0, ">= 0")
-        require(self, ("speed_mps", "stop_s", "group_size"), lambda v: len(v) == 2 and 0 <= v[0] <= v[1],
-                "a (min, max) pair with 0 <= min <= max")
-        require(self, ("area_m",), lambda v: len(v) == 2 and min(v) >= 0, "a (width, height) pair >= 0")
+        require(self, ("speed_mps", "stop_s"), lambda v: len(v) == 2 and 0 <= v[0] <= v[1] <= 1e4,
+                "a (min, max) pair with 0 <= min <= max <= 10,000")
+        require(self, ("group_size",), lambda v: len(v) == 2 and 0 <= v[0] <= v[1] <= 100,
+                "a (min, max) pair with 0 <= min <= max <= 100")
+        require(self, ("area_m",), lambda v: len(v) == 2 and 0 <= min(v) and max(v) <= 1e5,
+                "a (width, height) pair in [0, 100,000] m")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

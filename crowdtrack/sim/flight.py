@@ -71,8 +71,10 @@ class FlightConfig:
     max_altitude_m: float = 500.0
 
     def __post_init__(self) -> None:
-        require(self, ("altitude_m",), lambda v: v > 0, "> 0")
-        require(self, ("vibration_deg", "vibration_m"), lambda v: v >= 0, ">= 0")
+        require(self, ("altitude_m", "min_altitude_m", "max_altitude_m"), lambda v: 0 < v <= 10_000,
+                "in (0, 10,000] m")
+        require(self, ("heading_deg",), lambda v: True, "a finite number")
+        require(self, ("vibration_deg", "vibration_m"), lambda v: 0 <= v <= 10, "in [0, 10]")
         require(self, ("gimbal_pitch_deg",), lambda v: -90.0 <= v < 0.0, "in [-90, 0)")
         require(self, ("origin_lat",), lambda v: -90.0 < v < 90.0, "in (-90, 90)")
         require(self, ("origin_lon",), lambda v: -180.0 <= v <= 180.0, "in [-180, 180]")
@@ -115,8 +117,8 @@ def fly(config: FlightConfig, frames: int, fps: float, rng: np.random.Generator)
     travelled = np.concatenate([np.zeros((1, 4)), np.cumsum(rates[:-1], axis=0) / fps])
     alt = config.altitude_m + travelled[:, 3]
     if alt.min() < config.min_altitude_m or alt.max() > config.max_altitude_m:
-        raise ConfigError("flight", f"the altitude goes from {alt.min():.1f} to {alt.max():.1f} m, outside "
-                                    f"[{config.min_altitude_m}, {config.max_altitude_m}] m")
+        raise ConfigError("flight", f"the altitude goes from {alt.min():.4g} to {alt.max():.4g} m, outside "
+                                    f"[{config.min_altitude_m:g}, {config.max_altitude_m:g}] m")
     shake = [_smooth_noise(frames, fps, rng) for _ in range(4)]  # no roll: the gimbal holds it, and the
     # telemetry has no roll column, so the logged pose stays the exact one
     return Flight(east_m=travelled[:, 0] + config.vibration_m * shake[0],

@@ -24,10 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError, require
+from crowdtrack.errors import MAX_FRAMES, ConfigError, require
 from crowdtrack.io.mot import MAX_ID
 from crowdtrack.metrics.similarity import same_frame_pairs
 from crowdtrack.types import MotTable
+
+#: At most this many false tracks per ground-truth track (a tracker that bad is no test of anything).
+MAX_FALSE_TRACK_RATIO = 100.0
+#: At most this many rows of false tracks in one sequence (about 1 GB while they are made).
+MAX_FALSE_ROWS = 20_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,8 +49,10 @@ class PerturbConfig:
 
     def __post_init__(self) -> None:
         require(self, ("miss_rate", "fragment_rate", "swap_rate"), lambda v: 0.0 <= v <= 1.0, "a probability in [0, 1]")
-        require(self, ("jitter_px", "swap_radius_px", "false_track_ratio"), lambda v: v >= 0, ">= 0")
-        require(self, ("false_track_length",), lambda v: v >= 1, ">= 1 frame")
+        require(self, ("jitter_px", "swap_radius_px"), lambda v: v >= 0, ">= 0")
+        require(self, ("false_track_ratio",), lambda v: 0 <= v <= MAX_FALSE_TRACK_RATIO,
+                f"in [0, {MAX_FALSE_TRACK_RATIO:g}] (false tracks per ground-truth track)")
+        require(self, ("false_track_length",), lambda v: 1 <= v <= MAX_FRAMES, f"from 1 to {MAX_FRAMES:,} frames")
 
 
 def perturb_tracks(gt: MotTable, num_frames: int, config: PerturbConfig, rng: np.random.Generator) -> MotTable:
@@ -122,6 +129,10 @@ def _false_tracks(gt: MotTable, num_frames: int, config: PerturbConfig, rng: np.
     n_tracks = int(round(config.false_track_ratio * len(np.unique(gt.id))))
     if n_tracks == 0 or len(gt) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
+    expected = n_tracks * min(config.false_track_length, num_frames)
+    if expected > MAX_FALSE_ROWS or first_id + n_tracks >= MAX_ID:
+        raise ConfigError("false_track_ratio", f"{n_tracks:,} false tracks of about {expected / n_tracks:.0f} "
+                                               f"frames each are more than this takes ({MAX_FALSE_ROWS:,} rows)")
     lengths = rng.geometric(1.0 / config.false_track_length, size=n_tracks)
     starts = rng.integers(1, num_frames + 1, size=n_tracks)
     lengths = np.minimum(lengths, num_frames - starts + 1)

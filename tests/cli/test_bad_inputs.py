@@ -67,12 +67,16 @@ class Case:
         absent: paths under the case folder that a refused run must not leave behind (the output
             folder by default: a refused run creates nothing).
         isolated: run in a subprocess under the address-space limit (huge numbers).
+        warns: the input is usable in part (a video that decodes short of the frames its container
+            lists, or with damaged frames): the run does what it can and exits 0, with exactly one
+            line on stderr, ``crowdtrack: warning: <file>: <what was found>``.
     """
 
     argv: Callable[[World, Path], list[str]]
     names: str | tuple[str, ...]
     absent: tuple[str, ...] = ("out",)
     isolated: bool = False
+    warns: bool = False
 
 
 @dataclass(frozen=True)
@@ -169,64 +173,22 @@ TODAY: dict[str, str] = {
     # -- a traceback (an exception that is not a CrowdtrackError; exit 1) --------------------------------------------
     "eval-pred-x-1e300": "IndexError traceback (index -9223372036854775712 out of bounds) in the scoring",
     "eval-gt-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
-    "eval-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
-    "eval-json-disk-full": "OSError (ENOSPC) traceback, after the whole evaluation",
     "eval-loc-dets-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
-    "eval-loc-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
-    "perturb-jitter-inf": "ValueError traceback (box/conf: NaN or infinite values) from MotTable",
-    "sim-preset-not-utf8": "UnicodeDecodeError traceback from read_yaml",
     "detsim-gt-x-1e300": "OverflowError traceback (cannot convert float infinity to integer)",
-    "ablation-out-uncreatable": "FileNotFoundError traceback, after the whole ablation",
-    "ablation-json-uncreatable": "FileNotFoundError traceback, after the whole ablation",
-    "track-source-frames-of-two-sizes": "ValueError traceback (frame size changed from (180, 320) to (96, 160))",
-    "track-altitude-inf": "ValueError traceback (frame 1: altitude must be a positive number of metres)",
     "train-localiser-crop-32-batch-1": "ValueError traceback from BatchNorm (1 value per channel at 1 x 1)",
-    "train-classifier-out-uncreatable": "FileNotFoundError traceback, after the whole training",
-    "train-classifier-out-unwritable": "RuntimeError traceback from torch.save, after the whole training",
-    "train-classifier-json-uncreatable": "FileNotFoundError traceback, after the whole training",
     # -- memory: MemoryError traceback under the 2 GiB limit (unbounded, it takes the machine's memory) ----------------
-    "eval-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
-    "perturb-false-track-ratio-1e12": "MemoryError traceback (153 TiB array)",
-    "sim-preset-huge-image": "cv2.error traceback (insufficient memory)",
-    "sim-preset-crowd-huge": "MemoryError traceback (7.45 GiB array of 1e9 people)",
-    "detsim-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
     "track-dets-dets-frame-huge": "MemoryError traceback (14.9 GiB array: the frame count is the last frame)",
-    "track-dets-gt-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
-    "geo-frames-huge-srt": "MemoryError traceback (14.9 GiB array of 2e9 frame times)",
     # -- exit 0 with wrong, empty or partial output --------------------------------------------------------------------
     "eval-pred-y-minus-1e300": "exit 0 with scores, and a numpy RuntimeWarning (invalid value in cast)",
     "eval-pred-width-1e300": "exit 0 with scores, and a numpy RuntimeWarning (overflow in square)",
     "perturb-gt-x-1e300": "exit 0: the 1e300 coordinate is copied into the predictions",
-    "perturb-seqinfo-length-huge": "exit 0: false tracks written at frames up to ~2e9",
-    "localise-video-truncated-faststart": "exit 0 after 5 of the 20 frames the file's index lists, and FFmpeg's "
-                                          "'partial file' lines on stderr",
-    "localise-video-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
-    "localise-threshold-negative": "exit 0: threshold -1 accepted",
-    "localise-threshold-nan": "exit 0: threshold nan accepted",
-    "localise-threshold-above-1": "exit 0: threshold 5 accepted (no detection can pass it)",
     "track-dets-dets-x-1e300": "exit 0 with tracks, and a numpy RuntimeWarning (overflow in multiply)",
     "track-dets-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
     "track-dets-no-frame-size": "exit 0 without a word that the image size is unknown",
-    "geo-camera-size-other-than-video": "exit 0: a 3840 x 2160 camera on 320 x 180 tracks, only a speed warning",
-    "geo-fps-zero": "exit 0: --fps 0 ignored (seqinfo.ini's 25 used)",
-    "geo-frames-zero": "exit 0: --frames 0 ignored",
-    "geo-frames-negative": "exit 0: --frames -1 ignored",
-    "geo-pitch-upwards": "exit 0 with 0 points on the map (a camera looking up sees no ground)",
-    "track-source-truncated-faststart": "exit 0 after 5 of 20 frames, and FFmpeg's 'partial file' lines on stderr",
-    "track-source-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
-    "track-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
-    "track-hfov-negative-with-camera": "exit 0: --hfov -5 ignored (camera.json beside the video used)",
     "train-localiser-image-not-an-image": "exit 0: the broken frame is never sampled, so never read",
     "train-localiser-lr-inf": "exit 0: trains with an infinite learning rate",
     "train-classifier-image-not-an-image": "exit 0: the broken frame is skipped (--every 5), never read",
     # -- more than one line on stderr ----------------------------------------------------------------------------------
-    "localise-video-is-text": "the error line, then FFmpeg's 'moov atom not found'",
-    "localise-video-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
-    "localise-video-truncated": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-is-text": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-truncated": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-stream-refused": "the error line, then OpenCV's [ WARN ] lines",
     "ablation-video-missing": "'running tiny' on stderr before the error: refused after the run started",
     "ablation-video-truncated": "'running tiny', the error, FFmpeg's 'moov atom not found'",
     "ablation-gt-nan": "'running tiny' on stderr before the error: refused after the run started",
@@ -235,47 +197,24 @@ TODAY: dict[str, str] = {
     "geo-tracks-x-1e300": "'report data: every point needs a finite lon and lat' (not naming tracks.txt), after "
                           "the GeoJSON files, with numpy RuntimeWarnings",
     # -- one line, but it does not name the file or option at fault ----------------------------------------------------
-    "sim-preset-hfov-zero": "'hfov_deg: must be in (0, 180)' without the preset file",
-    "sim-preset-hfov-200": "'hfov_deg: must be in (0, 180)' without the preset file",
-    "sim-preset-altitude-1e300": "'flight: the altitude goes from 1000...' (all 301 digits) without the preset file",
     "geo-tracks-frame-huge": "blames telemetry.csv ('5 rows for 2000000000 frames'), not the tracks",
-    "geo-seqinfo-frame-rate-nan": "'fps: must be > 0, got nan' without seqinfo.ini",
-    "track-tracker-unknown": "says 'preset:' (another option of track) for --tracker",
     # -- refused in one line, but output left behind (work done before the check) --------------------------------------
-    "perturb-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
-    "detsim-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
-    "sim-preset-trajectories-missing": "leaves out/tiny/gt (empty folders)",
-    "localise-video-missing": "leaves out/nope.txt (empty)",
-    "localise-video-is-a-folder": "leaves out/dir.txt (empty)",
     "track-dets-dets-second-file-nan": "leaves out/tiny.txt: tracked before the second file is read",
     "track-dets-dets-too-few-columns": "leaves out/tiny.txt: tracked before the second file is read",
     "track-dets-dets-not-utf8": "leaves out/tiny.txt: tracked before the second file is read",
     "track-dets-altitude-file-wrong-count": "leaves out/tiny.txt: tracked before the second altitude file is read",
     "track-dets-altitude-file-nan": "leaves out/tiny.txt: tracked before the second altitude file is read",
     "track-dets-altitude-file-text": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "geo-raster-not-an-image": "leaves the GeoJSON and CSV files: the picture is read after them",
-    "geo-raster-bounds-inverted": "leaves the GeoJSON and CSV files: the bounds are checked after them",
-    "track-source-frame-not-an-image": "leaves tracks.txt and summary.json of the frames before it",
-    "track-camera-missing": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-not-json": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-heading-nan": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-telemetry-offset-nan": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-lines-missing": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-lines-malformed": "refused after the whole run (tracks.txt, summary.json left)",
 }
 
 CASES: list[object] = []
 
 
 def case(id: str, names: str | tuple[str, ...], argv: Callable[[World, Path], list[str]], *,
-         absent: tuple[str, ...] = ("out",), isolated: bool = False) -> None:
+         absent: tuple[str, ...] = ("out",), isolated: bool = False, warns: bool = False) -> None:
     """Add a case to the table (``xfail`` with its reason when it is in :data:`TODAY`)."""
     marks = [pytest.mark.xfail(strict=True, reason=TODAY[id])] if id in TODAY else []
-    CASES.append(pytest.param(Case(argv, names, absent, isolated), id=id, marks=marks))
+    CASES.append(pytest.param(Case(argv, names, () if warns else absent, isolated, warns), id=id, marks=marks))
 
 
 def out_of(t: Path) -> str:
@@ -503,8 +442,8 @@ case("localise-video-is-text", "notes.mp4", lambda w, t: lc(w, t, video=b.write(
 case("localise-video-empty-file", "empty.mp4", lambda w, t: lc(w, t, video=b.write(t / "empty.mp4", b"")))
 case("localise-video-truncated", "cut.mp4", lambda w, t: lc(w, t, video=b.truncated_video(w, t)))
 case("localise-video-truncated-faststart", "cut-faststart.mp4",
-     lambda w, t: lc(w, t, video=b.faststart_truncated_video(t)))
-case("localise-video-corrupt", "corrupt.mp4", lambda w, t: lc(w, t, video=b.corrupt_video(t)))
+     lambda w, t: lc(w, t, video=b.faststart_truncated_video(t)), warns=True)
+case("localise-video-corrupt", "corrupt.mp4", lambda w, t: lc(w, t, video=b.corrupt_video(t)), warns=True)
 case("localise-weights-missing", "nope.pt", lc_weights(lambda t: str(t / "nope.pt")))
 case("localise-weights-text", "weights.pt", lc_weights(lambda t: b.write(t / "weights.pt", "not weights\n")))
 case("localise-weights-text-starting-with-h", "weights.pt",
@@ -829,8 +768,8 @@ case("track-source-is-text", "notes.mp4", tk_source(lambda w, t: b.write(t / "no
 case("track-source-empty-file", "empty.mp4", tk_source(lambda w, t: b.write(t / "empty.mp4", b"")))
 case("track-source-truncated", "cut.mp4", tk_source(b.truncated_video))
 case("track-source-truncated-faststart", "cut-faststart.mp4",
-     tk_source(lambda w, t: b.faststart_truncated_video(t)))
-case("track-source-corrupt", "corrupt.mp4", tk_source(lambda w, t: b.corrupt_video(t)))
+     tk_source(lambda w, t: b.faststart_truncated_video(t)), warns=True)
+case("track-source-corrupt", "corrupt.mp4", tk_source(lambda w, t: b.corrupt_video(t)), warns=True)
 case("track-source-empty-folder", "empty", tk_source(lambda w, t: mkdir(t / "empty")))
 case("track-source-frames-without-numbers", "frames", tk_source(lambda w, t: (
     (f := b.frames_folder(w, t)), (f / "000001.jpg").rename(f / "first.jpg"), str(f))[2]))
@@ -1020,10 +959,12 @@ def test_bad_input_is_refused_in_one_line(bad: Case, world: World, tmp_path: Pat
     seen = _observed(outcome)
     assert outcome.code is not None, seen
     assert "Traceback" not in outcome.stderr + outcome.stdout, seen
-    assert outcome.code == 2, seen
+    assert outcome.code == (0 if bad.warns else 2), seen
     lines = [ln for ln in outcome.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, f"{seen}; stderr: {outcome.stderr[:1000]!r}"
-    assert lines[0].startswith("crowdtrack: error: "), seen
+    assert lines[0].startswith("crowdtrack: warning: " if bad.warns else "crowdtrack: error: "), seen
+    if bad.warns:  # how many frames the container lists and how many were decoded
+        assert "lists 20 frames" in lines[0] and "could be decoded" in lines[0], seen
     names = (bad.names,) if isinstance(bad.names, str) else bad.names
     said = lines[0].replace("_", "-")  # a field's name (miss_rate) names its option (--miss-rate) too
     assert any(n.replace("_", "-") in said for n in names), f"{seen}; expected it to name {' or '.join(names)}"

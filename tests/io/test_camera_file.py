@@ -51,8 +51,11 @@ def test_missing_and_unreadable_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         read_camera(tmp_path / "none.json")
     (tmp_path / "camera.json").write_text("{not json")
-    with pytest.raises(InputError, match="not JSON"):
+    with pytest.raises(InputError, match="not valid JSON"):
         read_camera(tmp_path / "camera.json")
     (tmp_path / "camera.json").write_text('{"width": 100, "height": 50, "hfov_deg": NaN, "head_height_m": NaN}')
+    with pytest.raises(InputError, match="NaN is not a JSON number"):
+        read_camera(tmp_path / "camera.json")
+    (tmp_path / "camera.json").write_text('{"width": 100, "height": 50, "hfov_deg": 60, "head_height_m": 1e400}')
     with pytest.raises(InputError, match="head_height_m"):
         read_camera(tmp_path / "camera.json")

@@ -23,7 +23,7 @@ import numpy as np
 import pymap3d
 from scipy.signal import savgol_filter
 
-from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError
 from crowdtrack.io.telemetry.model import ONE_ROW_PER_FRAME, FrameTelemetry, Telemetry, check_altitude_range
 
 #: Frames may lie this many sample intervals beyond the telemetry's ends (they get the end value).
@@ -80,10 +80,10 @@ def align(tel: Telemetry, num_frames: int, fps: float, *, offset_s: float = 0.0,
         raise InputError(tel.source, "the file has no heading (which way the camera faces); pass --heading "
                                      "DEGREES, clockwise from north")
     t = _sample_times(tel, num_frames, fps)
+    _check_span(tel, t, np.array([offset_s, (num_frames - 1) / fps + offset_s]))  # before sizing by num_frames
     frame = np.arange(1, num_frames + 1)
     video_t = (frame - 1) / fps
     query = video_t + offset_s
-    _check_span(tel, t, query)
     check_altitude_range(tel, _used_samples(t, query))
     lat, lon = _positions(tel, t, smooth_gps_s)
     angles, assumed = _angles(tel, t, query, {"heading_deg": heading_deg, "pitch_deg": pitch_deg,
@@ -116,8 +116,8 @@ def _angles(tel: Telemetry, t: np.ndarray, query: np.ndarray, options: dict[str,
 
 def _check_options(num_frames: int, fps: float, offset_s: float, heading: float | None, pitch: float | None,
                    roll: float | None, smooth: float | None) -> None:
-    if num_frames < 1:
-        raise ConfigError("num_frames", f"must be >= 1, got {num_frames}")
+    if not 1 <= num_frames <= MAX_FRAMES:
+        raise ConfigError("num_frames", f"must be from 1 to {MAX_FRAMES:,}, got {num_frames}")
     if not (math.isfinite(fps) and fps > 0):
         raise ConfigError("fps", f"must be > 0, got {fps}")
     for name, value in (("telemetry_offset", offset_s), ("heading", heading), ("pitch", pitch), ("roll", roll),
