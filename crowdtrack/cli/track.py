@@ -114,22 +114,26 @@ def track_dets_command(
                              "seqinfo.ini, if there).")
     ] = None,
     settings: Settings = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the earlier run in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in --out (same options): "
+                                                          "finished sequences are kept.")] = False,
 ) -> None:
-    """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
+    """Track point detections with the point tracker (or GOG), one file per sequence, each written whole
+    when it is done (every input is read first)."""
     from rich.progress import Progress
 
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
     from crowdtrack.jobs.track_detections import track_detections
+    from crowdtrack.jobs.track_video import read_settings, tracker_config
     from crowdtrack.offline.gog import GOGConfig
-    from crowdtrack.track.config import parse_settings, with_overrides
-    from crowdtrack.track.config import preset as tracker_preset
+    from crowdtrack.track.config import with_overrides
 
     if method not in ("online", "gog"):
         raise ConfigError("--method", f"unknown method {method!r}; choose online or gog")
     if method == "gog" and settings:
         raise ConfigError("--set", "changes settings of the online tracker, not of gog")
-    config = (with_overrides(tracker_preset(preset), **parse_settings(settings or [])) if method == "online"
-              else GOGConfig())
+    config = (with_overrides(tracker_config(preset, "--preset"), **read_settings(settings or []))
+              if method == "online" else GOGConfig())
     lengths, sizes = None, None
     if gt is not None:
         infos = [read_seqinfo(gt / n / "seqinfo.ini", n) for n in list_gt_sequences(gt)]
@@ -144,7 +148,7 @@ def track_dets_command(
             bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
 
         written = track_detections(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
-                               progress=progress)
+                                   progress=progress, overwrite=overwrite, resume=resume)
     typer.echo(f"wrote {len(written)} track files to {out}")
 
 

@@ -59,6 +59,12 @@ class FrameSource:
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         yield from enumerate(self._frames, start=self.first)
 
+    def close(self) -> None:
+        """Release the file or stream before the frames are exhausted."""
+        close = getattr(self._frames, "close", None)
+        if close is not None:
+            close()
+
     def problem(self) -> str | None:
         """What the user should be told about the source after reading it (a truncated or damaged video)."""
         return self.report.problem() if self.report is not None else None

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.images import image_size
 from crowdtrack.io.mot import read_mot
+from crowdtrack.io.source import read_image
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.localise.train import LabelledFrames
 
@@ -30,8 +31,9 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
     the split training makes when no validation folder is given).
 
     Raises:
-        InputError: no sequences, an image not named by its frame number, an unreadable
-            ``gt.txt`` or telemetry, or a split asked of a single sequence.
+        InputError: no sequences, an image not named by its frame number or not an image (each
+            is checked here, from its header, so that a bad one is not found hours into
+            training), an unreadable ``gt.txt`` or telemetry, or a split asked of a single sequence.
     """
     root = Path(root)
     if not root.is_dir():
@@ -57,6 +59,8 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
         for path in sorted(p for p in (seq / "img1").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
             if not path.stem.isdigit():
                 raise InputError(path, "image names must be frame numbers like 000001.jpg (gt.txt's frame column)")
+            if image_size(path) is None:  # no PNG/JPEG header: decode it now, not when training samples it
+                read_rgb(path)
             frame = int(path.stem)
             names.append(f"{seq.name}/{path.name}")
             paths.append(path)
@@ -69,12 +73,11 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
-    """An image file as RGB uint8.
+    """An image file as RGB uint8 (the decoder's own messages kept off the terminal).
 
     Raises:
         InputError: when the file is missing or not an image OpenCV can read.
     """
-    bgr = cv2.imread(str(path))
-    if bgr is None:
-        raise InputError(path, "not a readable image" if Path(path).is_file() else "no such image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    if not Path(path).is_file():
+        raise InputError(path, "no such image")
+    return read_image(Path(path))

@@ -34,8 +34,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from crowdtrack.config import read_yaml
 from crowdtrack.errors import InputError
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.source import open_source
@@ -89,11 +89,10 @@ def find_sequences(data_dir: Path) -> dict[str, list[Path]]:
     groups: dict[str, list[Path]] = {}
     for meta in sorted(Path(data_dir).rglob("sim.yaml")):
         folder = meta.parent
-        try:
-            doc = yaml.safe_load(meta.read_text())
-            name = str(doc.get("preset", doc["name"]))  # files of earlier versions hold only the name
-        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
-            raise InputError(meta, "not a crowdtrack sim.yaml (no preset or name)") from None
+        doc = read_yaml(meta)
+        if not isinstance(doc, dict) or not isinstance(doc.get("preset", doc.get("name")), str):
+            raise InputError(meta, "not a crowdtrack sim.yaml (no preset or name)")
+        name = str(doc.get("preset", doc.get("name")))  # files of earlier versions hold only the name
         if not (folder / "gt" / "gt.txt").is_file():
             raise InputError(folder, "a sim sequence without gt/gt.txt")
         groups.setdefault(name, []).append(folder)
@@ -103,17 +102,37 @@ def find_sequences(data_dir: Path) -> dict[str, list[Path]]:
 
 
 def _video_of(folder: Path) -> Path:
+    """The sequence's video: ``<folder name>.mp4`` as ``crowdtrack sim`` names it, else its only ``.mp4``."""
+    own = folder / f"{folder.name}.mp4"
     videos = sorted(folder.glob("*.mp4"))
-    if not videos:
-        raise InputError(folder, "no video (.mp4) in this sim sequence")
+    if own.exists() or not videos:
+        if not own.exists():
+            raise InputError(own, "no such video: a sim sequence holds <name>.mp4")
+        return own
     return videos[0]
 
 
-def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row]
-                 ) -> tuple[dict[str, MotTable], dict[str, float], float, int]:
+@dataclass(frozen=True, slots=True, eq=False)
+class _Inputs:
+    """One sequence's ground truth and altitudes, read (and its video opened) before any sequence runs."""
+
+    truth: MotTable
+    altitudes: np.ndarray | None
+
+
+def check_sequence(folder: Path) -> _Inputs:
+    """Read a sequence's ground truth and telemetry and open its video (its first frame decoded), so that a
+    bad file in the last sequence is found before the first one has run."""
+    truth = read_mot(folder / "gt" / "gt.txt")
+    altitudes = read_altitudes(folder / "telemetry.csv") if (folder / "telemetry.csv").is_file() else None
+    open_source(_video_of(folder)).close()
+    return _Inputs(truth, altitudes)
+
+
+def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row],
+                 altitudes: np.ndarray | None = None) -> tuple[dict[str, MotTable], dict[str, float], float, int]:
     """Every configuration's tracks of one sequence, their tracker seconds, the localiser's seconds, frames."""
     source = open_source(_video_of(folder))
-    altitudes = read_altitudes(folder / "telemetry.csv") if (folder / "telemetry.csv").is_file() else None
     trackers = {k: Tracker(r.tracker, classifier=classifier if r.tracker.classify else None)
                 for k, r in configs.items()}
     outputs: dict[str, list[TrackedPoints]] = {k: [] for k in configs}
@@ -152,21 +171,22 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
              progress: Callable[[str], None] | None = None, remove_duplicates: bool = False
              ) -> dict[str, dict[str, dict[str, float]]]:
     """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``."""
+    groups = find_sequences(data_dir)
+    inputs = {folder: check_sequence(folder) for folders in groups.values() for folder in folders}
     localiser = localiser or load_localiser()
     classifier = classifier or load_classifier()
     configs = rows(remove_duplicates)
     report: dict[str, dict[str, dict[str, float]]] = {}
-    for group, folders in find_sequences(data_dir).items():
+    for group, folders in groups.items():
         results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}
         seconds = dict.fromkeys(results, 0.0)
         localise_s, frames = 0.0, 0
         for folder in folders:
             if progress is not None:
                 progress(f"{group}: {folder.name}")
-            truth = read_mot(folder / "gt" / "gt.txt")
-            tracks, secs, loc_s, n = run_sequence(folder, localiser, classifier, configs)
+            tracks, secs, loc_s, n = run_sequence(folder, localiser, classifier, configs, inputs[folder].altitudes)
             for key, table in tracks.items():
-                results[key].append(evaluate_sequence(folder.name, truth, table, n))
+                results[key].append(evaluate_sequence(folder.name, inputs[folder].truth, table, n))
                 seconds[key] += secs[key]
             localise_s, frames = localise_s + loc_s, frames + n
         report[group] = {key: {**combine(res).summary(), "fps": frames / max(seconds[key], 1e-9)}

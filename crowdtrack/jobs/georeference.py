@@ -75,7 +75,7 @@ class GeoOptions:
             raise ConfigError("--raster", "give the background image and its bounds (--raster-bounds) together")
         if self.head_height_m is not None and not 0 <= self.head_height_m < 10:
             raise ConfigError("--head-height", f"must be in [0, 10) m, got {self.head_height_m}")
-        check_range(self.offset_s, "--telemetry-offset", -1e7, 1e7)
+        check_range(self.offset_s, "--telemetry-offset")
         check_range(self.heading_deg, "--heading")
         check_range(self.pitch_deg, "--pitch", -180.0, 0.0, low_open=True, high_open=True)  # below the horizon
         check_range(self.roll_deg, "--roll", -90.0, 90.0, low_open=True, high_open=True)

@@ -1,21 +1,40 @@
-"""``crowdtrack track-dets``: a folder of detection files in, one tracks file per sequence out, written as it goes."""
+"""``crowdtrack track-dets``: a folder of detection files in, one tracks file per sequence out.
+
+Every detection file and altitude file is read (and so checked) before the first track file is
+written, so that a bad file anywhere leaves nothing behind. The run's folder holds one run:
+``track-dets.json`` (written first) records what was asked and which sequences are done; each
+sequence is tracked into ``<seq>.txt.partial`` and renamed to ``<seq>.txt`` when it is complete,
+so a ``<seq>.txt`` is always a whole sequence. An interrupted run (Ctrl-C, a kill) continues with
+``resume``: the sequences done are kept, the one under way is tracked again from its start (the
+tracker is deterministic, so the files are the same bytes as an uninterrupted run's).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError
 from crowdtrack.io.mot import read_mot, write_mot
+from crowdtrack.io.outputs import check_output_folder, make_output_folder, write_json
 from crowdtrack.io.telemetry import check_altitudes
 from crowdtrack.io.track_file import TrackFileWriter
 from crowdtrack.offline.gog import GOGConfig, gog_tracks
 from crowdtrack.track.config import DRONECROWD_ALTITUDE_M, TrackerConfig
-from crowdtrack.track.sequence import track_sequence
-from crowdtrack.types import TrackedPoints
+from crowdtrack.track.sequence import iter_frames
+from crowdtrack.track.tracker import Tracker
+from crowdtrack.types import MotTable
+
+#: The run's record in its folder.
+MANIFEST = "track-dets.json"
+#: The highest altitude taken, m.
+MAX_ALTITUDE_M = 2000.0
 
 
 def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarray | None:
@@ -32,15 +51,16 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
             raise InputError(name, "not a DroneCrowd test sequence (like '011' or 'dronecrowd-011'), so its emulated "
                                    "altitude is unknown; give --altitude in metres or a folder of altitude files")
         return np.full(num_frames, alt)
-    try:
+    if _is_number(spec):
         return np.full(num_frames, _positive(float(spec), spec))
-    except ValueError:
-        pass
     path = _altitude_file(spec, name)
     try:
-        values = np.loadtxt(path, ndmin=1, comments="#")
-    except ValueError as err:
-        raise InputError(path, f"not a column of numbers ({err})") from None
+        values = np.loadtxt(path, ndmin=1, comments="#", encoding="utf-8")
+    except (ValueError, UnicodeDecodeError) as err:
+        raise InputError(path, f"not a column of numbers, one altitude in metres per frame "
+                               f"({' '.join(str(err).split())[:120]})") from None
+    if values.ndim != 1:
+        raise InputError(path, "expected one altitude per line, got several columns")
     if len(values) != num_frames:
         raise InputError(path, f"{len(values)} altitudes for {num_frames} frames")
     check_altitudes(path, values, first_line=1)
@@ -63,57 +83,153 @@ def _is_number(text: str) -> bool:
 
 
 def _positive(value: float, spec: str) -> float:
-    if not (np.isfinite(value) and value > 0):
-        raise InputError("--altitude", f"must be a positive number of metres, got {spec}")
+    if not (np.isfinite(value) and 0 < value <= MAX_ALTITUDE_M):
+        raise InputError("--altitude", f"must be a positive number of metres up to {MAX_ALTITUDE_M:g}, got {spec}")
     return value
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class _Sequence:
+    """One sequence's inputs, read and checked."""
+
+    name: str
+    detections: MotTable
+    num_frames: int
+    altitude: np.ndarray | None
+    frame_size: tuple[int, int] | None
+
+
 def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerConfig | GOGConfig, *,
-                 altitude: str | None = None, num_frames: dict[str, int] | None = None,
-                 frame_size: tuple[int, int] | dict[str, tuple[int, int]] | None = None,
-                 progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
+                     altitude: str | None = None, num_frames: dict[str, int] | None = None,
+                     frame_size: tuple[int, int] | dict[str, tuple[int, int]] | None = None,
+                     progress: Callable[[str, int, int], None] | None = None, overwrite: bool = False,
+                     resume: bool = False) -> list[Path]:
     """Track every ``<seq>.txt`` of a detection folder into ``out_dir/<seq>.txt``.
 
     Args:
         config: the online tracker's configuration, or GOG's for the offline baseline (which
-            writes each sequence once it is solved, and ignores the altitude).
+            ignores the altitude and the frame size).
         num_frames: sequence lengths (default: each file's last frame).
-        frame_size: (width, height) of the images, one for all sequences or per sequence (tracks
-            coasting out of the image are then dropped, with ``drop_outside``).
+        frame_size: (width, height) of the images, one for all sequences or per sequence. The
+            online tracker needs it where it drops tracks that coast out of the image
+            (``drop_outside``, as the crowdtrack preset does); it is refused rather than guessed.
         progress: called with (sequence, frame, frames) after every frame.
+        overwrite: replace the earlier run in ``out_dir``.
+        resume: continue the interrupted run in ``out_dir`` (the same inputs and settings).
+
+    Raises:
+        InputError, ConfigError: for any bad file or setting, before anything is written.
     """
     det_dir, out_dir = Path(det_dir), Path(out_dir)
-    files = sorted(det_dir.glob("*.txt")) if det_dir.is_dir() else []
+    if resume and overwrite:
+        raise ConfigError("--resume", "continues the run in --out; --overwrite would replace it: give one of them")
+    files = sorted(p for p in det_dir.glob("*.txt") if p.is_file()) if det_dir.is_dir() else []
     if not files:
         raise InputError(det_dir, "holds no detection file (<seq>.txt)")
-    if altitude is not None:  # fail before any work on an altitude that cannot be had for some sequence
+    if altitude is not None:  # fail before any reading on an altitude that cannot be had for some sequence
         for path in files:
             if altitude == "dronecrowd" or _is_number(altitude):
                 sequence_altitude(path.stem, altitude, 0)
             else:
                 _altitude_file(altitude, path.stem)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for path in files:
-        name = path.stem
-        det = read_mot(path, what="detection", unique_ids=False)
-        n = (num_frames or {}).get(name, int(det.frame.max()) if len(det) else 0)
-        alt = sequence_altitude(name, altitude, n)
-        target = out_dir / f"{name}.txt"
-        if isinstance(config, GOGConfig):
-            write_mot(target, gog_tracks(det, config))
-            if progress is not None:
-                progress(name, n, n)
-            written.append(target)
+    if not resume:
+        check_output_folder(out_dir, "--out", fresh=True, overwrite=overwrite)
+    sequences = [_read_sequence(path, config, altitude, num_frames, frame_size) for path in files]
+    record = _record(config, sequences, altitude)
+    done = _resumed(out_dir, record) if resume else []
+    make_output_folder(out_dir, clear=overwrite)
+    write_json(out_dir / MANIFEST, {**record, "done": done, "finished": False})
+    for seq in sequences:
+        if seq.name in done:
             continue
-        with TrackFileWriter(target) as writer:
+        _track_one(seq, out_dir, config, progress)
+        done.append(seq.name)
+        write_json(out_dir / MANIFEST, {**record, "done": done, "finished": False})
+    write_json(out_dir / MANIFEST, {**record, "done": done, "finished": True})
+    return [out_dir / f"{seq.name}.txt" for seq in sequences]
 
-            def sink(points: TrackedPoints, writer: TrackFileWriter = writer, name: str = name, n: int = n) -> None:
+
+def _read_sequence(path: Path, config: TrackerConfig | GOGConfig, altitude: str | None,
+                   num_frames: dict[str, int] | None, frame_size: tuple[int, int] | dict | None) -> _Sequence:
+    name = path.stem
+    given = (num_frames or {}).get(name)
+    det = read_mot(path, what="detection", unique_ids=False, num_frames=given)
+    n = given if given is not None else (int(det.frame.max()) if len(det) else 0)
+    if n > MAX_FRAMES:
+        raise InputError(path, f"frame {n} is beyond the {MAX_FRAMES:,} frames a sequence may have")
+    size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
+    if size is None and isinstance(config, TrackerConfig) and _uses_frame_size(config):
+        raise ConfigError("--frame-size", f"the image size of {name} is unknown, and this tracker drops tracks that "
+                                          "leave the image: give --frame-size WIDTHxHEIGHT (or --gt with imWidth and "
+                                          "imHeight in seqinfo.ini), or --set drop_outside=false")
+    return _Sequence(name, det, n, sequence_altitude(name, altitude, n), size)
+
+
+def _uses_frame_size(config: object) -> bool:
+    """Whether a tracker configuration drops tracks at the image border (``drop_outside``, wherever the
+    configuration keeps it)."""
+    if not dataclasses.is_dataclass(config):
+        return False
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if (f.name == "drop_outside" and value is True) or _uses_frame_size(value):
+            return True
+    return False
+
+
+def _record(config: TrackerConfig | GOGConfig, sequences: list[_Sequence], altitude: str | None) -> dict:
+    """What the run is, for ``track-dets.json``: a resumed run must be the same."""
+    return {"method": "gog" if isinstance(config, GOGConfig) else "online",
+            "config": _plain(dataclasses.asdict(config)), "altitude": altitude,
+            "sequences": {s.name: {"frames": s.num_frames, "detections": len(s.detections),
+                                   "frame_size": list(s.frame_size) if s.frame_size else None} for s in sequences}}
+
+
+def _plain(value: object) -> object:
+    """Tuples as lists, as JSON gives them back."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _resumed(out_dir: Path, record: dict) -> list[str]:
+    """The sequences an interrupted run in ``out_dir`` finished, after checking it was this run."""
+    from crowdtrack.config import parse_json, read_text
+
+    path = out_dir / MANIFEST
+    if not path.is_file():
+        raise InputError(out_dir, f"holds no track-dets run to resume (no {MANIFEST}); start it without --resume")
+    earlier = parse_json(read_text(path, MANIFEST), path)
+    if not isinstance(earlier, dict) or {k: earlier.get(k) for k in record} != record:
+        raise InputError(path, "the run there was started with other detections or settings; resume it with the "
+                               "options it was started with")
+    done = earlier.get("done")
+    if not isinstance(done, list) or not set(done) <= set(record["sequences"]):
+        raise InputError(path, "lists sequences it does not hold; start the run again with --overwrite")
+    for partial in out_dir.glob("*.txt.partial"):
+        partial.unlink()
+    return [name for name in done if (out_dir / f"{name}.txt").is_file()]
+
+
+def _track_one(seq: _Sequence, out_dir: Path, config: TrackerConfig | GOGConfig,
+               progress: Callable[[str, int, int], None] | None) -> None:
+    """Track one sequence into ``<seq>.txt.partial``, then rename it to ``<seq>.txt``."""
+    partial, target = out_dir / f"{seq.name}.txt.partial", out_dir / f"{seq.name}.txt"
+    if isinstance(config, GOGConfig):
+        write_mot(partial, gog_tracks(seq.detections, config))
+        if progress is not None:
+            progress(seq.name, seq.num_frames, seq.num_frames)
+    else:
+        tracker = Tracker(config)
+        last = int(seq.detections.frame.max()) if len(seq.detections) else 0
+        with TrackFileWriter(partial) as writer:
+            for ctx in iter_frames(seq.detections, seq.num_frames, seq.altitude, seq.frame_size):
+                points = tracker.step(ctx)
                 writer.write(points)
                 if progress is not None:
-                    progress(name, points.frame, n)
-
-            size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
-            track_sequence(det, n, config, alt, sink, frame_size=size)
-        written.append(target)
-    return written
+                    progress(seq.name, ctx.index, seq.num_frames)
+                if ctx.index >= last and len(tracker.mean) == 0:
+                    break  # no detection and no track left: every later frame is empty
+    os.replace(partial, target)

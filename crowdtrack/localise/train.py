@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import torch
 
-from crowdtrack.errors import require
+from crowdtrack.errors import ConfigError, require
 from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig
 from crowdtrack.localise.losses import dot_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
@@ -56,9 +56,16 @@ class TrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        require(self, ("epochs", "steps_per_epoch", "batch"), lambda v: v >= 1, ">= 1")
-        require(self, ("crop",), lambda v: v >= 32 and v % 32 == 0, "a multiple of 32")
-        require(self, ("lr",), lambda v: v > 0, "> 0")
+        require(self, ("epochs", "steps_per_epoch", "batch"), lambda v: 1 <= v <= 1_000_000, "from 1 to 1,000,000")
+        require(self, ("crop",), lambda v: 32 <= v <= 4096 and v % 32 == 0, "a multiple of 32 from 32 to 4096")
+        require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
+        require(self, ("weight_decay",), lambda v: 0 <= v <= 10, "in [0, 10]")
+        require(self, ("seed",), lambda v: v >= 0, ">= 0")
+        if self.batch * (self.crop // 32) ** 2 < 2:
+            # the network's 1/32 bottleneck is one pixel a crop: batch norm needs two values a channel
+            raise ConfigError("crop", f"crops of {self.crop} px leave one value per channel at the network's "
+                                      "bottleneck, which batch normalisation cannot train on: give --crop 64 or more, "
+                                      "or --batch 2 or more")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -58,8 +58,10 @@ class ClassifierTrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        require(self, ("epochs", "batch", "every", "per_frame"), lambda v: v >= 1, ">= 1")
-        require(self, ("lr", "clearance_radii"), lambda v: v > 0, "> 0")
+        require(self, ("epochs", "batch", "every", "per_frame"), lambda v: 1 <= v <= 1_000_000, "from 1 to 1,000,000")
+        require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
+        require(self, ("clearance_radii",), lambda v: 0 < v <= 1000, "in (0, 1000]")
+        require(self, ("seed",), lambda v: v >= 0, ">= 0")
 
 
 def spread_negatives(people: np.ndarray, width: int, height: int, count: int, clearance: float,

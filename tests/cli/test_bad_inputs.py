@@ -21,8 +21,10 @@ are guards against runaway runs, not speed measurements: a refusal takes well un
 from __future__ import annotations
 
 import json
+import os
 import resource
 import signal
+import stat
 import subprocess
 import sys
 import traceback
@@ -169,42 +171,24 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> World:
 
 #: What the cases that fail today do instead (``xfail(strict=True)`` with this reason), by kind of
 #: failure: the to-do list. A fix turns its case into a strict XPASS, and its line comes out of here.
+#: Those left are all coordinates or frames far beyond any image in MOT files, which the MOT reader's
+#: rewrite (``crowdtrack/io/mot.py``: coordinates beyond 1e6 px, frames beyond 1e8 refused) settles.
 TODAY: dict[str, str] = {
     # -- a traceback (an exception that is not a CrowdtrackError; exit 1) --------------------------------------------
     "eval-pred-x-1e300": "IndexError traceback (index -9223372036854775712 out of bounds) in the scoring",
     "eval-gt-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
     "eval-loc-dets-x-1e300": "ValueError traceback ('list' argument must have no negative elements)",
     "detsim-gt-x-1e300": "OverflowError traceback (cannot convert float infinity to integer)",
-    "train-localiser-crop-32-batch-1": "ValueError traceback from BatchNorm (1 value per channel at 1 x 1)",
-    # -- memory: MemoryError traceback under the 2 GiB limit (unbounded, it takes the machine's memory) ----------------
-    "track-dets-dets-frame-huge": "MemoryError traceback (14.9 GiB array: the frame count is the last frame)",
     # -- exit 0 with wrong, empty or partial output --------------------------------------------------------------------
     "eval-pred-y-minus-1e300": "exit 0 with scores, and a numpy RuntimeWarning (invalid value in cast)",
     "eval-pred-width-1e300": "exit 0 with scores, and a numpy RuntimeWarning (overflow in square)",
     "perturb-gt-x-1e300": "exit 0: the 1e300 coordinate is copied into the predictions",
     "track-dets-dets-x-1e300": "exit 0 with tracks, and a numpy RuntimeWarning (overflow in multiply)",
-    "track-dets-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
-    "track-dets-no-frame-size": "exit 0 without a word that the image size is unknown",
-    "train-localiser-image-not-an-image": "exit 0: the broken frame is never sampled, so never read",
-    "train-localiser-lr-inf": "exit 0: trains with an infinite learning rate",
-    "train-classifier-image-not-an-image": "exit 0: the broken frame is skipped (--every 5), never read",
     # -- more than one line on stderr ----------------------------------------------------------------------------------
-    "ablation-video-missing": "'running tiny' on stderr before the error: refused after the run started",
-    "ablation-video-truncated": "'running tiny', the error, FFmpeg's 'moov atom not found'",
-    "ablation-gt-nan": "'running tiny' on stderr before the error: refused after the run started",
-    "ablation-telemetry-altitude-negative": "'running tiny' on stderr before the error: refused after the run "
-                                            "started",
     "geo-tracks-x-1e300": "'report data: every point needs a finite lon and lat' (not naming tracks.txt), after "
                           "the GeoJSON files, with numpy RuntimeWarnings",
     # -- one line, but it does not name the file or option at fault ----------------------------------------------------
     "geo-tracks-frame-huge": "blames telemetry.csv ('5 rows for 2000000000 frames'), not the tracks",
-    # -- refused in one line, but output left behind (work done before the check) --------------------------------------
-    "track-dets-dets-second-file-nan": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-dets-too-few-columns": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-dets-not-utf8": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-altitude-file-wrong-count": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "track-dets-altitude-file-nan": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "track-dets-altitude-file-text": "leaves out/tiny.txt: tracked before the second altitude file is read",
 }
 
 CASES: list[object] = []
@@ -954,6 +938,9 @@ case("usage-track-unknown-option", "--bogus", lambda w, t: ["track", str(w.video
 def test_bad_input_is_refused_in_one_line(bad: Case, world: World, tmp_path: Path,
                                           capfd: pytest.CaptureFixture[str]) -> None:
     argv = bad.argv(world, tmp_path)
+    if FULL in argv and not stat.S_ISCHR(os.stat(FULL).st_mode):
+        pytest.skip(f"{FULL} is no longer the full device (a program renamed a file over it; as root: rm {FULL} && "
+                    f"mknod -m 666 {FULL} c 1 7)")
     existed = {p: (tmp_path / p).exists() for p in bad.absent}
     outcome = run_isolated(argv) if bad.isolated else run_in_process(argv, capfd)
     seen = _observed(outcome)
