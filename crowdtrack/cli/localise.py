@@ -19,8 +19,8 @@ def localise_command(
                                                       "authors' (default: the shipped DOT-lite).")] = None,
     features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
     threshold: Annotated[float, typer.Option(help="Peak probability threshold in [0, 1) (the paper: 0.2).")] = 0.2,
-    batch: Annotated[int, typer.Option(min=1, help="Frames per network pass (more helps on a GPU, little on a "
-                                                   "CPU).")] = 1,
+    batch: Annotated[int, typer.Option(min=1, max=1024, help="Frames per network pass (more helps on a GPU, little "
+                                                             "on a CPU).")] = 1,
 ) -> None:
     """Find the people in every frame of a video: points with confidences (and the feature maps)."""
     from rich.progress import Progress

@@ -25,6 +25,8 @@ from crowdtrack.types import MotTable
 MAX_IMAGE_SIDE = 100_000
 #: The highest frame rate a seqinfo.ini may give.
 MAX_FRAME_RATE = 10_000.0
+#: The keys as the datasets write them (configparser lowers them).
+_KEYS = {"seqlength": "seqLength", "imwidth": "imWidth", "imheight": "imHeight", "framerate": "frameRate"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,19 +70,21 @@ def read_seqinfo(path: str | Path, name: str | None = None) -> SequenceInfo:
     sec = parser["Sequence"]
 
     def number(key: str, kind: type, required: bool = False, most: float | None = None) -> int | float | None:
+        shown = _KEYS[key]
         if key not in sec:
             if required:
-                raise InputError(path, f"[Sequence] has no {key}")
+                raise InputError(path, f"[Sequence] has no {shown}")
             return None
         try:
             value = kind(sec[key])
         except ValueError:
-            raise InputError(path, f"{key} is not {'a whole number' if kind is int else 'a number'}: "
-                                   f"{sec[key]!r}") from None
+            raise InputError(path, f"{shown} is not {'a whole number' if kind is int else 'a number'}: "
+                                   f"{sec[key][:40]!r}") from None
         if not (math.isfinite(value) and value > 0):
-            raise InputError(path, f"{key} must be a positive number, got {sec[key]!r}")
+            raise InputError(path, f"{shown} must be a positive number, got {sec[key][:40]!r}")
         if most is not None and value > most:
-            raise InputError(path, f"{key} = {sec[key]} is more than crowdtrack takes ({most:,}); is it a typo?")
+            raise InputError(path, f"{shown} = {sec[key][:40]} is more than crowdtrack takes ({most:,g}); is it a "
+                                   "typo?")
         return value
 
     length = number("seqlength", int, required=True, most=MAX_FRAMES)

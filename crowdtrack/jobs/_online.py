@@ -47,7 +47,7 @@ from crowdtrack.localise.infer import Localiser
 from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator, CmcConfig
 from crowdtrack.track.config import TrackerConfig, preset
-from crowdtrack.track.snapshot import capture, restore
+from crowdtrack.track.snapshot import SnapshotError, capture, rederived, restore
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, TrackedPoints
 from crowdtrack.viz.annotate import TRAIL_FRAMES, annotate
@@ -94,6 +94,11 @@ STAGES = ("decode", "localise", "cmc", "track", "write")
 CHECKPOINT = "checkpoint.npz"
 #: Version of the checkpoint's layout (a checkpoint of another is not resumed).
 CHECKPOINT_VERSION = 1
+#: Tracker state a checkpoint leaves out because a resumed run computes it again, exactly: the
+#: localiser's feature map of the checkpoint's frame, which the correlation filters compare the next
+#: frame with (16 channels at half resolution, 33 MB at 1080p: writing it every second cost 7 % of the
+#: run; the resumed run decodes that frame and localises it once more instead).
+REDERIVED = ("_previous_features",)
 
 
 def altitude_at(altitudes: np.ndarray | None, index: int, default: float | None = None) -> float | None:
@@ -133,6 +138,7 @@ class _Online:
         self.finished = False
         self.interrupted = False
         self.tracks_bytes = 0  # bytes of tracks.txt that hold the frames done
+        self.checkpoints = {"count": 0, "seconds": 0.0, "last_bytes": 0}  # what checkpointing costs
         self.frame_size: list[int] | None = None  # [width, height], for geo-referencing the tracks later
 
     @property
@@ -185,7 +191,7 @@ class _Online:
             "fps": frames / wall if wall > 0 else 0.0,
             "ms_per_frame": {k: 1e3 * v / max(frames, 1) for k, v in self.seconds.items()},
             "dropped_frames": self.source.dropped, "cmc_failures": self.cmc_failures,
-            "decoding": report.to_dict() if report is not None else None,
+            "decoding": report.to_dict() if report is not None else None, "checkpoints": dict(self.checkpoints),
             "settings": {**self.settings.to_dict(), "telemetry": self.altitudes is not None,
                          "classifier": self.classifier.source if self.classifier is not None else None},
             **self.about,
@@ -194,7 +200,8 @@ class _Online:
     def checkpoint(self) -> None:
         """Write ``checkpoint.npz`` and then ``summary.json`` for the frames done (each whole, by a rename;
         a run killed between the two resumes from the checkpoint, which is the newer)."""
-        manifest, arrays = capture(self.tracker)
+        t0 = time.perf_counter()
+        manifest, arrays = capture(self.tracker, REDERIVED)
         state: dict[str, object] = {"version": CHECKPOINT_VERSION, "frame": self.frames_done,
                                     "tracks_bytes": self.tracks_bytes, "tracker": manifest,
                                     "cmc_failures": self.cmc_failures, "seconds": self.seconds,
@@ -207,8 +214,18 @@ class _Online:
             state["cmc"] = cmc_manifest
             named.update({f"cmc:{k}": v for k, v in cmc_arrays.items()})
         named["counts"] = np.asarray(self.counts, np.int64)
-        write_checkpoint(self.out_dir / CHECKPOINT, state, named)
+        size = write_checkpoint(self.out_dir / CHECKPOINT, state, named)
+        self.checkpoints["count"] += 1
+        self.checkpoints["seconds"] += time.perf_counter() - t0
+        self.checkpoints["last_bytes"] = size
         write_json(self.out_dir / "summary.json", self.summary())
+
+    def rederive(self, names: list[str], rgb: np.ndarray) -> None:
+        """Compute the left-out state again from the checkpoint's own frame (see :data:`REDERIVED`)."""
+        if names:
+            _, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
+            for name in names:
+                setattr(self.tracker, name, features)
 
     def restore(self, state: dict, arrays: dict[str, np.ndarray]) -> None:
         """Take up a checkpoint's state (its settings already checked to be this run's)."""
@@ -239,18 +256,29 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
             last value.
         progress: called after every frame with its number and the frames per second so far.
         resume: a checkpoint (:func:`crowdtrack.io.checkpoint.read_checkpoint`) of an earlier run of
-            this source with these settings into ``out_dir``; ``source`` must start at the frame
-            after it (``open_source(..., start=frame + 1)``).
+            this source with these settings into ``out_dir``; ``source`` must start at the
+            checkpoint's frame (``open_source(..., start=max(frame, 1))``), which is decoded again to
+            recompute the state the checkpoint left out.
         stop: asked after every frame; True ends the run there (checkpointed, unfinished).
         about: more entries for the summary (what the caller knows of the source).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     online = _Online(source, out_dir, settings, localiser, classifier, altitudes, about)
     if resume is not None:
-        online.restore(*resume)
-        if source.first != online.frames_done + 1:
+        try:
+            online.restore(*resume)
+        except (KeyError, TypeError, ValueError, AttributeError, SnapshotError) as err:  # a damaged checkpoint
+            raise InputError(out_dir / CHECKPOINT, f"does not hold this run's state ({type(err).__name__}: "
+                                                   f"{' '.join(str(err).split())[:120]}); start the run again with "
+                                                   "--overwrite") from None
+        if source.first != max(online.frames_done, 1):
             raise ValueError(f"the source starts at frame {source.first}, the checkpoint is at {online.frames_done}")
     frames = iter(source)
+    if resume is not None and online.frames_done > 0:
+        item = next(frames, None)
+        if item is None:
+            raise InputError(source.name, f"has fewer frames than the {online.frames_done} the run had done")
+        online.rederive(rederived(resume[0]["tracker"]), item[1])
     online.checkpoint()
     try:
         _loop(online, frames, progress, stop)

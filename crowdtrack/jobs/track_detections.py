@@ -54,17 +54,31 @@ def sequence_altitude(name: str, spec: str | None, num_frames: int) -> np.ndarra
     if _is_number(spec):
         return np.full(num_frames, _positive(float(spec), spec))
     path = _altitude_file(spec, name)
-    try:
-        values = np.loadtxt(path, ndmin=1, comments="#", encoding="utf-8")
-    except (ValueError, UnicodeDecodeError) as err:
-        raise InputError(path, f"not a column of numbers, one altitude in metres per frame "
-                               f"({' '.join(str(err).split())[:120]})") from None
-    if values.ndim != 1:
-        raise InputError(path, "expected one altitude per line, got several columns")
+    values = read_altitude_column(path)
     if len(values) != num_frames:
         raise InputError(path, f"{len(values)} altitudes for {num_frames} frames")
     check_altitudes(path, values, first_line=1)
     return values
+
+
+def read_altitude_column(path: Path) -> np.ndarray:
+    """One number per line (``#`` starts a comment), as the altitude files of ``--altitude FOLDER`` hold.
+
+    Raises:
+        InputError: a file that is not UTF-8, or a line that is not one number (naming the line).
+    """
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(path, "not UTF-8 text", line=raw[:err.start].count(b"\n") + 1) from None
+    numbered = [(i, ln.split("#", 1)[0].strip()) for i, ln in enumerate(text.splitlines(), start=1)]
+    numbered = [(i, ln) for i, ln in numbered if ln]
+    try:
+        return np.array([float(ln) for _, ln in numbered], dtype=np.float64)
+    except ValueError:
+        line, value = next((i, ln) for i, ln in numbered if not _is_number(ln))
+        raise InputError(path, f"{value[:40]!r} is not a number: one altitude in metres per line", line=line) from None
 
 
 def _altitude_file(folder: str, name: str) -> Path:
@@ -156,7 +170,8 @@ def _read_sequence(path: Path, config: TrackerConfig | GOGConfig, altitude: str 
     det = read_mot(path, what="detection", unique_ids=False, num_frames=given)
     n = given if given is not None else (int(det.frame.max()) if len(det) else 0)
     if n > MAX_FRAMES:
-        raise InputError(path, f"frame {n} is beyond the {MAX_FRAMES:,} frames a sequence may have")
+        what = f"a sequence length of {n}" if given is not None else f"frame {n}"
+        raise InputError(path, f"{what} is beyond the {MAX_FRAMES:,} frames a sequence may have")
     size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
     if size is None and isinstance(config, TrackerConfig) and _uses_frame_size(config):
         raise ConfigError("--frame-size", f"the image size of {name} is unknown, and this tracker drops tracks that "
@@ -206,7 +221,7 @@ def _resumed(out_dir: Path, record: dict) -> list[str]:
         raise InputError(path, "the run there was started with other detections or settings; resume it with the "
                                "options it was started with")
     done = earlier.get("done")
-    if not isinstance(done, list) or not set(done) <= set(record["sequences"]):
+    if not (isinstance(done, list) and all(isinstance(n, str) for n in done) and set(done) <= set(record["sequences"])):
         raise InputError(path, "lists sequences it does not hold; start the run again with --overwrite")
     for partial in out_dir.glob("*.txt.partial"):
         partial.unlink()

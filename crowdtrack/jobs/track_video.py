@@ -249,7 +249,7 @@ def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest
     from crowdtrack.jobs.georeference import telemetry_altitudes
 
     state = _checkpoint(out, source, settings) if resume else None
-    start = int(state[0]["frame"]) + 1 if state is not None else 1
+    start = max(int(state[0]["frame"]), 1) if state is not None else 1  # the checkpoint's frame is decoded again
     frames = open_source(source, start=start)
     altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
         if telemetry is not None else None

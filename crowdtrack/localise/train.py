@@ -33,6 +33,10 @@ RGB_MEAN = np.array([0.38051389, 0.38728308, 0.37517634], np.float32)
 RGB_STD = np.array([0.23425215, 0.2339074, 0.24194536], np.float32)
 
 
+#: Pixels of one step's crops (batch x crop x crop) at most: 64 crops of 2048 px, some 20 GB of activations.
+MAX_BATCH_PIXELS = 64 * 2048**2
+
+
 @dataclass(frozen=True, slots=True)
 class TrainConfig:
     """How to train.
@@ -61,6 +65,10 @@ class TrainConfig:
         require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
         require(self, ("weight_decay",), lambda v: 0 <= v <= 10, "in [0, 10]")
         require(self, ("seed",), lambda v: v >= 0, ">= 0")
+        if self.batch * self.crop**2 > MAX_BATCH_PIXELS:
+            raise ConfigError("batch", f"{self.batch} crops of {self.crop} px are {self.batch * self.crop**2:,} pixels "
+                                       f"a step, more than {MAX_BATCH_PIXELS:,} (memory): give a smaller --batch or "
+                                       "--crop")
         if self.batch * (self.crop // 32) ** 2 < 2:
             # the network's 1/32 bottleneck is one pixel a crop: batch norm needs two values a channel
             raise ConfigError("crop", f"crops of {self.crop} px leave one value per channel at the network's "

@@ -58,7 +58,8 @@ class ClassifierTrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        require(self, ("epochs", "batch", "every", "per_frame"), lambda v: 1 <= v <= 1_000_000, "from 1 to 1,000,000")
+        require(self, ("epochs", "every", "per_frame"), lambda v: 1 <= v <= 1_000_000, "from 1 to 1,000,000")
+        require(self, ("batch",), lambda v: 1 <= v <= 65_536, "from 1 to 65,536 crops")
         require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
         require(self, ("clearance_radii",), lambda v: 0 < v <= 1000, "in (0, 1000]")
         require(self, ("seed",), lambda v: v >= 0, ">= 0")

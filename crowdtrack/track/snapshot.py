@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 #: Kinds of manifest entries.
-_ARRAY, _FLOAT, _VALUE, _TUPLE, _LIST, _OBJECT, _NAMEDTUPLE, _SKIP = (
-    "array", "float", "value", "tuple", "list", "object", "namedtuple", "skip")
+_ARRAY, _FLOAT, _VALUE, _TUPLE, _LIST, _OBJECT, _NAMEDTUPLE, _SKIP, _REDERIVED = (
+    "array", "float", "value", "tuple", "list", "object", "namedtuple", "skip", "rederived")
 
 
 class SnapshotError(Exception):
@@ -31,9 +31,10 @@ class SnapshotError(Exception):
     checkpoint written by another version of crowdtrack or for another configuration)."""
 
 
-def capture(obj: object) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def capture(obj: object, rederived: tuple[str, ...] = ()) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """(manifest, arrays) of ``obj``'s state: the manifest holds plain JSON values and refers to the
-    arrays by name.
+    arrays by name. The attributes named in ``rederived`` are left out (the caller can compute them
+    again); the manifest says whether each was None.
 
     >>> class Counter:
     ...     def __init__(self):
@@ -43,8 +44,14 @@ def capture(obj: object) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     ({'kind': 'value', 'value': 3}, ['scale', 'seen'])
     """
     arrays: dict[str, np.ndarray] = {}
-    manifest = {name: _entry(value, name, arrays) for name, value in _attributes(obj).items()}
+    manifest = {name: {"kind": _REDERIVED, "none": value is None} if name in rederived else _entry(value, name, arrays)
+                for name, value in _attributes(obj).items()}
     return manifest, arrays
+
+
+def rederived(manifest: dict[str, Any]) -> list[str]:
+    """The attributes a snapshot left out for the caller to compute again (those that were not None)."""
+    return [name for name, entry in manifest.items() if entry["kind"] == _REDERIVED and not entry["none"]]
 
 
 def restore(obj: object, manifest: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
@@ -67,7 +74,7 @@ def restore(obj: object, manifest: dict[str, Any], arrays: dict[str, np.ndarray]
         missing, extra = sorted(have - set(manifest)), sorted(set(manifest) - have)
         raise SnapshotError(f"{type(obj).__name__}: the snapshot lacks {missing} and has {extra}")
     for name, entry in manifest.items():
-        if entry["kind"] == _SKIP:
+        if entry["kind"] in (_SKIP, _REDERIVED):
             continue
         current = getattr(obj, name)
         if entry["kind"] == _OBJECT:

@@ -6,6 +6,7 @@ import copy
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -111,7 +112,10 @@ def test_training_data_must_exist_and_be_named_by_frame(tmp_path: Path) -> None:
     (tmp_path / "seq" / "img1").mkdir(parents=True)
     (tmp_path / "seq" / "gt").mkdir()
     (tmp_path / "seq" / "gt" / "gt.txt").write_text("1,1,10,10,20,20,1,-1,-1,-1\n")
-    (tmp_path / "seq" / "img1" / "000001.png").write_bytes(b"")  # png is read too
+    (tmp_path / "seq" / "img1" / "000001.png").write_bytes(b"")  # every image is checked up front
+    with pytest.raises(InputError, match="not a readable image"):
+        read_labelled_frames(tmp_path)
+    cv2.imwrite(str(tmp_path / "seq" / "img1" / "000001.png"), np.zeros((8, 8, 3), np.uint8))  # png is read too
     assert len(read_labelled_frames(tmp_path)) == 1
     (tmp_path / "seq" / "img1" / "cover.jpg").write_bytes(b"")
     with pytest.raises(InputError, match="frame numbers"):
