@@ -83,7 +83,7 @@ def read_seqinfo(path: str | Path, name: str | None = None) -> SequenceInfo:
         if not (math.isfinite(value) and value > 0):
             raise InputError(path, f"{shown} must be a positive number, got {sec[key][:40]!r}")
         if most is not None and value > most:
-            raise InputError(path, f"{shown} = {sec[key][:40]} is more than crowdtrack takes ({most:,g}); is it a "
+            raise InputError(path, f"{shown} = {sec[key][:40]} is more than crowdtrack takes ({most:,.0f}); is it a "
                                    "typo?")
         return value
 

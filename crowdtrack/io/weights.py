@@ -52,7 +52,7 @@ def read_weights(path: str | Path, what: str = "weights") -> Any:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except _UNREADABLE as err:
-        raise InputError(path, f"cannot read these {what}: {_reason(err)}") from None
+        raise InputError(path, f"not readable as {what}: {_reason(err)}") from None
 
 
 def read_authors_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -922,6 +922,142 @@ case("train-classifier-json-under-a-file", "r.json",
 case("train-classifier-json-uncreatable", "crowdtrack-bad-inputs",
      lambda w, t: tc(w, t, "--json", UNCREATABLE + ".json"))
 
+# -- more of the same kinds: every file type and option again, with the values that slip past a first check ---------
+
+ALIAS_BOMB = ("a: &a [1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a]\n"
+              "c: [*b, *b, *b, *b, *b, *b, *b, *b]\n")
+DEEP = "[" * 5000 + "]" * 5000
+
+
+def finished_run(make: Callable[[World, Path], list[str]], out: str = "out") -> Callable[[World, Path], list[str]]:
+    """The command line ``make`` gives, run once to completion into ``t/out`` first (so that it finds a
+    finished run there)."""
+    def build(w: World, t: Path) -> list[str]:
+        argv = make(w, t)
+        result = CliRunner().invoke(app, argv)
+        assert result.exit_code == 0, result.output
+        return argv
+    return build
+
+
+case("eval-seqinfo-frame-rate-nan", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(rate="nan")))
+case("eval-seqinfo-width-huge", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(width=10**12)))
+case("eval-seqinfo-length-9-digits-over", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(10**8)), isolated=True)
+case("eval-seqinfo-percent-in-a-value", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo("50%").replace("name=tiny",
+                                                                                             "name=%(x)s")))
+case("eval-seqinfo-section-twice", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo() + "[Sequence]\nseqLength=5\n"))
+case("eval-seqinfo-empty", "seqinfo.ini", ev_gt(seqinfo=""))
+case("eval-seqinfo-huge-file", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo() + "; " + "x" * (17 * 1024**2) + "\n"))
+case("eval-seqmap-path-outside", "seqmap.txt", ev_seqmap("name\n../gt/tiny\n"))
+case("eval-seqmap-binary", "seqmap.txt", ev_seqmap(bytes(range(256))))
+case("eval-json-under-a-file-deep", "r.json", lambda w, t: ev(w, t, extra=("--json", str(Path(b.a_file(t)) / "x" /
+                                                                                         "r.json"))))
+case("perturb-false-track-ratio-101", ("--false-track-ratio", "false_track_ratio"),
+     lambda w, t: pt(w, t, "--false-track-ratio", "101"))
+case("perturb-jitter-1e400", ("--jitter-px", "jitter_px"), lambda w, t: pt(w, t, "--jitter-px", "1e400"))
+case("perturb-seqmap-like-gt-not-utf8", "seqinfo.ini",
+     lambda w, t: pt(w, t, gt=b.gt_copy(w, t, seqinfo=b"[Sequence]\nseqLength=5\nname=\xff\n")))
+case("sim-preset-alias-bomb", "preset.yaml", sm_yaml(text=ALIAS_BOMB))
+case("sim-preset-deeply-nested", "preset.yaml", sm_yaml(text=DEEP))
+case("sim-preset-bad-date", "preset.yaml", sm_yaml(text="name: 2026-13-45\n"))
+case("sim-preset-fps-huge", "preset.yaml", sm_yaml({"fps": 1e9}))
+case("sim-preset-heading-inf", "preset.yaml", sm_yaml(text="name: tiny\nframes: 5\nflight: {heading_deg: .inf}\n"))
+case("sim-preset-area-1e300", "preset.yaml", sm_yaml({"crowd": {"area_m": [1e300, 10.0]}}), isolated=True)
+case("sim-preset-people-negative", "preset.yaml", sm_yaml({"crowd": {"people": -3}}))
+case("sim-preset-vibration-huge", "preset.yaml", sm_yaml({"flight": {"vibration_m": 1e6}}))
+case("sim-preset-key-not-text", "preset.yaml", sm_yaml(text="name: tiny\n1: 2\n"))
+def not_mot_trajectories(w: World, t: Path) -> list[str]:
+    path = b.write(t / "trajectories.txt", "not mot\n")
+    return ["sim", "--out", out_of(t), "--preset", b.sim_yaml(t, {"trajectories": {"path": path}})]
+
+
+case("sim-preset-trajectories-not-mot", "trajectories.txt", not_mot_trajectories)
+case("localise-threshold-one", "threshold", lambda w, t: lc(w, t, "--threshold", "1"))
+case("localise-threshold-1e400", "threshold", lambda w, t: lc(w, t, "--threshold", "1e400"))
+case("localise-batch-huge", "batch", lambda w, t: lc(w, t, "--batch", "100000"))
+case("localise-weights-folder", "wdir", lambda w, t: lc(w, t, "--weights", mkdir(t / "wdir")))
+case("detsim-seqinfo-not-ini", "seqinfo.ini", lambda w, t: ds(w, t, gt=b.gt_copy(w, t, seqinfo="seqLength: 5\n")))
+case("track-dets-altitude-2-columns", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30 31\n" * 5)))
+case("track-dets-altitude-file-not-utf8", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30\n30\n\xff\n30\n30\n")))
+case("track-dets-altitude-5000", "altitude", lambda w, t: td(w, t, "--altitude", "5000"))
+case("track-dets-altitude-1e400", "altitude", lambda w, t: td(w, t, "--altitude", "1e400"))
+case("track-dets-set-date", ("set", "max_age"), lambda w, t: td(w, t, "--set", "max_age=2026-13-45"))
+case("track-dets-set-inf", "low_score", lambda w, t: td(w, t, "--set", "low_score=.inf"))
+case("track-dets-resume-nothing-there", "out", lambda w, t: td(w, t, "--resume", out=mkdir(t / "out")), absent=())
+case("track-dets-resume-and-overwrite", "resume", lambda w, t: td(w, t, "--resume", "--overwrite"))
+case("track-dets-finished-run-there", "out", finished_run(lambda w, t: td(w, t)), absent=())
+case("track-dets-gt-size-unknown", "frame-size", lambda w, t: td(w, t, "--gt", b.gt_copy(
+    w, t, seqinfo="[Sequence]\nname=tiny2\nseqLength=5\n"), size=False))
+case("ablation-sim-yaml-not-utf8", "sim.yaml",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "sim.yaml", b"preset: \xff\xfe\n"))))
+case("ablation-sim-yaml-alias", "sim.yaml",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "sim.yaml", "preset: &p tiny\nname: *p\n"))))
+case("geo-camera-width-1e400", "cam.json", geo_cam('{"width": 1e400, "height": 180, "hfov_deg": 69}'))
+case("geo-camera-width-fraction", "cam.json", geo_cam('{"width": 320.5, "height": 180, "hfov_deg": 69}'))
+case("geo-camera-fx-1e400", "cam.json", geo_cam('{"width": 320, "height": 180, "fx": 1e400}'))
+case("geo-camera-cx-nan", "cam.json", geo_cam('{"width": 320, "height": 180, "fx": 200, "cx": NaN}'))
+case("geo-camera-deeply-nested", "cam.json", geo_cam(DEEP))
+case("geo-camera-huge-number", "cam.json", geo_cam('{"width": ' + "9" * 5000 + ', "height": 180, "hfov_deg": 69}'))
+case("geo-camera-and-hfov", "hfov", lambda w, t: geo(w, t, "--hfov", "60"))
+case("geo-roll-100", "roll", lambda w, t: geo(w, t, "--roll", "100"))
+case("geo-pitch-zero", "pitch", lambda w, t: geo(w, t, "--pitch", "0"))
+case("geo-heading-1e400", "heading", lambda w, t: geo(w, t, "--heading", "1e400"))
+case("geo-cell-inf", "cell", lambda w, t: geo(w, t, "--cell", "inf"))
+case("geo-bin-1e300", "bin", lambda w, t: geo(w, t, "--bin", "1e300"))
+case("geo-fps-huge", "fps", lambda w, t: geo(w, t, "--fps", "1e9"))
+case("geo-telemetry-offset-inf", "telemetry-offset", lambda w, t: geo(w, t, "--telemetry-offset", "inf"))
+case("geo-raster-bounds-nan", ("raster-bounds", "bounds"), lambda w, t: geo(
+    w, t, "--raster", b.png(t), "--raster-bounds", "52.4,nan,52.5,16.9"))
+case("geo-video-not-a-video", "clip.mp4", lambda w, t: geo(w, t, "--video", b.write(t / "clip.mp4", "not a video\n")))
+case("geo-lines-alias-bomb", "lines.yaml", geo_lines(ALIAS_BOMB))
+case("geo-lines-bad-date", "lines.yaml", geo_lines("lines: 2026-13-45\n"))
+case("geo-lines-geojson-deep", "lines.geojson", geo_lines(DEEP, "lines.geojson"))
+case("geo-lines-geojson-nan", "lines.geojson", geo_lines(
+    '{"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[NaN, 52.4], [16.9, 52.4]]}}',
+    "lines.geojson"))
+case("geo-finished-run-there", "out", finished_run(lambda w, t: geo(w, t, "--no-report")), absent=())
+case("geo-out-holds-other-files", "out", lambda w, t: geo(w, t, out=(b.a_file(t / "out", "notes.txt"),
+                                                                     str(t / "out"))[1]), absent=())
+case("geo-summary-json-beside-tracks-broken", "fps", lambda w, t: geo(w, t, telemetry=b.write(
+    t / "tel.csv", w.telemetry.read_text()), tracks=(b.write(t / "run" / "summary.json", '{"source_fps": "fast"}'),
+                                                     b.write(t / "run" / "tracks.txt", w.gt_txt.read_text()))[1]))
+case("track-altitude-5000", "altitude", lambda w, t: tk(w, t, "--altitude", "5000"))
+case("track-hfov-1e400", "hfov", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--hfov", "1e400",
+                                                  source=lone_video(w, t)))
+case("track-heading-1e400", "heading", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--heading", "1e400"))
+case("track-camera-width-zero", "cam.json", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", b.write(
+    t / "cam.json", '{"width": 0, "height": 180, "hfov_deg": 69}')))
+case("track-camera-for-another-size", "cam.json", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera",
+                                                                 b.write(t / "cam.json", CAMERA.replace("320", "3840")
+                                                                         .replace("180", "2160") % 69)))
+case("track-lines-alias-bomb", "lines.yaml", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--lines",
+                                                              b.write(t / "lines.yaml", ALIAS_BOMB)))
+case("track-telemetry-too-short-for-video", "telemetry.csv", lambda w, t: tk(
+    w, t, "--telemetry", b.telemetry_with(w, t, lines=b.telemetry_text(w)[:2])))
+case("track-set-date", ("set", "max_age"), lambda w, t: tk(w, t, "--set", "max_age=2026-13-45"))
+case("track-resume-nothing-there", "out", lambda w, t: tk(w, t, "--resume", out=mkdir(t / "out")), absent=())
+case("track-resume-and-overwrite", "resume", lambda w, t: tk(w, t, "--resume", "--overwrite"))
+case("track-resume-with-video", "resume", lambda w, t: tk(w, t, "--resume", "--video"))
+case("track-resume-stream", "resume", lambda w, t: tk(w, t, "--resume", source="rtsp://127.0.0.1:9/none"))
+case("track-finished-run-there", "out", finished_run(lambda w, t: tk(w, t)), absent=())
+case("track-resume-checkpoint-garbage", "checkpoint.npz", lambda w, t: tk(w, t, "--resume", out=(
+    b.write(t / "out" / "summary.json", '{"finished": false}'), b.write(t / "out" / "checkpoint.npz", b"PK\x03\x04 no"),
+    str(t / "out"))[2]), absent=())
+case("track-source-frame-png-header-only", "000002.png", tk_source(lambda w, t: (
+    (f := b.frames_folder(w, t)), b.write(f / "000002.png", b"\x89PNG\r\n\x1a\n"), str(f))[2]))
+case("train-localiser-crop-huge", "crop", lambda w, t: tl(w, t, "--crop", "8192"))
+case("train-localiser-batch-pixels", "batch", lambda w, t: tl(w, t, "--batch", "100000", "--crop", "1024"))
+case("train-localiser-lr-1e400", "lr", lambda w, t: tl(w, t, "--lr", "1e400"))
+case("train-localiser-image-png-header-only", "000002.jpg", tl_data(
+    lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"\x89PNG\r\n\x1a\n")))
+case("train-localiser-resume-not-a-zip", "last.pt", tl_resume(lambda t: b.write(t / "last.pt", b"PK\x03\x04broken")))
+case("train-classifier-batch-huge", "batch", lambda w, t: tc(w, t, "--batch", "10000000"))
+case("train-classifier-lr-inf", "lr", lambda w, t: tc(w, t, "--lr", "inf"))
+case("train-classifier-telemetry-not-utf8", "telemetry.csv",
+     tc_data(lambda d: b.write(d / "a" / "telemetry.csv", b"frame,alt_m\n1,\xff\xfe\n")))
+
 # -- options typer itself refuses (a value of the wrong type, an unknown or missing option) ---------------------------
 
 case("usage-sim-frames-not-a-number", "--frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", "abc"])
