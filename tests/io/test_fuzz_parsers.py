@@ -128,13 +128,14 @@ def inputs(valid: bytes | list[bytes]) -> st.SearchStrategy[bytes]:
 
 def only_our_errors(parse: Callable[[], object]) -> None:
     """Run ``parse``; a crowdtrack input or configuration error is fine, anything else is not: warnings
-    included (they reach the user's terminal), and numpy's floating-point ones (a value slipped
-    through unchecked)."""
+    included (they reach the user's terminal), and numpy's floating-point ones that it warns about by
+    default (overflow, invalid value, division by zero: a value slipped through unchecked; underflow
+    numpy itself ignores)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         for quiet in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
             warnings.simplefilter("ignore", quiet)
-        with np.errstate(all="raise"):
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
             try:
                 parse()
             except CrowdtrackError:

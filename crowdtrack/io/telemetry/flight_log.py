@@ -179,17 +179,25 @@ def _recording_start(table: _Table, layout: _Layout) -> int:
     return int(np.flatnonzero(~recording[:-1] & recording[1:])[0] + 1)
 
 
+#: A date-time as the exporters write it (after ``/`` -> ``-``): a year from 1000, no time zone.
+_ISO_DATETIME = re.compile(r"[1-9]\d{3}-\d{1,2}-\d{1,2}(T\d{1,2}:\d{1,2}(:\d{1,2}(\.\d{1,9})?)?)?")
+
+
 def _datetimes(table: _Table, name: str) -> np.ndarray:
     """(R,) ``datetime64[us]`` of a date-time column (``2024/08/07 12:34:20.1`` or ``2024-08-07 12:34:20``)."""
     cells = table.strings(name)
     iso = [cell.strip().replace("/", "-").replace(" ", "T", 1) for cell in cells]
+    for cell, value, line in zip(cells, iso, table.lines, strict=True):
+        if not _ISO_DATETIME.fullmatch(value):  # numpy would take time zones (with a warning) and "NaT"
+            raise InputError(table.source, f"{name} is {cell.strip()[:40]!r}, not a date-time like "
+                                           "2024/08/07 12:34:20.100", line=int(line))
     try:
         return np.array(iso, dtype="datetime64[us]")
     except ValueError:
         for cell, value, line in zip(cells, iso, table.lines, strict=True):
             try:
-                np.datetime64(value, "us")
+                datetime.fromisoformat(value)
             except ValueError:
-                raise InputError(table.source, f"{name} is {cell.strip()!r}, not a date-time like "
+                raise InputError(table.source, f"{name} is {cell.strip()[:40]!r}, not a date-time like "
                                                "2024/08/07 12:34:20.100", line=int(line)) from None
-        raise
+        raise InputError(table.source, f"{name}: not date-times like 2024/08/07 12:34:20.100") from None
