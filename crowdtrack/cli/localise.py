@@ -51,6 +51,8 @@ def train_localiser_command(
     lr: Annotated[float, typer.Option(help="Peak learning rate (AdamW, cosine decay).")] = 2e-3,
     seed: Seed = 0,
     resume: Annotated[Path | None, typer.Option(help="Continue from this last.pt.")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the checkpoints of an earlier training in "
+                                                                "--out.")] = False,
 ) -> None:
     """Train DOT-lite on frames with point labels (crowdtrack sim --images writes them)."""
     from rich.progress import Progress
@@ -67,7 +69,8 @@ def train_localiser_command(
         def progress(step: int, total: int, parts: dict[str, float]) -> None:
             bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
 
-        best = train_localiser(data, val, out, cfg, resume=resume, log=bar.console.print, progress=progress)
+        best = train_localiser(data, val, out, cfg, resume=resume, log=bar.console.print, progress=progress,
+                               overwrite=overwrite)
     typer.echo(f"best checkpoint: {best}")
 
 

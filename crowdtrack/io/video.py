@@ -14,7 +14,7 @@ from types import TracebackType
 
 import numpy as np
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import MAX_FRAMES, InputError
 from crowdtrack.io._native import NativeStderr
 
 
@@ -170,7 +170,7 @@ def open_video(path: Path, start: int = 1) -> VideoFile:
     fps = capture.get(cv2.CAP_PROP_FPS)
     fps = fps if math.isfinite(fps) and 0 < fps <= 10_000 else 25.0
     count = capture.get(cv2.CAP_PROP_FRAME_COUNT)
-    count = int(count) if math.isfinite(count) and 0 < count < 2**62 else 0
+    count = int(count) if math.isfinite(count) and 0 < count <= MAX_FRAMES else 0  # beyond: a damaged index
     report = DecodeReport(path, count, read=1)
     report.damaged, report.message = native.calls_with_output, native.first_message
 

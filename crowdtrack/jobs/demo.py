@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from crowdtrack.errors import check_seed
+from crowdtrack.errors import InputError, check_seed
 from crowdtrack.io.outputs import check_output_folder
 from crowdtrack.jobs.track_video import Run, track_video
 from crowdtrack.metrics.evaluate import Results
@@ -43,8 +43,11 @@ def demo(out: str | Path = "demo-run", *, frames: int = 100, seed: int = 1,
     check_output_folder(out, "--out")
     config, base = load_preset("demo")
     config = replace(config, frames=frames)
-    if (out / config.name).exists():
-        shutil.rmtree(out / config.name)
+    earlier = out / config.name
+    if earlier.exists():
+        if not (earlier / "sim.yaml").is_file():  # replace an earlier demo's clip, never someone's folder
+            raise InputError(earlier, "exists and is not a crowdtrack clip; name another --out for the demo")
+        shutil.rmtree(earlier)
     clip = simulate_clip(config, seed, out, base, images=True)
     if log is not None:
         log(f"rendered {clip / (config.name + '.mp4')} and {clip / 'img1'} ({frames} frames)")

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
+from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, remove_owned
 from crowdtrack.io.training_data import read_labelled_frames
 from crowdtrack.io.weights import read_weights, save_classifier, save_weights
 from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
@@ -29,21 +29,31 @@ def training_split(data: Path, val: Path | None, log: Callable[[str], None]) -> 
     return read_labelled_frames(data, skip_last=True), held_out
 
 
+#: What ``crowdtrack train localiser`` writes into its folder.
+CHECKPOINTS = ("last.pt", "best.pt")
+
+
 def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig = TrainConfig(), *,
                     resume: Path | None = None, log: Callable[[str], None] = print,
-                    progress: Callable[[int, int, dict[str, float]], None] | None = None) -> Path:
+                    progress: Callable[[int, int, dict[str, float]], None] | None = None,
+                    overwrite: bool = False) -> Path:
     """Train DOT-lite on ``data``; ``out/last.pt`` after every epoch, ``out/best.pt`` (best validation
     L-mAP). Returns the path of ``best.pt``.
 
+    A folder that holds an earlier training's checkpoints is refused unless ``overwrite`` (they are
+    removed first) or ``resume`` continues from one of them.
+
     Raises:
-        InputError: bad training folders, an output that cannot be written, or a ``resume`` file
-            that is not one of our ``last.pt`` checkpoints.
+        InputError: bad training folders, an output that cannot be written or holds an earlier
+            training, or a ``resume`` file that is not one of our ``last.pt`` checkpoints.
     """
     out = Path(out)
-    check_output_folder(out, "--out")
+    check_owned_outputs(out, "--out", CHECKPOINTS, overwrite=overwrite or resume is not None, beside=CHECKPOINTS)
     state = _resume_state(resume) if resume is not None else None
     train_frames, val_frames = training_split(data, val, log)
     make_output_folder(out)
+    if overwrite and resume is None:
+        remove_owned(out, CHECKPOINTS)
 
     def save(kind: str, checkpoint: dict) -> None:
         save_weights(checkpoint, out / f"{kind}.pt")

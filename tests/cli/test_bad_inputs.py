@@ -1053,6 +1053,9 @@ case("train-localiser-lr-1e400", "lr", lambda w, t: tl(w, t, "--lr", "1e400"))
 case("train-localiser-image-png-header-only", "000002.jpg", tl_data(
     lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"\x89PNG\r\n\x1a\n")))
 case("train-localiser-resume-not-a-zip", "last.pt", tl_resume(lambda t: b.write(t / "last.pt", b"PK\x03\x04broken")))
+case("train-localiser-finished-training-there", "out", finished_run(lambda w, t: tl(w, t)), absent=())
+case("demo-out-holds-another-demo-folder", "demo", lambda w, t: dm(t, "--frames", "3", out=(
+    b.a_file(t / "out" / "demo", "mine.txt"), str(t / "out"))[1]), absent=())
 case("train-classifier-batch-huge", "batch", lambda w, t: tc(w, t, "--batch", "10000000"))
 case("train-classifier-lr-inf", "lr", lambda w, t: tc(w, t, "--lr", "inf"))
 case("train-classifier-telemetry-not-utf8", "telemetry.csv",

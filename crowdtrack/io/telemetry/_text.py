@@ -56,15 +56,29 @@ def _decode_without_bom(raw: bytes) -> str:
         return raw.decode("iso-8859-1")
 
 
+#: The largest telemetry file read, bytes (a two-hour flight's DJI subtitles are about 10 MB, its
+#: FlightReader log some 100 MB; the text is held as code points, four bytes a character).
+MAX_TELEMETRY_BYTES = 512 * 1024**2
+
+
+def read_bytes(path: Path) -> bytes:
+    """The bytes of a telemetry file, refusing a missing one or one too large to be a flight's log."""
+    if not path.is_file():
+        raise InputError(path, "no such telemetry file" if not path.is_dir() else "is a folder, not a telemetry file")
+    size = path.stat().st_size
+    if size > MAX_TELEMETRY_BYTES:
+        raise InputError(path, f"is {size / 1024**2:.0f} MB; a telemetry file is at most "
+                               f"{MAX_TELEMETRY_BYTES // 1024**2} MB")
+    return path.read_bytes()
+
+
 def read_text(path: Path) -> str:
     """The decoded text of ``path`` (see :func:`decode`).
 
     Raises:
-        InputError: when there is no such file, or it holds nothing but white space.
+        InputError: when there is no such file, it is too large, or it holds nothing but white space.
     """
-    if not path.is_file():
-        raise InputError(path, "no such telemetry file")
-    text = decode(path.read_bytes())
+    text = decode(read_bytes(path))
     if not text.strip():
         raise InputError(path, "empty file")
     return text

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.telemetry._text import csv_table, decimal_step, decode, to_floats
+from crowdtrack.io.telemetry._text import csv_table, decimal_step, decode, read_bytes, to_floats
 from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
 
 REQUIRED = ("frame", "time_s", "lat", "lon", "alt_m")
@@ -87,9 +87,7 @@ def read_altitudes(path: str | Path, num_frames: int | None = None) -> np.ndarra
     [40.0, 40.5]
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such telemetry file")
-    text = decode(path.read_bytes())
+    text = decode(read_bytes(path))
     try:
         header, rows, lines = csv_table(text, path) if text.strip() else ([], [], np.zeros(0, np.int64))
     except InputError as err:  # a row of the wrong length: what np.loadtxt called "not numbers" before
