@@ -158,18 +158,20 @@ def ablation_command(
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the JSON here.")] = None,
     remove_duplicates: Annotated[bool, typer.Option(
         help="Remove duplicate tracks in every paper row, as BoT-SORT does (not in the paper).")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an earlier ablation's files in --out.")
+                         ] = False,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
-    from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
+    from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, write_whole
     from crowdtrack.jobs.ablation import ablation, markdown
 
-    check_output_folder(out, "--out")
+    check_owned_outputs(out, "--out", ("ablation.md", "ablation.json"), overwrite=overwrite, beside=())
     check_output_file(json_out, "--json")
     report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True),
                       remove_duplicates=remove_duplicates)
     make_output_folder(out)
     text = markdown(report)
-    (out / "ablation.md").write_text(text, encoding="utf-8")
+    write_whole(out / "ablation.md", text)
     typer.echo(text)
     write_json(out / "ablation.json", report)
     if json_out is not None:
