@@ -17,9 +17,9 @@ def parse_utc(text: str | None) -> datetime | None:
         return None
     try:
         stamp = datetime.fromisoformat(text.replace("Z", "+00:00"))
-    except ValueError:
+        return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
+    except (ValueError, OverflowError):  # not a time; a time zone that takes it out of years 1-9999
         raise ConfigError("--start-utc", f"expected an ISO 8601 time like 2026-05-01T12:00:00Z, got {text!r}") from None
-    return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
 
 
 def parse_bounds(text: str | None) -> tuple[float, float, float, float] | None:

@@ -158,6 +158,8 @@ def _from_geojson(path: Path, text: str) -> LinesAndZones:
             raise InputError(path, f"feature {number}: geometry {kind!r} is neither a line (LineString) nor a "
                                    "zone (Polygon)")
         props = feature.get("properties") or {}
+        if not isinstance(props, dict):
+            raise InputError(path, f"feature {number}: properties must be a JSON object, got {shown(props)}")
         coords = geometry.get("coordinates")
         if kind == "LineString":
             name = str(props.get("name", f"line {len(lines) + 1}"))

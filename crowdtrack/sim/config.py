@@ -96,7 +96,8 @@ class SimConfig:
         require(self, ("fps",), lambda v: 0 < v <= 1000, "in (0, 1000]")
         require(self, ("ground_m_per_px",), lambda v: 0 <= v <= 100, "in [0, 100] m")
         require(self, ("video_crf",), lambda v: 0 <= v <= 51, "in [0, 51]")
-        if not self.name or "/" in self.name or self.name.startswith("."):
+        if not self.name or "/" in self.name or "\x00" in self.name or self.name.startswith(".") or len(
+                self.name.encode()) > 200:
             raise ConfigError("name", f"must be a plain folder name, got {self.name!r}")
 
 

@@ -115,6 +115,10 @@ def write_report(out_dir: Path, data: dict, video: Path | None = None, *, title:
     return page
 
 
+#: The largest background picture embedded in a report (base64 in the page: a third larger).
+MAX_RASTER_BYTES = 64 * 1024**2
+
+
 def raster_layer(image: Path, bounds: tuple[float, float, float, float]) -> dict[str, Any]:
     """``meta.raster`` for a north-up PNG or JPEG of the ground (an orthophoto, a map export) spanning
     ``bounds`` = (south, west, north, east) in degrees: embedded as a ``data:`` URL, so the page stays
@@ -131,6 +135,9 @@ def raster_layer(image: Path, bounds: tuple[float, float, float, float]) -> dict
         raise InputError(image, "no such background image")
     if image.suffix.lower() not in kinds:
         raise InputError(image, "the background image must be a PNG or JPEG (north up)")
+    if image.stat().st_size > MAX_RASTER_BYTES:
+        raise InputError(image, f"is {image.stat().st_size / 1024**2:.0f} MB; the background image is embedded in "
+                                f"the page, so at most {MAX_RASTER_BYTES // 1024**2} MB")
     data = image.read_bytes()
     if not data.startswith((b"\x89PNG", b"\xff\xd8")):
         raise InputError(image, "not a PNG or JPEG file (its first bytes say otherwise)")

@@ -965,6 +965,7 @@ case("sim-preset-heading-inf", "preset.yaml", sm_yaml(text="name: tiny\nframes: 
 case("sim-preset-area-1e300", "preset.yaml", sm_yaml({"crowd": {"area_m": [1e300, 10.0]}}), isolated=True)
 case("sim-preset-people-negative", "preset.yaml", sm_yaml({"crowd": {"people": -3}}))
 case("sim-preset-vibration-huge", "preset.yaml", sm_yaml({"flight": {"vibration_m": 1e6}}))
+case("sim-preset-name-nul", "preset.yaml", sm_yaml({"name": "a\x00b"}))
 case("sim-preset-key-not-text", "preset.yaml", sm_yaml(text="name: tiny\n1: 2\n"))
 def not_mot_trajectories(w: World, t: Path) -> list[str]:
     path = b.write(t / "trajectories.txt", "not mot\n")
@@ -1017,6 +1018,10 @@ case("geo-lines-geojson-deep", "lines.geojson", geo_lines(DEEP, "lines.geojson")
 case("geo-lines-geojson-nan", "lines.geojson", geo_lines(
     '{"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[NaN, 52.4], [16.9, 52.4]]}}',
     "lines.geojson"))
+case("geo-lines-geojson-properties-a-list", "lines.geojson", geo_lines(
+    '{"type": "Feature", "properties": [1], "geometry": {"type": "LineString", "coordinates": [[16.9, 52.4], '
+    '[16.91, 52.4]]}}', "lines.geojson"))
+case("geo-start-utc-out-of-range", "start-utc", lambda w, t: geo(w, t, "--start-utc", "9999-12-31T23:59:59-14:00"))
 case("geo-finished-run-there", "out", finished_run(lambda w, t: geo(w, t, "--no-report")), absent=())
 case("geo-out-holds-other-files", "out", lambda w, t: geo(w, t, out=(b.a_file(t / "out", "notes.txt"),
                                                                      str(t / "out"))[1]), absent=())

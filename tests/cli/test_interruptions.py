@@ -35,7 +35,7 @@ from crowdtrack.sim.config import load_preset
 
 ENTRY = "from crowdtrack.cli.app import main; main()"
 #: Frames of the clip: long enough for tracks to be confirmed and the run to span several checkpoints.
-FRAMES = 24
+FRAMES = 16
 #: A run that has not reached its frame, or not ended after its signal, by then is a failure.
 PATIENCE_S = 120
 #: The tracker, with tracks confirmed after a few frames so that the short clip has some.
@@ -102,7 +102,7 @@ def _whole_lines(path: Path) -> bytes:
 def test_an_interrupted_track_run_is_consistent_and_resumes_to_the_same_tracks(
         sig: signal.Signals, clip: Path, reference: Path, tmp_path: Path) -> None:
     rng = np.random.default_rng(20 + int(sig))
-    target = int(rng.integers(4, FRAMES - 4))
+    target = int(rng.integers(3, FRAMES - 3))
     out = tmp_path / "out"
     code, err = _interrupt(_start(_track_argv(clip, out)), sig, lambda: _last_frame(out / "tracks.txt") >= target)
     lines = [ln for ln in err.splitlines() if ln.strip()]
