@@ -263,6 +263,8 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
         about: more entries for the summary (what the caller knows of the source).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
+    for name in (CHECKPOINT, "summary.json"):  # what a run killed while writing them left half-written
+        (out_dir / f"{name}.tmp").unlink(missing_ok=True)
     online = _Online(source, out_dir, settings, localiser, classifier, altitudes, about)
     if resume is not None:
         try:

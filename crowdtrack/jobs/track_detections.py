@@ -223,8 +223,8 @@ def _resumed(out_dir: Path, record: dict) -> list[str]:
     done = earlier.get("done")
     if not (isinstance(done, list) and all(isinstance(n, str) for n in done) and set(done) <= set(record["sequences"])):
         raise InputError(path, "lists sequences it does not hold; start the run again with --overwrite")
-    for partial in out_dir.glob("*.txt.partial"):
-        partial.unlink()
+    for partial in (*out_dir.glob("*.txt.partial"), out_dir / f"{MANIFEST}.tmp"):
+        partial.unlink(missing_ok=True)
     return [name for name in done if (out_dir / f"{name}.txt").is_file()]
 
 
