@@ -143,7 +143,7 @@ def test_an_interrupted_track_run_is_consistent_and_resumes_to_the_same_tracks(
     assert resumed["finished"] and resumed["resumed_at"] == [state["frame"]]
     for key in ("frames", "unique_count", "count_per_frame", "cmc_failures"):
         assert resumed[key] == uninterrupted[key], key
-    assert not (out / "checkpoint.npz").exists()
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in reference.iterdir())  # nothing stray
     geo, geo_ref = (json.loads((d / "geo_summary.json").read_text()) for d in (out, reference))
     assert geo["unique_count"] == geo_ref["unique_count"] and geo["count_per_frame"] == geo_ref["count_per_frame"]
     assert (out / "tracks.geojson").read_bytes() == (reference / "tracks.geojson").read_bytes()
@@ -205,6 +205,7 @@ def test_an_interrupted_track_dets_run_is_consistent_and_resumes_to_the_same_fil
     assert result.exit_code == 0, result.output
     for name in names:
         assert (out / f"{name}.txt").read_bytes() == (dets_reference / f"{name}.txt").read_bytes()
-    assert not list(out.glob("*.partial")) and json.loads((out / "track-dets.json").read_text())["finished"]
+    assert json.loads((out / "track-dets.json").read_text())["finished"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in dets_reference.iterdir())
     again = CliRunner().invoke(app, _dets_argv(detections, out))
     assert again.exit_code == 2 and "--overwrite" in again.output
