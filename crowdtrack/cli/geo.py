@@ -17,9 +17,9 @@ def parse_utc(text: str | None) -> datetime | None:
         return None
     try:
         stamp = datetime.fromisoformat(text.replace("Z", "+00:00"))
-    except ValueError:
+        return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
+    except (ValueError, OverflowError):  # not a time; a time zone that takes it out of years 1-9999
         raise ConfigError("--start-utc", f"expected an ISO 8601 time like 2026-05-01T12:00:00Z, got {text!r}") from None
-    return stamp.replace(tzinfo=UTC) if stamp.tzinfo is None else stamp.astimezone(UTC)
 
 
 def parse_bounds(text: str | None) -> tuple[float, float, float, float] | None:
@@ -85,6 +85,8 @@ def geo_command(
     head_height: Annotated[float | None, typer.Option(help="Height of the tracked points above the ground, m "
                                                            "(default 1.7: heads; 0 for feet).")] = None,
     no_report: Annotated[bool, typer.Option("--no-report", help="Only the files, no report.html.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the map files of an earlier run in --out "
+                                                                "(other files there are kept).")] = False,
 ) -> None:
     """Map tracks onto the ground with the drone's telemetry: GeoJSON, CSV, analytics and report.html."""
     from crowdtrack.jobs.georeference import georeference, video_facts
@@ -93,7 +95,7 @@ def geo_command(
                           tile_url, raster, raster_bounds, head_height)
     facts = video_facts(tracks, telemetry, num_frames=frames, fps=fps)
     summary = georeference(tracks, telemetry, out, camera=camera, facts=facts, options=options, lines=lines,
-                         video=video, report=not no_report)
+                         video=video, report=not no_report, overwrite=overwrite)
     echo_geo_summary(summary, out)
 
 

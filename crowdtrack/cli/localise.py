@@ -8,8 +8,8 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.cli._common import HeldOut, Seed, TrainingData, write_json
-from crowdtrack.errors import ConfigError
+from crowdtrack.cli._common import HeldOut, Seed, TrainingData, warn, write_json
+from crowdtrack.errors import ConfigError, check_range
 
 
 def localise_command(
@@ -19,8 +19,8 @@ def localise_command(
                                                       "authors' (default: the shipped DOT-lite).")] = None,
     features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
     threshold: Annotated[float, typer.Option(help="Peak probability threshold in [0, 1) (the paper: 0.2).")] = 0.2,
-    batch: Annotated[int, typer.Option(min=1, help="Frames per network pass (more helps on a GPU, little on a "
-                                                   "CPU).")] = 1,
+    batch: Annotated[int, typer.Option(min=1, max=1024, help="Frames per network pass (more helps on a GPU, little "
+                                                             "on a CPU).")] = 1,
 ) -> None:
     """Find the people in every frame of a video: points with confidences (and the feature maps)."""
     from rich.progress import Progress
@@ -29,12 +29,13 @@ def localise_command(
     from crowdtrack.io.weights import load_localiser
     from crowdtrack.jobs.localise_video import localise_video
 
+    check_range(threshold, "--threshold", 0.0, 1.0, high_open=True)
     check_output_folder(out, "--out")
     localiser = load_localiser(weights, threshold=threshold)
     with Progress(transient=True) as bar:
         task = bar.add_task(f"localising {video.name}", total=None)
         path = localise_video(localiser, video, out, features=features, batch=batch,
-                              progress=lambda frame: bar.update(task, completed=frame))
+                              progress=lambda frame: bar.update(task, completed=frame), warn=warn)
     typer.echo(f"wrote {path}")
 
 
@@ -56,6 +57,8 @@ def train_localiser_command(
                                               "or classic (the first shipped weights').")] = "wide",
     seed: Seed = 0,
     resume: Annotated[Path | None, typer.Option(help="Continue from this last.pt.")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the checkpoints of an earlier training in "
+                                                                "--out.")] = False,
 ) -> None:
     """Train DOT-lite on frames with point labels (crowdtrack sim --images or crowdtrack annotate writes
     them), from random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
@@ -77,7 +80,7 @@ def train_localiser_command(
             bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
 
         report = train_localiser(data, val, out, cfg, resume=resume, init=init, log=bar.console.print,
-                                 progress=progress)
+                                 progress=progress, overwrite=overwrite)
     typer.echo(f"validation L-AP@10 {report['before_ap10']:.1f} before, {report['best_ap10']:.1f} after "
                f"(L-mAP {report['before_lmap']:.1f} -> {report['best_lmap']:.1f}); best checkpoint: {report['best']}")
 

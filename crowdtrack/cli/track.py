@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from crowdtrack.cli._common import Settings, frame_size, write_json
+from crowdtrack.cli._common import Settings, frame_size, stop_on_sigint, warn, write_json
 from crowdtrack.errors import ConfigError
 
 
@@ -48,26 +48,40 @@ def track_command(
     no_report: Annotated[bool, typer.Option("--no-report", help="With --telemetry: the map files but no "
                                                                 "report.html.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the earlier run in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in --out from its last "
+                                                          "checkpoint (same SOURCE and options): the tracks come "
+                                                          "out as if it had never stopped.")] = False,
+    lag: Annotated[float | None, typer.Option(help="Write each frame of tracks.txt this many seconds late, settled "
+                                                   "by what came after (tracks written back from their first "
+                                                   "detection, coasting gaps corrected); 0: strictly online. "
+                                                   "Default: 2 for crowdtrack, 0 for the paper's presets.")] = None,
 ) -> None:
     """Track and count the people of a drone video, online, with every module of the paper; with
-    --telemetry, also put them on the map (crowdtrack geo's files and report.html)."""
+    --telemetry, also put them on the map (crowdtrack geo's files and report.html). Ctrl-C stops at
+    the next frame with a checkpoint that --resume continues from."""
     from rich.progress import Progress
 
     from crowdtrack.cli.geo import geo_options
     from crowdtrack.jobs.track_video import track_video
 
     options = geo_options(telemetry_offset=telemetry_offset, heading=heading, hfov=hfov)
-    with Progress(transient=True) as bar:
+    with Progress(transient=True) as bar, stop_on_sigint() as stop:
         task = bar.add_task("tracking", total=None)
 
         def progress(frame: int, fps: float) -> None:
             bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
 
+        def log(text: str) -> None:
+            if text.startswith("warning: "):
+                warn(text.removeprefix("warning: "))
+            else:
+                bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
+
         run = track_video(source, out, telemetry=telemetry, camera=camera, lines=lines, weights=weights,
                           tracker=tracker, overrides=settings or [], cmc=not no_cmc, alt=not no_alt,
                           cls=not no_cls, ddcf=not no_ddcf, altitude_m=altitude, dataset=preset, video=video,
-                          report=not no_report, geo_options=options, overwrite=overwrite, progress=progress,
-                          log=lambda text: bar.console.print(text, markup=False, highlight=False, soft_wrap=True))
+                          report=not no_report, geo_options=options, overwrite=overwrite, resume=resume,
+                          progress=progress, log=log, stop=stop, lag_s=lag)
     summary = run.summary
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
                f"wrote {out / 'tracks.txt'} and {out / 'summary.json'}"
@@ -111,23 +125,27 @@ def track_dets_command(
                                                    "the crowdtrack preset, 0 for the paper's.")] = None,
     fps: Annotated[float | None, typer.Option(help="Frame rate of the sequences, for --lag (default: frameRate of "
                                                    "--gt's seqinfo.ini, else 25).")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the earlier run in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the interrupted run in --out (same options): "
+                                                          "finished sequences are kept.")] = False,
 ) -> None:
-    """Track point detections with the point tracker (or GOG), writing each sequence as it goes."""
+    """Track point detections with the point tracker (or GOG), one file per sequence, each written whole
+    when it is done (every input is read first)."""
     from rich.progress import Progress
 
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
     from crowdtrack.jobs.track_detections import track_detections
+    from crowdtrack.jobs.track_video import read_settings, tracker_config
     from crowdtrack.offline.gog import GOGConfig
-    from crowdtrack.track.config import parse_settings, with_overrides
-    from crowdtrack.track.config import preset as tracker_preset
+    from crowdtrack.track.config import with_overrides
     from crowdtrack.track.lag import default_lag_s, lag_frames
 
     if method not in ("online", "gog"):
         raise ConfigError("--method", f"unknown method {method!r}; choose online or gog")
     if method == "gog" and settings:
         raise ConfigError("--set", "changes settings of the online tracker, not of gog")
-    config = (with_overrides(tracker_preset(preset), parse_settings(settings or [])) if method == "online"
-              else GOGConfig())
+    config = (with_overrides(tracker_config(preset, "--preset"), read_settings(settings or []))
+              if method == "online" else GOGConfig())
     lengths, sizes, rates = None, None, {}
     if gt is not None:
         infos = [read_seqinfo(gt / n / "seqinfo.ini", n) for n in list_gt_sequences(gt)]
@@ -149,7 +167,7 @@ def track_dets_command(
             bar.update(task, description=f"tracking {name}", completed=frame, total=frames)
 
         written = track_detections(dets, out, config, altitude=altitude, num_frames=lengths, frame_size=sizes,
-                                   progress=progress, lag=lags)
+                                   progress=progress, lag=lags, overwrite=overwrite, resume=resume)
     typer.echo(f"wrote {len(written)} track files to {out}")
 
 
@@ -161,12 +179,14 @@ def ablation_command(
         help="Remove duplicate tracks in every paper row, as BoT-SORT does (not in the paper).")] = False,
     lag: Annotated[float, typer.Option(help="The crowdtrack row's lag, s (the paper's rows are strictly "
                                             "online).")] = 2.0,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an earlier ablation's files in --out.")
+                         ] = False,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
-    from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
+    from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, write_whole
     from crowdtrack.jobs.ablation import ablation, markdown
 
-    check_output_folder(out, "--out")
+    check_owned_outputs(out, "--out", ("ablation.md", "ablation.json"), overwrite=overwrite, beside=())
     check_output_file(json_out, "--json")
     from crowdtrack.track.lag import lag_frames
 
@@ -175,7 +195,7 @@ def ablation_command(
                       remove_duplicates=remove_duplicates, lag_s=lag)
     make_output_folder(out)
     text = markdown(report)
-    (out / "ablation.md").write_text(text, encoding="utf-8")
+    write_whole(out / "ablation.md", text)
     typer.echo(text)
     write_json(out / "ablation.json", report)
     if json_out is not None:

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.outputs import check_output_file, check_output_folder, make_output_folder
+from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, remove_owned
 from crowdtrack.io.training_data import read_labelled_frames
 from crowdtrack.io.weights import read_weights, save_classifier, save_weights
 from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
@@ -47,9 +47,14 @@ def _frames(frames: LabelledFrames, keep: range) -> LabelledFrames:
                           [frames.clutter[i] for i in index] if frames.clutter else [])
 
 
+#: What ``crowdtrack train localiser`` writes into its folder.
+CHECKPOINTS = ("last.pt", "best.pt", "train.json")
+
+
 def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig = TrainConfig(), *,
                     resume: Path | None = None, init: str | Path | None = None, log: Callable[[str], None] = print,
-                    progress: Callable[[int, int, dict[str, float]], None] | None = None) -> dict[str, float | str]:
+                    progress: Callable[[int, int, dict[str, float]], None] | None = None,
+                    overwrite: bool = False) -> dict[str, float | str]:
     """Train DOT-lite on ``data``; ``out/last.pt`` after every epoch, ``out/best.pt`` (best validation
     L-mAP) and ``out/train.json`` (the validation scores before and after). Returns that report.
 
@@ -57,16 +62,20 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
         init: fine-tune from these weights instead of training from random ones: ``"shipped"`` (the
             shipped DOT-lite) or a DOT-lite checkpoint (``best.pt``).
 
+    A folder that holds an earlier training's checkpoints is refused unless ``overwrite`` (they are
+    removed first) or ``resume`` continues from one of them.
+
     Raises:
-        InputError: bad training folders, an output that cannot be written, a ``resume`` file that is
-            not one of our ``last.pt`` checkpoints, or an ``init`` that is not a DOT-lite checkpoint.
+        InputError: bad training folders, an output that cannot be written or holds an earlier
+            training, a ``resume`` file that is not one of our ``last.pt`` checkpoints, or an ``init``
+            that is not a DOT-lite checkpoint.
     """
     from crowdtrack.io.outputs import write_json
     from crowdtrack.io.weights import SHIPPED_LOCALISER
     from crowdtrack.localise.infer import dot_lite_config
 
     out = Path(out)
-    check_output_folder(out, "--out")
+    check_owned_outputs(out, "--out", CHECKPOINTS, overwrite=overwrite or resume is not None, beside=CHECKPOINTS)
     state = _resume_state(resume) if resume is not None else None
     start = None
     if init is not None and state is None:
@@ -75,6 +84,8 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
         dot_lite_config(start, str(path))  # refuses anything but a DOT-lite checkpoint
     train_frames, val_frames = training_split(data, val, log)
     make_output_folder(out)
+    if overwrite and resume is None:
+        remove_owned(out, CHECKPOINTS)
 
     def save(kind: str, checkpoint: dict) -> None:
         save_weights(checkpoint, out / f"{kind}.pt")
@@ -108,5 +119,6 @@ def train_crop_classifier(data: Path, val: Path | None, out: Path,
     check_output_file(out, "--out")
     train_frames, val_frames = training_split(data, val, lambda _: None)
     classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log)
+    make_output_folder(out.parent)
     save_classifier(classifier, out)
     return report

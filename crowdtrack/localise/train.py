@@ -35,6 +35,10 @@ RGB_MEAN = np.array([0.38051389, 0.38728308, 0.37517634], np.float32)
 RGB_STD = np.array([0.23425215, 0.2339074, 0.24194536], np.float32)
 
 
+#: Pixels of one step's crops (batch x crop x crop) at most: 64 crops of 2048 px, some 20 GB of activations.
+MAX_BATCH_PIXELS = 64 * 2048**2
+
+
 @dataclass(frozen=True, slots=True)
 class TrainConfig:
     """How to train.
@@ -63,11 +67,22 @@ class TrainConfig:
     augment: str = "wide"
 
     def __post_init__(self) -> None:
-        require(self, ("epochs", "steps_per_epoch", "batch"), lambda v: v >= 1, ">= 1")
+        require(self, ("epochs", "steps_per_epoch", "batch"), lambda v: 1 <= v <= 1_000_000, "from 1 to 1,000,000")
         if self.augment not in ("wide", "classic"):
             raise ConfigError("augment", f"must be wide or classic, got {self.augment!r}")
-        require(self, ("crop",), lambda v: v >= 32 and v % 32 == 0, "a multiple of 32")
-        require(self, ("lr",), lambda v: v > 0, "> 0")
+        require(self, ("crop",), lambda v: 32 <= v <= 4096 and v % 32 == 0, "a multiple of 32 from 32 to 4096")
+        require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
+        require(self, ("weight_decay",), lambda v: 0 <= v <= 10, "in [0, 10]")
+        require(self, ("seed",), lambda v: v >= 0, ">= 0")
+        if self.batch * self.crop**2 > MAX_BATCH_PIXELS:
+            raise ConfigError("batch", f"{self.batch} crops of {self.crop} px are {self.batch * self.crop**2:,} pixels "
+                                       f"a step, more than {MAX_BATCH_PIXELS:,} (memory): give a smaller --batch or "
+                                       "--crop")
+        if self.batch * (self.crop // 32) ** 2 < 2:
+            # the network's 1/32 bottleneck is one pixel a crop: batch norm needs two values a channel
+            raise ConfigError("crop", f"crops of {self.crop} px leave one value per channel at the network's "
+                                      "bottleneck, which batch normalisation cannot train on: give --crop 64 or more, "
+                                      "or --batch 2 or more")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -130,6 +130,38 @@ class LaggedOutput:
             out.append(self._settle())
         return out
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The frames still waiting and what is remembered of each track, as plain arrays (for a
+        checkpoint: :meth:`load_state` on a fresh ``LaggedOutput`` of the same tracker takes it up)."""
+        rows = list(self._rows)
+        cat = np.concatenate
+        state = {"frames": np.array([r.frame for r in rows], np.int64),
+                 "sizes": np.array([len(r) for r in rows], np.int64),
+                 "key_id": self._key_id, "key_hits": self._key_hits}
+        for name in ("key", "id", "xy", "predicted", "matched", "score", "hits", "misses"):
+            parts = [getattr(r, name) for r in rows]
+            state[f"rows.{name}"] = cat(parts) if parts else np.zeros((0, 2) if name in ("xy", "predicted") else 0)
+        return state
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        """Take up :meth:`state` (the tracker itself is restored by its own snapshot).
+
+        Raises:
+            KeyError, ValueError: a state that is not one of :meth:`state`'s.
+        """
+        frames, sizes = np.asarray(state["frames"], np.int64), np.asarray(state["sizes"], np.int64)
+        if frames.shape != sizes.shape or (sizes < 0).any():
+            raise ValueError("the waiting frames do not match their sizes")
+        bounds = np.r_[0, np.cumsum(sizes)]
+        columns = {name: np.asarray(state[f"rows.{name}"]) for name in
+                   ("key", "id", "xy", "predicted", "matched", "score", "hits", "misses")}
+        if any(len(c) != bounds[-1] for c in columns.values()):
+            raise ValueError("the waiting rows do not match their frames")
+        self._rows = deque(TrackRows(int(f), **{k: c[lo:hi] for k, c in columns.items()})
+                           for f, lo, hi in zip(frames, bounds[:-1], bounds[1:], strict=True))
+        self._key_id = np.asarray(state["key_id"], np.int64).copy()
+        self._key_hits = np.asarray(state["key_hits"], np.int64).copy()
+
     def _remember(self, rows: TrackRows) -> None:
         """Each key's id (ids only ever go from 0 to the track's id) and latest hits."""
         need = int(self.tracker.next_key)

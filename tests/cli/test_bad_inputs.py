@@ -21,8 +21,10 @@ are guards against runaway runs, not speed measurements: a refusal takes well un
 from __future__ import annotations
 
 import json
+import os
 import resource
 import signal
+import stat
 import subprocess
 import sys
 import traceback
@@ -67,12 +69,16 @@ class Case:
         absent: paths under the case folder that a refused run must not leave behind (the output
             folder by default: a refused run creates nothing).
         isolated: run in a subprocess under the address-space limit (huge numbers).
+        warns: the input is usable in part (a video that decodes short of the frames its container
+            lists, or with damaged frames): the run does what it can and exits 0, with exactly one
+            line on stderr, ``crowdtrack: warning: <file>: <what was found>``.
     """
 
     argv: Callable[[World, Path], list[str]]
     names: str | tuple[str, ...]
     absent: tuple[str, ...] = ("out",)
     isolated: bool = False
+    warns: bool = False
 
 
 @dataclass(frozen=True)
@@ -165,109 +171,17 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> World:
 
 #: What the cases that fail today do instead (``xfail(strict=True)`` with this reason), by kind of
 #: failure: the to-do list. A fix turns its case into a strict XPASS, and its line comes out of here.
-TODAY: dict[str, str] = {
-    # -- a traceback (an exception that is not a CrowdtrackError; exit 1) --------------------------------------------
-    "eval-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
-    "eval-json-disk-full": "OSError (ENOSPC) traceback, after the whole evaluation",
-    "eval-loc-seqmap-not-utf8": "UnicodeDecodeError traceback from read_seqmap",
-    "perturb-jitter-inf": "ValueError traceback (box/conf: NaN or infinite values) from MotTable",
-    "sim-preset-not-utf8": "UnicodeDecodeError traceback from read_yaml",
-    "detsim-gt-x-1e300": "OverflowError traceback (cannot convert float infinity to integer)",
-    "ablation-out-uncreatable": "FileNotFoundError traceback, after the whole ablation",
-    "ablation-json-uncreatable": "FileNotFoundError traceback, after the whole ablation",
-    "track-source-frames-of-two-sizes": "ValueError traceback (frame size changed from (180, 320) to (96, 160))",
-    "track-altitude-inf": "ValueError traceback (frame 1: altitude must be a positive number of metres)",
-    "train-localiser-crop-32-batch-1": "ValueError traceback from BatchNorm (1 value per channel at 1 x 1)",
-    "train-classifier-out-uncreatable": "FileNotFoundError traceback, after the whole training",
-    "train-classifier-out-unwritable": "RuntimeError traceback from torch.save, after the whole training",
-    "train-classifier-json-uncreatable": "FileNotFoundError traceback, after the whole training",
-    # -- memory: MemoryError traceback under the 2 GiB limit (unbounded, it takes the machine's memory) ----------------
-    "eval-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
-    "perturb-false-track-ratio-1e12": "MemoryError traceback (153 TiB array)",
-    "sim-preset-huge-image": "cv2.error traceback (insufficient memory)",
-    "sim-preset-crowd-huge": "MemoryError traceback (7.45 GiB array of 1e9 people)",
-    "detsim-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
-    "track-dets-dets-frame-huge": "MemoryError traceback (14.9 GiB array: the frame count is the last frame)",
-    "track-dets-gt-seqinfo-length-huge": "MemoryError traceback (14.9 GiB array of 2e9 frames)",
-    "geo-frames-huge-srt": "MemoryError traceback (14.9 GiB array of 2e9 frame times)",
-    # -- exit 0 with wrong, empty or partial output --------------------------------------------------------------------
-    "perturb-gt-x-1e300": "exit 0: the 1e300 coordinate is copied into the predictions",
-    "perturb-seqinfo-length-huge": "exit 0: false tracks written at frames up to ~2e9",
-    "localise-video-truncated-faststart": "exit 0 after 5 of the 20 frames the file's index lists, and FFmpeg's "
-                                          "'partial file' lines on stderr",
-    "localise-video-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
-    "localise-threshold-negative": "exit 0: threshold -1 accepted",
-    "localise-threshold-nan": "exit 0: threshold nan accepted",
-    "localise-threshold-above-1": "exit 0: threshold 5 accepted (no detection can pass it)",
-    "track-dets-dets-x-1e300": "exit 0 with tracks, and a numpy RuntimeWarning (overflow in multiply)",
-    "track-dets-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
-    "track-dets-no-frame-size": "exit 0 without a word that the image size is unknown",
-    "geo-camera-size-other-than-video": "exit 0: a 3840 x 2160 camera on 320 x 180 tracks, only a speed warning",
-    "geo-fps-zero": "exit 0: --fps 0 ignored (seqinfo.ini's 25 used)",
-    "geo-frames-zero": "exit 0: --frames 0 ignored",
-    "geo-frames-negative": "exit 0: --frames -1 ignored",
-    "geo-pitch-upwards": "exit 0 with 0 points on the map (a camera looking up sees no ground)",
-    "track-source-truncated-faststart": "exit 0 after 5 of 20 frames, and FFmpeg's 'partial file' lines on stderr",
-    "track-source-corrupt": "exit 0, and the H.264 decoder's error lines on stderr",
-    "track-altitude-1e300": "exit 0: an altitude of 1e300 m accepted",
-    "track-hfov-negative-with-camera": "exit 0: --hfov -5 ignored (camera.json beside the video used)",
-    "train-localiser-image-not-an-image": "exit 0: the broken frame is never sampled, so never read",
-    "train-localiser-lr-inf": "exit 0: trains with an infinite learning rate",
-    "train-classifier-image-not-an-image": "exit 0: the broken frame is skipped (--every 5), never read",
-    # -- more than one line on stderr ----------------------------------------------------------------------------------
-    "localise-video-is-text": "the error line, then FFmpeg's 'moov atom not found'",
-    "localise-video-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
-    "localise-video-truncated": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-is-text": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-truncated": "the error line, then FFmpeg's 'moov atom not found'",
-    "track-source-stream-refused": "the error line, then OpenCV's [ WARN ] lines",
-    "ablation-video-missing": "'running tiny' on stderr before the error: refused after the run started",
-    "ablation-video-truncated": "'running tiny', the error, FFmpeg's 'moov atom not found'",
-    "ablation-gt-nan": "'running tiny' on stderr before the error: refused after the run started",
-    "ablation-telemetry-altitude-negative": "'running tiny' on stderr before the error: refused after the run "
-                                            "started",
-    # -- one line, but it does not name the file or option at fault ----------------------------------------------------
-    "sim-preset-hfov-zero": "'hfov_deg: must be in (0, 180)' without the preset file",
-    "sim-preset-hfov-200": "'hfov_deg: must be in (0, 180)' without the preset file",
-    "sim-preset-altitude-1e300": "'flight: the altitude goes from 1000...' (all 301 digits) without the preset file",
-    "geo-seqinfo-frame-rate-nan": "'fps: must be > 0, got nan' without seqinfo.ini",
-    "track-tracker-unknown": "says 'preset:' (another option of track) for --tracker",
-    # -- refused in one line, but output left behind (work done before the check) --------------------------------------
-    "perturb-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
-    "detsim-gt-second-sequence-nan": "leaves out/tiny.txt: the first sequence is written before the second is read",
-    "sim-preset-trajectories-missing": "leaves out/tiny/gt (empty folders)",
-    "localise-video-missing": "leaves out/nope.txt (empty)",
-    "localise-video-is-a-folder": "leaves out/dir.txt (empty)",
-    "track-dets-dets-second-file-nan": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-dets-too-few-columns": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-dets-not-utf8": "leaves out/tiny.txt: tracked before the second file is read",
-    "track-dets-altitude-file-wrong-count": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "track-dets-altitude-file-nan": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "track-dets-altitude-file-text": "leaves out/tiny.txt: tracked before the second altitude file is read",
-    "geo-raster-not-an-image": "leaves the GeoJSON and CSV files: the picture is read after them",
-    "geo-raster-bounds-inverted": "leaves the GeoJSON and CSV files: the bounds are checked after them",
-    "track-source-frame-not-an-image": "leaves tracks.txt and summary.json of the frames before it",
-    "track-camera-missing": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-not-json": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-camera-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-hfov-zero": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-hfov-200": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-heading-nan": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-telemetry-offset-nan": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-lines-missing": "refused after the whole run (tracks.txt, summary.json left)",
-    "track-lines-malformed": "refused after the whole run (tracks.txt, summary.json left)",
-}
+#: Empty: every case passes.
+TODAY: dict[str, str] = {}
 
 CASES: list[object] = []
 
 
 def case(id: str, names: str | tuple[str, ...], argv: Callable[[World, Path], list[str]], *,
-         absent: tuple[str, ...] = ("out",), isolated: bool = False) -> None:
+         absent: tuple[str, ...] = ("out",), isolated: bool = False, warns: bool = False) -> None:
     """Add a case to the table (``xfail`` with its reason when it is in :data:`TODAY`)."""
     marks = [pytest.mark.xfail(strict=True, reason=TODAY[id])] if id in TODAY else []
-    CASES.append(pytest.param(Case(argv, names, absent, isolated), id=id, marks=marks))
+    CASES.append(pytest.param(Case(argv, names, () if warns else absent, isolated, warns), id=id, marks=marks))
 
 
 def out_of(t: Path) -> str:
@@ -495,8 +409,8 @@ case("localise-video-is-text", "notes.mp4", lambda w, t: lc(w, t, video=b.write(
 case("localise-video-empty-file", "empty.mp4", lambda w, t: lc(w, t, video=b.write(t / "empty.mp4", b"")))
 case("localise-video-truncated", "cut.mp4", lambda w, t: lc(w, t, video=b.truncated_video(w, t)))
 case("localise-video-truncated-faststart", "cut-faststart.mp4",
-     lambda w, t: lc(w, t, video=b.faststart_truncated_video(t)))
-case("localise-video-corrupt", "corrupt.mp4", lambda w, t: lc(w, t, video=b.corrupt_video(t)))
+     lambda w, t: lc(w, t, video=b.faststart_truncated_video(t)), warns=True)
+case("localise-video-corrupt", "corrupt.mp4", lambda w, t: lc(w, t, video=b.corrupt_video(t)), warns=True)
 case("localise-weights-missing", "nope.pt", lc_weights(lambda t: str(t / "nope.pt")))
 case("localise-weights-text", "weights.pt", lc_weights(lambda t: b.write(t / "weights.pt", "not weights\n")))
 case("localise-weights-text-starting-with-h", "weights.pt",
@@ -821,8 +735,8 @@ case("track-source-is-text", "notes.mp4", tk_source(lambda w, t: b.write(t / "no
 case("track-source-empty-file", "empty.mp4", tk_source(lambda w, t: b.write(t / "empty.mp4", b"")))
 case("track-source-truncated", "cut.mp4", tk_source(b.truncated_video))
 case("track-source-truncated-faststart", "cut-faststart.mp4",
-     tk_source(lambda w, t: b.faststart_truncated_video(t)))
-case("track-source-corrupt", "corrupt.mp4", tk_source(lambda w, t: b.corrupt_video(t)))
+     tk_source(lambda w, t: b.faststart_truncated_video(t)), warns=True)
+case("track-source-corrupt", "corrupt.mp4", tk_source(lambda w, t: b.corrupt_video(t)), warns=True)
 case("track-source-empty-folder", "empty", tk_source(lambda w, t: mkdir(t / "empty")))
 case("track-source-frames-without-numbers", "frames", tk_source(lambda w, t: (
     (f := b.frames_folder(w, t)), (f / "000001.jpg").rename(f / "first.jpg"), str(f))[2]))
@@ -918,7 +832,6 @@ def tl_resume(make: Callable[[Path], str]) -> Callable[[World, Path], list[str]]
 
 case("train-localiser-data-missing", "nope", lambda w, t: tl(w, t, data=str(t / "nope")))
 case("train-localiser-data-empty-folder", "empty", lambda w, t: tl(w, t, data=mkdir(t / "empty")))
-case("train-localiser-data-one-sequence", "data", tl_data(lambda d: None, only=("a",)))
 case("train-localiser-image-name-not-a-number", "first.jpg",
      tl_data(lambda d: (d / "a" / "img1" / "000001.jpg").rename(d / "a" / "img1" / "first.jpg")))
 case("train-localiser-image-not-an-image", "000002.jpg",
@@ -964,7 +877,6 @@ def tc_data(change: Callable[[Path], object], only: tuple[str, ...] = ("a", "b")
 
 case("train-classifier-data-missing", "nope", lambda w, t: tc(w, t, data=str(t / "nope")))
 case("train-classifier-data-empty-folder", "empty", lambda w, t: tc(w, t, data=mkdir(t / "empty")))
-case("train-classifier-data-one-sequence", "data", tc_data(lambda d: None, only=("a",)))
 case("train-classifier-image-not-an-image", "000002.jpg",
      tc_data(lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"not a jpeg")))
 case("train-classifier-gt-nan", "gt.txt",
@@ -991,6 +903,150 @@ case("train-classifier-json-under-a-file", "r.json",
 case("train-classifier-json-uncreatable", "crowdtrack-bad-inputs",
      lambda w, t: tc(w, t, "--json", UNCREATABLE + ".json"))
 
+# -- more of the same kinds: every file type and option again, with the values that slip past a first check ---------
+
+ALIAS_BOMB = ("a: &a [1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a]\n"
+              "c: [*b, *b, *b, *b, *b, *b, *b, *b]\n")
+DEEP = "[" * 5000 + "]" * 5000
+
+
+def finished_run(make: Callable[[World, Path], list[str]], out: str = "out") -> Callable[[World, Path], list[str]]:
+    """The command line ``make`` gives, run once to completion into ``t/out`` first (so that it finds a
+    finished run there)."""
+    def build(w: World, t: Path) -> list[str]:
+        argv = make(w, t)
+        result = CliRunner().invoke(app, argv)
+        assert result.exit_code == 0, result.output
+        return argv
+    return build
+
+
+case("eval-seqinfo-frame-rate-nan", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(rate="nan")))
+case("eval-seqinfo-width-huge", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(width=10**12)))
+case("eval-seqinfo-length-9-digits-over", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo(10**8)), isolated=True)
+case("eval-seqinfo-percent-in-a-value", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo("50%").replace("name=tiny",
+                                                                                             "name=%(x)s")))
+case("eval-seqinfo-section-twice", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo() + "[Sequence]\nseqLength=5\n"))
+case("eval-seqinfo-empty", "seqinfo.ini", ev_gt(seqinfo=""))
+case("eval-seqinfo-huge-file", "seqinfo.ini", ev_gt(seqinfo=b.seqinfo() + "; " + "x" * (17 * 1024**2) + "\n"))
+case("eval-seqmap-path-outside", "seqmap.txt", ev_seqmap("name\n../gt/tiny\n"))
+case("eval-seqmap-binary", "seqmap.txt", ev_seqmap(bytes(range(256))))
+case("eval-json-under-a-file-deep", "r.json", lambda w, t: ev(w, t, extra=("--json", str(Path(b.a_file(t)) / "x" /
+                                                                                         "r.json"))))
+case("perturb-false-track-ratio-101", ("--false-track-ratio", "false_track_ratio"),
+     lambda w, t: pt(w, t, "--false-track-ratio", "101"))
+case("perturb-jitter-1e400", ("--jitter-px", "jitter_px"), lambda w, t: pt(w, t, "--jitter-px", "1e400"))
+case("perturb-seqmap-like-gt-not-utf8", "seqinfo.ini",
+     lambda w, t: pt(w, t, gt=b.gt_copy(w, t, seqinfo=b"[Sequence]\nseqLength=5\nname=\xff\n")))
+case("sim-preset-alias-bomb", "preset.yaml", sm_yaml(text=ALIAS_BOMB))
+case("sim-preset-deeply-nested", "preset.yaml", sm_yaml(text=DEEP))
+case("sim-preset-bad-date", "preset.yaml", sm_yaml(text="name: 2026-13-45\n"))
+case("sim-preset-fps-huge", "preset.yaml", sm_yaml({"fps": 1e9}))
+case("sim-preset-heading-inf", "preset.yaml", sm_yaml(text="name: tiny\nframes: 5\nflight: {heading_deg: .inf}\n"))
+case("sim-preset-area-1e300", "preset.yaml", sm_yaml({"crowd": {"area_m": [1e300, 10.0]}}), isolated=True)
+case("sim-preset-people-negative", "preset.yaml", sm_yaml({"crowd": {"people": -3}}))
+case("sim-preset-vibration-huge", "preset.yaml", sm_yaml({"flight": {"vibration_m": 1e6}}))
+case("sim-preset-name-nul", "preset.yaml", sm_yaml({"name": "a\x00b"}))
+case("sim-preset-key-not-text", "preset.yaml", sm_yaml(text="name: tiny\n1: 2\n"))
+def not_mot_trajectories(w: World, t: Path) -> list[str]:
+    path = b.write(t / "trajectories.txt", "not mot\n")
+    return ["sim", "--out", out_of(t), "--preset", b.sim_yaml(t, {"trajectories": {"path": path}})]
+
+
+case("sim-preset-trajectories-not-mot", "trajectories.txt", not_mot_trajectories)
+case("localise-threshold-one", "threshold", lambda w, t: lc(w, t, "--threshold", "1"))
+case("localise-threshold-1e400", "threshold", lambda w, t: lc(w, t, "--threshold", "1e400"))
+case("localise-batch-huge", "batch", lambda w, t: lc(w, t, "--batch", "100000"))
+case("localise-weights-folder", "wdir", lambda w, t: lc(w, t, "--weights", mkdir(t / "wdir")))
+case("detsim-seqinfo-not-ini", "seqinfo.ini", lambda w, t: ds(w, t, gt=b.gt_copy(w, t, seqinfo="seqLength: 5\n")))
+case("track-dets-altitude-2-columns", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30 31\n" * 5)))
+case("track-dets-altitude-file-not-utf8", "tiny2.txt",
+     lambda w, t: td(w, t, "--altitude", alt_folder(t, "30\n" * 5, "30\n30\n\xff\n30\n30\n")))
+case("track-dets-altitude-5000", "altitude", lambda w, t: td(w, t, "--altitude", "5000"))
+case("track-dets-altitude-1e400", "altitude", lambda w, t: td(w, t, "--altitude", "1e400"))
+case("track-dets-set-date", ("set", "max_age"), lambda w, t: td(w, t, "--set", "lifecycle.max_age=2026-13-45"))
+case("track-dets-set-inf", "low_score", lambda w, t: td(w, t, "--set", "scores.low_score=.inf"))
+case("track-dets-resume-nothing-there", "out", lambda w, t: td(w, t, "--resume", out=mkdir(t / "out")), absent=())
+case("track-dets-resume-and-overwrite", "resume", lambda w, t: td(w, t, "--resume", "--overwrite"))
+case("track-dets-finished-run-there", "out", finished_run(lambda w, t: td(w, t)), absent=())
+case("track-dets-gt-size-unknown", "frame-size", lambda w, t: td(w, t, "--gt", b.gt_copy(
+    w, t, seqinfo="[Sequence]\nname=tiny2\nseqLength=5\n"), size=False))
+case("ablation-sim-yaml-not-utf8", "sim.yaml",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "sim.yaml", b"preset: \xff\xfe\n"))))
+case("ablation-sim-yaml-alias", "sim.yaml",
+     lambda w, t: ab(t, ab_data(w, t, lambda c: b.write(c / "sim.yaml", "preset: &p tiny\nname: *p\n"))))
+case("geo-camera-width-1e400", "cam.json", geo_cam('{"width": 1e400, "height": 180, "hfov_deg": 69}'))
+case("geo-camera-width-fraction", "cam.json", geo_cam('{"width": 320.5, "height": 180, "hfov_deg": 69}'))
+case("geo-camera-fx-1e400", "cam.json", geo_cam('{"width": 320, "height": 180, "fx": 1e400}'))
+case("geo-camera-cx-nan", "cam.json", geo_cam('{"width": 320, "height": 180, "fx": 200, "cx": NaN}'))
+case("geo-camera-deeply-nested", "cam.json", geo_cam(DEEP))
+case("geo-camera-huge-number", "cam.json", geo_cam('{"width": ' + "9" * 5000 + ', "height": 180, "hfov_deg": 69}'))
+case("geo-camera-and-hfov", "hfov", lambda w, t: geo(w, t, "--hfov", "60"))
+case("geo-roll-100", "roll", lambda w, t: geo(w, t, "--roll", "100"))
+case("geo-pitch-zero", "pitch", lambda w, t: geo(w, t, "--pitch", "0"))
+case("geo-heading-1e400", "heading", lambda w, t: geo(w, t, "--heading", "1e400"))
+case("geo-cell-inf", "cell", lambda w, t: geo(w, t, "--cell", "inf"))
+case("geo-bin-1e300", "bin", lambda w, t: geo(w, t, "--bin", "1e300"))
+case("geo-fps-huge", "fps", lambda w, t: geo(w, t, "--fps", "1e9"))
+case("geo-telemetry-offset-inf", "telemetry-offset", lambda w, t: geo(w, t, "--telemetry-offset", "inf"))
+case("geo-raster-bounds-nan", ("raster-bounds", "bounds"), lambda w, t: geo(
+    w, t, "--raster", b.png(t), "--raster-bounds", "52.4,nan,52.5,16.9"))
+case("geo-video-not-a-video", "clip.mp4", lambda w, t: geo(w, t, "--video", b.write(t / "clip.mp4", "not a video\n")))
+case("geo-lines-alias-bomb", "lines.yaml", geo_lines(ALIAS_BOMB))
+case("geo-lines-bad-date", "lines.yaml", geo_lines("lines: 2026-13-45\n"))
+case("geo-lines-geojson-deep", "lines.geojson", geo_lines(DEEP, "lines.geojson"))
+case("geo-lines-geojson-nan", "lines.geojson", geo_lines(
+    '{"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[NaN, 52.4], [16.9, 52.4]]}}',
+    "lines.geojson"))
+case("geo-lines-geojson-properties-a-list", "lines.geojson", geo_lines(
+    '{"type": "Feature", "properties": [1], "geometry": {"type": "LineString", "coordinates": [[16.9, 52.4], '
+    '[16.91, 52.4]]}}', "lines.geojson"))
+case("geo-start-utc-out-of-range", "start-utc", lambda w, t: geo(w, t, "--start-utc", "9999-12-31T23:59:59-14:00"))
+case("geo-finished-run-there", "out", finished_run(lambda w, t: geo(w, t, "--no-report")), absent=())
+case("geo-out-holds-other-files", "out", lambda w, t: geo(w, t, out=(b.a_file(t / "out", "notes.txt"),
+                                                                     str(t / "out"))[1]), absent=())
+case("geo-summary-json-beside-tracks-broken", "fps", lambda w, t: geo(w, t, telemetry=b.write(
+    t / "tel.csv", w.telemetry.read_text()), tracks=(b.write(t / "run" / "summary.json", '{"source_fps": "fast"}'),
+                                                     b.write(t / "run" / "tracks.txt", w.gt_txt.read_text()))[1]))
+case("track-altitude-5000", "altitude", lambda w, t: tk(w, t, "--altitude", "5000"))
+case("track-hfov-1e400", "hfov", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--hfov", "1e400",
+                                                  source=lone_video(w, t)))
+case("track-heading-1e400", "heading", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--heading", "1e400"))
+case("track-camera-width-zero", "cam.json", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera", b.write(
+    t / "cam.json", '{"width": 0, "height": 180, "hfov_deg": 69}')))
+case("track-camera-for-another-size", "cam.json", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--camera",
+                                                                 b.write(t / "cam.json", CAMERA.replace("320", "3840")
+                                                                         .replace("180", "2160") % 69)))
+case("track-lines-alias-bomb", "lines.yaml", lambda w, t: tk(w, t, "--telemetry", str(w.telemetry), "--lines",
+                                                              b.write(t / "lines.yaml", ALIAS_BOMB)))
+case("track-telemetry-too-short-for-video", "telemetry.csv", lambda w, t: tk(
+    w, t, "--telemetry", b.telemetry_with(w, t, lines=b.telemetry_text(w)[:2])))
+case("track-set-date", ("set", "max_age"), lambda w, t: tk(w, t, "--set", "lifecycle.max_age=2026-13-45"))
+case("track-resume-nothing-there", "out", lambda w, t: tk(w, t, "--resume", out=mkdir(t / "out")), absent=())
+case("track-resume-and-overwrite", "resume", lambda w, t: tk(w, t, "--resume", "--overwrite"))
+case("track-resume-with-video", "resume", lambda w, t: tk(w, t, "--resume", "--video"))
+case("track-resume-stream", "resume", lambda w, t: tk(w, t, "--resume", source="rtsp://127.0.0.1:9/none"))
+case("track-finished-run-there", "out", finished_run(lambda w, t: tk(w, t)), absent=())
+case("track-resume-checkpoint-garbage", "checkpoint.npz", lambda w, t: tk(w, t, "--resume", out=(
+    b.write(t / "out" / "summary.json", '{"finished": false}'), b.write(t / "out" / "checkpoint.npz", b"PK\x03\x04 no"),
+    str(t / "out"))[2]), absent=())
+case("track-source-frame-png-header-only", "000002.png", tk_source(lambda w, t: (
+    (f := b.frames_folder(w, t)), b.write(f / "000002.png", b"\x89PNG\r\n\x1a\n"), str(f))[2]))
+case("train-localiser-crop-huge", "crop", lambda w, t: tl(w, t, "--crop", "8192"))
+case("train-localiser-batch-pixels", "batch", lambda w, t: tl(w, t, "--batch", "100000", "--crop", "1024"))
+case("train-localiser-lr-1e400", "lr", lambda w, t: tl(w, t, "--lr", "1e400"))
+case("train-localiser-image-png-header-only", "000002.jpg", tl_data(
+    lambda d: b.write(d / "a" / "img1" / "000002.jpg", b"\x89PNG\r\n\x1a\n")))
+case("train-localiser-resume-not-a-zip", "last.pt", tl_resume(lambda t: b.write(t / "last.pt", b"PK\x03\x04broken")))
+case("train-localiser-finished-training-there", "out", finished_run(lambda w, t: tl(w, t)), absent=())
+case("demo-out-holds-another-demo-folder", "demo", lambda w, t: dm(t, "--frames", "3", out=(
+    b.a_file(t / "out" / "demo", "mine.txt"), str(t / "out"))[1]), absent=())
+case("train-classifier-batch-huge", "batch", lambda w, t: tc(w, t, "--batch", "10000000"))
+case("train-classifier-lr-inf", "lr", lambda w, t: tc(w, t, "--lr", "inf"))
+case("train-classifier-telemetry-not-utf8", "telemetry.csv",
+     tc_data(lambda d: b.write(d / "a" / "telemetry.csv", b"frame,alt_m\n1,\xff\xfe\n")))
+
 # -- options typer itself refuses (a value of the wrong type, an unknown or missing option) ---------------------------
 
 case("usage-sim-frames-not-a-number", "--frames", lambda w, t: ["sim", "--out", out_of(t), "--frames", "abc"])
@@ -1007,15 +1063,20 @@ case("usage-track-unknown-option", "--bogus", lambda w, t: ["track", str(w.video
 def test_bad_input_is_refused_in_one_line(bad: Case, world: World, tmp_path: Path,
                                           capfd: pytest.CaptureFixture[str]) -> None:
     argv = bad.argv(world, tmp_path)
+    if FULL in argv and not stat.S_ISCHR(os.stat(FULL).st_mode):
+        pytest.skip(f"{FULL} is no longer the full device (a program renamed a file over it; as root: rm {FULL} && "
+                    f"mknod -m 666 {FULL} c 1 7)")
     existed = {p: (tmp_path / p).exists() for p in bad.absent}
     outcome = run_isolated(argv) if bad.isolated else run_in_process(argv, capfd)
     seen = _observed(outcome)
     assert outcome.code is not None, seen
     assert "Traceback" not in outcome.stderr + outcome.stdout, seen
-    assert outcome.code == 2, seen
+    assert outcome.code == (0 if bad.warns else 2), seen
     lines = [ln for ln in outcome.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, f"{seen}; stderr: {outcome.stderr[:1000]!r}"
-    assert lines[0].startswith("crowdtrack: error: "), seen
+    assert lines[0].startswith("crowdtrack: warning: " if bad.warns else "crowdtrack: error: "), seen
+    if bad.warns:  # how many frames the container lists and how many were decoded
+        assert "lists 20 frames" in lines[0] and "could be decoded" in lines[0], seen
     names = (bad.names,) if isinstance(bad.names, str) else bad.names
     said = lines[0].replace("_", "-")  # a field's name (miss_rate) names its option (--miss-rate) too
     assert any(n.replace("_", "-") in said for n in names), f"{seen}; expected it to name {' or '.join(names)}"
@@ -1044,3 +1105,17 @@ def test_a_valid_command_passes_the_same_checks(world: World, tmp_path: Path,
     assert json.loads((tmp_path / "r.json").read_text())["combined"]["HOTA"] == pytest.approx(1.0)
     isolated = run_isolated(["eval-loc", "--gt", str(world.gt), "--dets", str(world.pred)])
     assert isolated.code == 0 and "L-mAP 100.00" in isolated.stdout, _observed(isolated)
+
+
+def test_one_annotated_sequence_trains_with_its_last_frames_held_out(world: World, tmp_path: Path,
+                                                                      capfd: pytest.CaptureFixture[str]) -> None:
+    """One sequence is what a user who clicked a few frames of their own footage has: both trainings
+    take it, validating on its last frames, and write into a folder that does not exist yet."""
+    data = b.train_copy(world, tmp_path, only=("a",))
+    localiser = run_in_process(tl(world, tmp_path, data=str(data), out=str(tmp_path / "new" / "loc")), capfd)
+    assert localiser.code == 0 and not localiser.stderr.strip(), _observed(localiser)
+    assert "validating on the last 1 of the 3 frames of a" in localiser.stdout
+    assert json.loads((tmp_path / "new" / "loc" / "train.json").read_text())["init"] == "random"
+    classifier = run_in_process(tc(world, tmp_path, data=str(data), out=str(tmp_path / "new2" / "cls.pt")), capfd)
+    assert classifier.code == 0 and not classifier.stderr.strip(), _observed(classifier)
+    assert (tmp_path / "new2" / "cls.pt").is_file()
