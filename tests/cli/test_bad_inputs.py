@@ -219,6 +219,7 @@ TODAY: dict[str, str] = {
     "localise-video-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
     "localise-video-truncated": "the error line, then FFmpeg's 'moov atom not found'",
     "track-source-is-text": "the error line, then FFmpeg's 'moov atom not found'",
+    "annotate-video-is-text": "the error line, then FFmpeg's 'moov atom not found'",
     "track-source-empty-file": "the error line, then FFmpeg's 'moov atom not found'",
     "track-source-truncated": "the error line, then FFmpeg's 'moov atom not found'",
     "track-source-stream-refused": "the error line, then OpenCV's [ WARN ] lines",
@@ -517,6 +518,33 @@ case("localise-batch-negative", "batch", lambda w, t: lc(w, t, "--batch", "-2"))
 case("localise-out-is-a-file", "a-file", lambda w, t: lc(w, t, out=b.a_file(t)), absent=())
 case("localise-out-under-a-file", "a-file", lambda w, t: lc(w, t, out=str(Path(b.a_file(t)) / "out")))
 case("localise-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: lc(w, t, out=UNCREATABLE))
+
+# -- annotate -------------------------------------------------------------------------------------------------------
+
+
+def an(w: World, t: Path, *extra: str, video: str | None = None, out: str | None = None) -> list[str]:
+    """A valid annotate line but for ``extra``: without a server, so a wrong acceptance ends at once."""
+    return ["annotate", video or str(w.video), "--out", out or out_of(t), "--frames", "3", "--no-serve", *extra]
+
+
+case("annotate-video-missing", "nope.mp4", lambda w, t: an(w, t, video=str(t / "nope.mp4")))
+case("annotate-video-is-text", "notes.mp4", lambda w, t: an(w, t, video=b.write(t / "notes.mp4", "hello\n")))
+case("annotate-video-empty-folder", "empty", lambda w, t: an(w, t, video=mkdir(t / "empty")))
+case("annotate-video-frame-not-an-image", "000002.jpg", lambda w, t: an(w, t, video=str(
+    (f := b.frames_folder(w, t), b.write(f / "000002.jpg", "not an image\n"))[0])))
+case("annotate-frames-zero", "frames", lambda w, t: an(w, t, "--frames", "0"))
+case("annotate-frames-negative", "frames", lambda w, t: an(w, t, "--frames", "-2"))
+case("annotate-frames-beyond-the-video", "frames", lambda w, t: an(w, t, "--frames", "6"))
+case("annotate-frames-huge", "frames", lambda w, t: an(w, t, "--frames", HUGE))
+case("annotate-port-negative", "port", lambda w, t: an(w, t, "--port", "-1"))
+case("annotate-port-beyond-65535", "port", lambda w, t: an(w, t, "--port", "65536"))
+case("annotate-weights-missing", "nope.pt", lambda w, t: an(w, t, "--weights", str(t / "nope.pt")))
+case("annotate-weights-text", "weights.pt", lambda w, t: an(w, t, "--weights", b.write(t / "weights.pt", "no\n")))
+case("annotate-out-is-a-file", "a-file", lambda w, t: an(w, t, out=b.a_file(t)), absent=())
+case("annotate-out-under-a-file", "a-file", lambda w, t: an(w, t, out=str(Path(b.a_file(t)) / "out")))
+case("annotate-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: an(w, t, out=UNCREATABLE))
+case("annotate-out-holds-other-files", "tiny", lambda w, t: an(w, t, out=str(
+    Path(b.write(t / "out" / "tiny" / "notes.txt", "mine\n")).parents[1])), absent=())
 
 # -- detsim ---------------------------------------------------------------------------------------------------------
 
@@ -1029,7 +1057,7 @@ def test_the_table_covers_every_command() -> None:
     ids = [p.id for p in CASES]  # type: ignore[attr-defined]
     assert len(ids) == len(set(ids))
     commands = ("eval", "eval-loc", "perturb", "sample", "sim", "localise", "detsim", "track-dets", "ablation",
-                "geo", "track", "demo", "train-localiser", "train-classifier")
+                "geo", "track", "demo", "train-localiser", "train-classifier", "annotate")
     for command in commands:
         assert any(i.startswith(command + "-") for i in ids), command
     assert not set(TODAY) - set(ids), "TODAY names cases that are not in the table"
