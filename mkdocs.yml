@@ -24,6 +24,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Annotating your footage: annotate.md
   - How it works: how-it-works.md
   - Formats: formats.md
   - Evaluation protocol: evaluation.md
