@@ -76,7 +76,7 @@ class Page:
         from the page's view state, so a wrong zoom or pan would show)."""
         left, top, width, height, w, h = self.eval(
             "(() => { const i = document.getElementById('image'), r = i.getBoundingClientRect(); "
-            "return [r.left, r.top, r.width, r.height, i.naturalWidth, i.naturalHeight]; })()")
+            "return [r.left, r.top, r.width, r.height, +i.getAttribute('width'), +i.getAttribute('height')]; })()")
         return left + x * width / w, top + y * height / h
 
     def visible(self) -> tuple[float, float, float, float]:
@@ -86,9 +86,13 @@ class Page:
             "return [r.left, r.top, r.right, r.bottom]; })()")
         (ax, ay), (bx, by) = self.screen(0, 0), self.screen(1, 1)
         sx, sy = bx - ax, by - ay
-        w, h = self.eval("[document.getElementById('image').naturalWidth, document.getElementById('image')"
-                         ".naturalHeight]")
+        w, h = self.eval("['width', 'height'].map(a => +document.getElementById('image').getAttribute(a))")
         return max(0, (left - ax) / sx), max(0, (top - ay) / sy), min(w, (right - ax) / sx), min(h, (bottom - ay) / sy)
+
+    def press(self, key: str) -> None:
+        """A key, then wait for the frame it shows to be decoded (as a user would see it)."""
+        self.page.keyboard.press(key)
+        self.page.wait_for_function("(i => i.complete && i.naturalWidth > 0)(document.getElementById('image'))")
 
     def click(self, x: float, y: float) -> None:
         self.page.mouse.click(*self.screen(x, y))
@@ -159,7 +163,7 @@ def test_clicks_add_and_remove_heads_and_save_writes_exactly_them(browser: objec
     assert page.eval("window.__annotate.dirty") is True
 
     # frame 2 by the keyboard; zoom in and pan (a drag adds nothing), then add one head
-    page.page.keyboard.press("ArrowRight")
+    page.press("ArrowRight")
     assert page.eval("window.__annotate.frame") == 2
     np.testing.assert_array_equal(page.drawn(), start[1])
     for _ in range(3):
@@ -213,7 +217,7 @@ def test_opened_from_disk_save_downloads_the_gt_file(browser: object, clip: Path
     np.testing.assert_array_equal(page.drawn(), frames.points[0])
     added = empty_spots(frames.points[0], 1, (0, 0, frames.width, frames.height))
     page.click(*added[0])
-    page.page.keyboard.press("End")
+    page.press("End")
     gone = loneliest(frames.points[2])
     page.click(*frames.points[2][gone])
     with page.page.expect_download() as download:
@@ -238,7 +242,7 @@ def test_undo_and_a_click_off_the_image(browser: object, served: AnnotationSessi
     assert len(page.drawn()) == len(start) - 1
     page.page.keyboard.press("u")
     np.testing.assert_array_equal(page.drawn(), start)  # the removed point back where it was
-    page.page.keyboard.press("Home")
+    page.press("Home")
     page.click(-30, served.frames.height / 2)  # beside the image: nothing happens
     np.testing.assert_array_equal(page.drawn(), start)
     assert page.eval("window.__annotate.points(1)") == start.tolist()
