@@ -42,6 +42,7 @@ from crowdtrack.metrics.localisation import localisation_ap
 from crowdtrack.offline.gog import gog_tracks
 from crowdtrack.sim.detections import noise_preset, simulate_detections
 from crowdtrack.track.config import PRESETS, TrackerConfig, parse_settings, preset, with_overrides
+from crowdtrack.track.lag import default_lag_s, lag_frames
 from crowdtrack.track.sequence import track_sequence, tracks_table
 from crowdtrack.track.tracker import Tracker
 from crowdtrack.types import FrameContext, MotTable
@@ -53,6 +54,8 @@ FRAME_SIZE = {"dronecrowd": (1920, 1080), "upcount-track": (3840, 2160)}
 PEERS = ("gog", "norfair", "authors")
 #: UP-COUNT-TRACK's per-frame altitude is not in ../shared/data; its flights span 29-100 m.
 UPCOUNT_ALTITUDE_M = 60.0
+#: Frame rate of both datasets (DroneCrowd 25 fps; UP-COUNT-TRACK annotated at 25 fps), for the lag.
+FPS = 25.0
 
 
 def norfair_tracks(det: MotTable, num_frames: int, altitude_m: np.ndarray) -> MotTable:
@@ -114,7 +117,10 @@ def synthetic_sequences(sim_preset: str, count: int, first_seed: int = 1000) -> 
 
 
 def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_name: str, seed: int = 0,
-           overrides: dict[str, object] | None = None, authors_code: Path | None = None) -> None:
+           overrides: dict[str, object] | None = None, authors_code: Path | None = None,
+           lag_s: float | None = None) -> None:
+    """One table: every preset on ``sequences`` (our presets with their own default lag at 25 fps,
+    ``crowdtrack`` 2 s and the paper's 0, unless ``lag_s`` is given)."""
     rng = np.random.default_rng(seed)
     results: dict[str, list] = {p: [] for p in presets}
     seconds = dict.fromkeys(presets, 0.0)
@@ -135,15 +141,18 @@ def replay(label: str, sequences: Iterator[Sequence], presets: list[str], noise_
             elif p == "authors":
                 tracks = authors_tracks(det, n, size, authors_code)
             else:
-                tracks = tracks_table(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size))
+                lag = lag_frames(default_lag_s(p) if lag_s is None else lag_s, FPS)
+                tracks = tracks_table(track_sequence(det, n, tracker_config(p, overrides), alt, frame_size=size,
+                                                     lag=lag))
             seconds[p] += time.perf_counter() - t0
             results[p].append(evaluate_sequence(name, truth, tracks, n))
     if not names:
         return
     cat = np.concatenate
     lap = localisation_ap(*(cat([x[i] for x in loc]) for i in range(5))).at(10.0)
+    lags = "each preset's own lag (crowdtrack 2 s)" if lag_s is None else f"lag {lag_s:g} s"
     print(f"\n### {label}: {len(names)} sequences, {frames} frames, noise {noise_name} seed {seed}, "
-          f"detections L-AP@10 {lap:.1f}\n")
+          f"detections L-AP@10 {lap:.1f}, {lags}\n")
     print("| tracker | HOTA | T-mAP | T-AP@10 | ID-SW / seq | ID-SW / 10k matches | Tr-MAE | Tr-nMAE | IDs (GT) "
           "| fps |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -226,6 +235,8 @@ def main() -> None:
                         help="also N unseen crowdtrack sim sequences of each of dronecrowd-like and upcount-like")
     parser.add_argument("--synthetic-seed", type=int, default=1000, help="seed of the first synthetic sequence")
     parser.add_argument("--skip-real", action="store_true", help="only the synthetic sequences")
+    parser.add_argument("--lag", type=float, default=None,
+                        help="lag of our presets, s (default: each its own, crowdtrack 2 s, the paper's 0)")
     args = parser.parse_args()
     presets = args.presets.split(",")
     try:
@@ -240,13 +251,13 @@ def main() -> None:
     for noise_of in noise_names(args.model.split(","), args.noise, args.image_fixed_fp):
         for dataset, (noise, _) in ({} if args.skip_real else DATASETS).items():
             replay(dataset, real_sequences(args.data, dataset, args.sequences), presets, noise_of[noise],
-                   args.noise_seed, overrides, args.authors_code)
+                   args.noise_seed, overrides, args.authors_code, args.lag)
         for sim_preset, noise in (("dronecrowd-like", "dronecrowd"), ("upcount-like", "upcount")):
             if args.synthetic:
                 last = args.synthetic_seed + args.synthetic - 1
                 replay(f"crowdtrack sim {sim_preset} (seeds {args.synthetic_seed}-{last})",
                        synthetic_sequences(sim_preset, args.synthetic, args.synthetic_seed), presets,
-                       noise_of[noise], args.noise_seed, overrides, args.authors_code)
+                       noise_of[noise], args.noise_seed, overrides, args.authors_code, args.lag)
     if not args.skip_scaling:
         scaling([p for p in presets if p not in PEERS], overrides=overrides)
 
