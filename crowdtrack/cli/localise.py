@@ -99,8 +99,12 @@ def train_classifier_command(
                                                       "--no-hard-negatives: the paper's random background "
                                                       "only.")] = True,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the validation accuracy here.")] = None,
+    init: Annotated[str | None, typer.Option(help="Fine-tune from these weights: 'shipped' (the classifier "
+                                                  "crowdtrack ships) or a classifier file, ours or the authors' "
+                                                  "(default: train from random weights).")] = None,
 ) -> None:
-    """Train the crop classifier that validates trajectories (people against spread-out background)."""
+    """Train the crop classifier that validates trajectories (people against spread-out background), from
+    random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
     from crowdtrack.io.outputs import check_output_file
     from crowdtrack.jobs.train import train_crop_classifier
     from crowdtrack.track.classify_train import ClassifierTrainConfig
@@ -108,7 +112,7 @@ def train_classifier_command(
     check_output_file(json_out, "--json")
     cfg = ClassifierTrainConfig(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
                                 hard_negatives=hard_negatives)
-    report = train_crop_classifier(data, val, out, cfg, log=typer.echo)
+    report = train_crop_classifier(data, val, out, cfg, log=typer.echo, init=init)
     typer.echo(f"validation accuracy: background {report['background']:.3f}, person {report['person']:.3f}, "
                f"total {report['total']:.3f} ({report['crops']} crops); weights: {out}")
     if json_out is not None:

@@ -108,17 +108,25 @@ def _resume_state(path: Path) -> dict:
 
 def train_crop_classifier(data: Path, val: Path | None, out: Path,
                           config: ClassifierTrainConfig = ClassifierTrainConfig(), *,
-                          log: Callable[[str], None] = print) -> dict[str, float]:
+                          log: Callable[[str], None] = print, init: str | Path | None = None) -> dict[str, float]:
     """Train the crop classifier on ``data``, write its weights to ``out`` and return the validation
-    accuracy.
+    accuracy (with ``init``, also before training).
+
+    Args:
+        init: fine-tune these weights instead of training from random ones: ``"shipped"`` (the
+            classifier shipped with crowdtrack) or a classifier file (ours, or the authors' BGR ones).
 
     Raises:
-        InputError: bad training folders, or an ``out`` that cannot be written (checked first).
+        InputError: bad training folders, an ``out`` that cannot be written (checked first), or an
+            ``init`` that is not a crop classifier.
     """
+    from crowdtrack.io.weights import load_classifier
+
     out = Path(out)
     check_output_file(out, "--out")
+    start = load_classifier(None if str(init) == "shipped" else Path(init)) if init is not None else None
     train_frames, val_frames = training_split(data, val, lambda _: None)
-    classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log)
+    classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log, init=start)
     make_output_folder(out.parent)
     save_classifier(classifier, out)
     return report

@@ -18,6 +18,7 @@ one; column ``alt_m``) when there is one, else the radius is 10 px (DroneCrowd's
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -133,15 +134,30 @@ def accuracy(classifier: CropClassifier, images: torch.Tensor, labels: torch.Ten
 
 def train_classifier(train_frames: LabelledFrames, val_frames: LabelledFrames,
                      cfg: ClassifierTrainConfig = ClassifierTrainConfig(), source: str = "",
-                     log: Callable[[str], None] = print) -> tuple[CropClassifier, dict[str, float]]:
+                     log: Callable[[str], None] = print, init: CropClassifier | None = None
+                     ) -> tuple[CropClassifier, dict[str, float]]:
     """Train on ``train_frames``, validate on ``val_frames``; return the classifier (its ``source``
-    names where it will be saved) and its validation accuracy."""
+    names where it will be saved) and its validation accuracy.
+
+    ``init`` fine-tunes a copy of that classifier instead of training from random weights (in its
+    own channel order: the authors' weights see BGR crops); the report then also holds the
+    validation accuracy before training (``before_total``, ``before_person``, ``before_background``).
+    """
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     x, y = collect(train_frames, cfg, rng)
     vx, vy = collect(val_frames, cfg, rng)
     log(f"training crops: {len(y)} ({int(y.sum())} people), validation crops: {len(vy)}")
-    classifier = CropClassifier(CropNet(), "rgb", source)
+    before: dict[str, float] = {}
+    if init is not None:
+        classifier = CropClassifier(copy.deepcopy(init.net), init.channels, source)
+        if init.channels == "bgr":  # the crops are cut in RGB
+            x, vx = x.flip(1), vx.flip(1)
+        before = {f"before_{k}": v for k, v in accuracy(classifier, vx, vy).items() if k != "crops"}
+        log(f"before training: validation accuracy background {before['before_background']:.3f} person "
+            f"{before['before_person']:.3f} total {before['before_total']:.3f}")
+    else:
+        classifier = CropClassifier(CropNet(), "rgb", source)
     optimiser = torch.optim.Adam(classifier.net.parameters(), lr=cfg.lr)
     generator = torch.Generator().manual_seed(cfg.seed)
     for epoch in range(cfg.epochs):
@@ -159,4 +175,5 @@ def train_classifier(train_frames: LabelledFrames, val_frames: LabelledFrames,
         report = accuracy(classifier, vx, vy)
         log(f"epoch {epoch + 1}: loss {total / len(y):.4f}, validation accuracy background "
             f"{report['background']:.3f} person {report['person']:.3f} total {report['total']:.3f}")
-    return classifier, accuracy(classifier, vx, vy)
+    classifier.net.eval()
+    return classifier, {**accuracy(classifier, vx, vy), **before}

@@ -51,5 +51,17 @@ def test_training_on_simulated_clips_writes_weights_and_reports_per_class(tmp_pa
     assert set(report) == {"background", "person", "total", "crops"} and report["crops"] > 100
     assert report["total"] > 0.7  # six short epochs on one short clip: well above chance
     assert load_classifier(out).channels == "rgb"
+    # fine-tuned from the shipped weights: their channel order kept, the accuracy before reported
+    tuned = tmp_path / "tuned.pt"
+    result = CliRunner().invoke(app, ["train", "classifier", "--data", str(tmp_path / "data"), "--out", str(tuned),
+                                      "--epochs", "1", "--every", "2", "--batch", "32", "--init", "shipped",
+                                      "--json", str(tmp_path / "tuned.json")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "tuned.json").read_text())
+    assert {"before_total", "before_person", "before_background"} <= set(report)
+    assert report["before_total"] > 0.7 and report["total"] > 0.7  # the shipped weights already know people
+    assert load_classifier(tuned).channels == load_classifier().channels
+    assert not np.array_equal(load_classifier(tuned).net.fc.weight.detach().numpy(),
+                              load_classifier().net.fc.weight.detach().numpy())
     missing = CliRunner().invoke(app, ["train", "classifier", "--data", str(tmp_path / "none"), "--out", str(out)])
     assert missing.exit_code == 2 and "no such training folder" in missing.output
