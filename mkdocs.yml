@@ -27,6 +27,7 @@ nav:
   - Annotating your footage: annotate.md
   - How it works: how-it-works.md
   - Formats: formats.md
+  - Bad input and interrupted runs: robustness.md
   - Evaluation protocol: evaluation.md
   - Benchmarks and results: benchmarks.md
   - Tracker design notes: tracker-notes.md
