@@ -179,7 +179,7 @@ def _read_sequence(path: Path, config: TrackerConfig | GOGConfig, altitude: str 
     if size is None and isinstance(config, TrackerConfig) and _uses_frame_size(config):
         raise ConfigError("--frame-size", f"the image size of {name} is unknown, and this tracker drops tracks that "
                                           "leave the image: give --frame-size WIDTHxHEIGHT (or --gt with imWidth and "
-                                          "imHeight in seqinfo.ini), or --set drop_outside=false")
+                                          "imHeight in seqinfo.ini), or --set lifecycle.drop_outside=false")
     return _Sequence(name, det, n, sequence_altitude(name, altitude, n), size)
 
 
