@@ -70,11 +70,12 @@ def main() -> None:
         start = None if args.init == "shipped" else Path(args.init)
         before = score(start, evaluation, name)
         after = score(root / "tuned" / "best.pt", evaluation, name)
-    result = {"domain": name, "frames": args.frames, "train_s": seconds, "before": dict(zip(("L-mAP", "L-AP@10"), before)),
-              "after": dict(zip(("L-mAP", "L-AP@10"), after))}
+    keys = ("L-mAP", "L-AP@10")
+    result = {"domain": name, "frames": args.frames, "train_s": seconds,
+              "before": dict(zip(keys, before, strict=True)), "after": dict(zip(keys, after, strict=True))}
     print(f"| domain | annotated frames | fine-tuning | L-mAP before -> after | L-AP@10 before -> after |\n"
-          f"|---|---|---|---|---|\n| {name} | {args.frames} | {seconds / 60:.1f} min | {before[0]:.1f} -> {after[0]:.1f} "
-          f"| {before[1]:.1f} -> {after[1]:.1f} |")
+          f"|---|---|---|---|---|\n| {name} | {args.frames} | {seconds / 60:.1f} min "
+          f"| {before[0]:.1f} -> {after[0]:.1f} | {before[1]:.1f} -> {after[1]:.1f} |")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
 

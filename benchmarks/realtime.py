@@ -134,7 +134,8 @@ def main() -> None:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in summary["ms_per_frame"].items())
             print(f"{key} ({summary['frame_size'][0]} x {summary['frame_size'][1]}, {summary['frames_tracked']} "
                   f"frames): {summary['fps']:.2f} fps end to end; ms per frame: {stages}; load average "
-                  f"{load0:.1f} -> {os.getloadavg()[0]:.1f}, steal {100 * (steal1 - steal0) / max(total1 - total0, 1):.1f} %")
+                  f"{load0:.1f} -> {os.getloadavg()[0]:.1f}, "
+                  f"steal {100 * (steal1 - steal0) / max(total1 - total0, 1):.1f} %")
             if args.network_only and key == "1080p":
                 from crowdtrack.io.video import read_frames
 

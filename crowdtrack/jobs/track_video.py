@@ -27,8 +27,8 @@ from crowdtrack.jobs._online import CHECKPOINT, CHECKPOINT_VERSION, MAX_ALTITUDE
 from crowdtrack.jobs.georeference import GeoOptions
 from crowdtrack.track.config import PRESETS as TRACKER_PRESETS
 from crowdtrack.track.config import TrackerConfig, parse_settings, with_overrides
-from crowdtrack.track.lag import DEFAULT_LAG_S, default_lag_s
 from crowdtrack.track.config import preset as tracker_preset
+from crowdtrack.track.lag import DEFAULT_LAG_S, default_lag_s
 from crowdtrack.types import MotTable
 
 if TYPE_CHECKING:

@@ -38,6 +38,7 @@ import pytest
 from typer.testing import CliRunner
 
 from crowdtrack.cli.app import app
+from crowdtrack.io.weights import SHIPPED_CLASSIFIER, SHIPPED_LOCALISER
 from tests.cli import bad_inputs as b
 from tests.cli.bad_inputs import World
 
@@ -867,6 +868,10 @@ case("train-localiser-gt-nan", "gt.txt",
      tl_data(lambda d: b.write(d / "a" / "gt" / "gt.txt", "1,1,nan,5,20,20,1,-1,-1,-1\n")))
 case("train-localiser-gt-missing", "gt.txt", tl_data(lambda d: (d / "a" / "gt" / "gt.txt").unlink()))
 case("train-localiser-val-missing", "nope", lambda w, t: tl(w, t, "--val", str(t / "nope")))
+case("train-localiser-init-missing", "nope.pt", lambda w, t: tl(w, t, "--init", str(t / "nope.pt")))
+case("train-localiser-init-not-weights", "notes.pt",
+     lambda w, t: tl(w, t, "--init", b.write(t / "notes.pt", "not weights\n")))
+case("train-localiser-init-a-classifier", "cls-sim.pt", lambda w, t: tl(w, t, "--init", str(SHIPPED_CLASSIFIER)))
 case("train-localiser-out-is-a-file", "a-file", lambda w, t: tl(w, t, out=b.a_file(t)), absent=())
 case("train-localiser-out-under-a-file", "a-file", lambda w, t: tl(w, t, out=str(Path(b.a_file(t)) / "out")))
 case("train-localiser-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: tl(w, t, out=UNCREATABLE))
@@ -914,6 +919,10 @@ case("train-classifier-telemetry-altitude-negative", "telemetry.csv",
      tc_data(lambda d: b.write(d / "a" / "telemetry.csv",
                                (d / "a" / "telemetry.csv").read_text().replace(",30.0,", ",-30.0,"))))
 case("train-classifier-val-missing", "nope", lambda w, t: tc(w, t, "--val", str(t / "nope")))
+case("train-classifier-init-missing", "nope.pt", lambda w, t: tc(w, t, "--init", str(t / "nope.pt")))
+case("train-classifier-init-not-weights", "notes.pt",
+     lambda w, t: tc(w, t, "--init", b.write(t / "notes.pt", "not weights\n")))
+case("train-classifier-init-a-localiser", "dot-lite.pt", lambda w, t: tc(w, t, "--init", str(SHIPPED_LOCALISER)))
 case("train-classifier-out-is-a-folder", "wdir", lambda w, t: tc(w, t, out=mkdir(t / "wdir")), absent=())
 case("train-classifier-out-under-a-file", "a-file", lambda w, t: tc(w, t, out=str(Path(b.a_file(t)) / "cls.pt")))
 case("train-classifier-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: tc(w, t, out=UNCREATABLE + "/cls.pt"))
