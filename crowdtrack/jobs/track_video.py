@@ -156,7 +156,8 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 report: bool = True, geo_options: GeoOptions | None = None, overwrite: bool = False,
                 resume: bool = False, progress: Callable[[int, float], None] | None = None,
                 log: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None,
-                lag_s: float | None = None) -> Run:
+                lag_s: float | None = None,
+                models: tuple[Localiser, CropClassifier | None] | None = None) -> Run:
     """Track and count the people of a drone video, online; with ``telemetry``, also put them on the map.
 
     Args:
@@ -189,6 +190,8 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         progress: called after every frame with its number and the frames per second so far.
         log: called with what the user should know (the notes of the returned run, as they arise).
         stop: asked after every frame; True stops the run there, checkpointed for ``resume``.
+        models: the localiser and crop classifier already loaded (``weights`` is then not read): a
+            worker of ``crowdtrack batch`` loads them once for all its videos.
 
     Raises:
         CrowdtrackError: for a bad input or option, before any frame is processed.
@@ -218,8 +221,9 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     inputs = _read_inputs(str(source), out, telemetry, geo, settings, resume)
     if inputs.unmapped:
         note(f"{inputs.unmapped}: the tracks will not be put on the map")
-    localiser = load_localiser(localiser_path)
-    classifier = load_classifier(classifier_path) if settings.tracker.classify else None
+    localiser, classifier = models or (load_localiser(localiser_path), load_classifier(classifier_path)
+                                       if settings.tracker.classify else None)
+    classifier = classifier if settings.tracker.classify else None
     if inputs.resume is None and resume:  # a finished run: only the map may be missing
         summary = _finished_summary(out)
         note(f"the run in {out} is finished ({summary['frames']} frames); nothing to resume")
