@@ -41,6 +41,8 @@ from crowdtrack.jobs.batch_report import write_report
 
 #: Times Ray restarts a dead worker, and retries the task it was running.
 RESTARTS = 3
+#: Seconds between two looks of the driver at the running tasks (and two progress updates).
+POLL_S = 0.5
 #: Object store of a local cluster, bytes: the tasks pass file paths and small records only.
 OBJECT_STORE_BYTES = 128 * 1024**2
 
@@ -255,7 +257,7 @@ class _Pool:
             while queue and idle:
                 task, actor = queue.popleft(), idle.pop()
                 pending[actor.track.remote(task)] = (task, actor, time.perf_counter())
-            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
             for ref in ready:
                 task, actor, sent = pending.pop(ref)
                 record, actor = self._result(ref, task, actor)
