@@ -197,12 +197,15 @@ def _ray() -> Any:
 
 
 def _connect(ray: Any, cluster: Cluster) -> tuple[int, int]:
-    """Start a local cluster sized to the workers (or join ``cluster.address``): workers and threads."""
+    """Start a local cluster sized to the workers (or join ``cluster.address``): workers and threads.
+
+    The local cluster is always a new one (``address="local"``): a plain ``ray.init()`` would join
+    whatever cluster the machine last started, or fail on a stale record of one."""
     quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR,
              "configure_logging": True}
     if cluster.address is None:
         workers, threads = _sizes(ray, cluster, local=True)
-        ray.init(num_cpus=workers * threads, object_store_memory=OBJECT_STORE_BYTES, **quiet)
+        ray.init(address="local", num_cpus=workers * threads, object_store_memory=OBJECT_STORE_BYTES, **quiet)
         return workers, threads
     try:
         ray.init(address=cluster.address, **{k: v for k, v in quiet.items() if k != "include_dashboard"})

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -46,7 +48,8 @@ def alone(clips: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, by
 @pytest.fixture(scope="module")
 def cluster() -> object:
     """A local Ray cluster of two CPUs: two worker actors of one core each."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024**2)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=128 * 1024**2)
     yield ray
     ray.shutdown()
 
@@ -198,3 +201,58 @@ def test_a_bad_manifest_row_is_one_line_and_exit_code_2_before_any_work(clips: P
     code, output = _batch(str(manifest), "--out", str(out))
     assert code == 2 and output.count("\n") == 1 and "source clip1" in output, output
     assert not out.exists()
+
+
+def _ray_cli() -> str | None:
+    beside = Path(sys.executable).parent / "ray"
+    return str(beside) if beside.is_file() else shutil.which("ray")
+
+
+def _start_node(log: Path, *argv: str) -> subprocess.Popen[bytes]:
+    """``ray start ... --block`` (SIGTERM takes its processes down), once it says it has started."""
+    with log.open("wb") as fh:
+        node = subprocess.Popen([_ray_cli(), "start", *argv, "--num-cpus", "1", "--node-ip-address", "127.0.0.1",
+                                 "--object-store-memory", str(100 * 1024**2), "--block"], stdout=fh,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    deadline = time.monotonic() + PATIENCE_S
+    while b"Ray runtime started" not in log.read_bytes():
+        assert node.poll() is None, log.read_text()
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.1)
+    return node
+
+
+def _stop(node: subprocess.Popen[bytes]) -> None:
+    node.terminate()
+    try:
+        node.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        node.kill()
+        node.wait()
+
+
+@pytest.mark.skipif(_ray_cli() is None, reason="the ray command line is not installed")
+def test_a_batch_on_a_hand_started_two_node_cluster_uses_both_nodes(
+        clips: Path, alone: dict[str, bytes], tmp_path: Path) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    head = _start_node(tmp_path / "head.log", "--head", "--port", str(port), "--include-dashboard", "false",
+                       "--disable-usage-stats")
+    try:
+        second = _start_node(tmp_path / "node.log", "--address", f"127.0.0.1:{port}")
+        try:
+            out = tmp_path / "batch"
+            argv = ["batch", str(clips), "--out", str(out), "--address", f"127.0.0.1:{port}", "--workers", "2",
+                    *TRACK_OPTIONS]
+            run = subprocess.run([sys.executable, "-c", "from crowdtrack.cli.app import main; main()", *argv],
+                                 capture_output=True, text=True, timeout=PATIENCE_S, stdin=subprocess.DEVNULL)
+        finally:
+            _stop(second)
+    finally:
+        _stop(head)
+    assert run.returncode == 1, run.stderr
+    doc = _check_results(out, alone)
+    assert doc["workers"] == 2 and doc["threads_per_worker"] == 1
+    # one worker per node (each has one CPU), and both took sources
+    assert len({r["node"] for r in doc["sources"] if "node" in r}) == 2
