@@ -97,7 +97,7 @@ class BatchWorker:
         append_event(task.out, {"event": "start", **about, "time": time.time()})
         started = time.perf_counter()
         record: dict[str, Any] = {"name": name, "source": str(task.source.source), "pid": os.getpid(),
-                                  "node": _node_id(), "host": socket.gethostname()}
+                                  "node": _node_id(), "host": socket.gethostname(), "started_at": time.time()}
         try:
             run = track_video(task.source.source, task.out / name, overwrite=True, progress=self._reporter(name),
                               models=self._load(task.source.options.weights), **track_kwargs(task.source))

@@ -1,0 +1,103 @@
+"""Reading a ``crowdtrack batch`` manifest (a folder, a CSV, a YAML file) and refusing a bad one before any work."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.io.batch_manifest import BatchSource, SourceOptions, read_manifest
+from crowdtrack.jobs.batch import plan_batch
+
+
+def _touch(path: Path, text: str = "x") -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def folder(tmp_path: Path) -> Path:
+    """Two loose videos (one with telemetry beside it), a sim clip and a MOT sequence."""
+    root = tmp_path / "flights"
+    _touch(root / "a.mp4")
+    _touch(root / "a.srt")
+    _touch(root / "b.MOV")
+    _touch(root / "notes.txt")
+    for name in ("clip", "seq"):
+        _touch(root / name / "gt" / "gt.txt")
+        _touch(root / name / "seqinfo.ini")
+    _touch(root / "clip" / "clip.mp4")
+    _touch(root / "clip" / "telemetry.csv")
+    _touch(root / "seq" / "img1" / "000001.jpg")
+    (root / "empty").mkdir()
+    return root
+
+
+def test_a_folder_gives_its_videos_clips_and_sequences_with_what_lies_beside_them(folder: Path) -> None:
+    sources = {s.name: s for s in read_manifest(folder)}
+    assert sorted(sources) == ["a", "b", "clip", "seq"]
+    assert sources["a"] == BatchSource("a", folder / "a.mp4", folder / "a.srt")
+    assert sources["b"].telemetry is None and sources["b"].gt is None
+    assert sources["clip"] == BatchSource("clip", folder / "clip" / "clip.mp4", folder / "clip" / "telemetry.csv",
+                                          gt=folder / "clip")
+    assert sources["seq"].source == folder / "seq" / "img1" and sources["seq"].gt == folder / "seq"
+
+
+def test_a_csv_gives_rows_with_paths_relative_to_it_and_their_options(folder: Path) -> None:
+    manifest = _touch(folder / "list.csv", "source,name,telemetry,set,lag,report\n"
+                                           "a.mp4,first,a.srt,gate.radius_px=12; confirmation.min_hits=3,0,false\n"
+                                           "\n"
+                                           "clip,,,,,\n")
+    first, clip = read_manifest(manifest, SourceOptions(tracker="paper"))
+    assert first == BatchSource("first", folder / "a.mp4", folder / "a.srt", options=SourceOptions(
+        tracker="paper", overrides=("gate.radius_px=12", "confirmation.min_hits=3"), lag_s=0.0, report=False))
+    assert clip.name == "clip" and clip.gt == folder / "clip" and clip.telemetry == folder / "clip" / "telemetry.csv"
+
+
+def test_a_yaml_gives_its_sources_over_its_defaults(folder: Path) -> None:
+    manifest = _touch(folder / "list.yaml", "defaults: {report: false, lag: 1}\nsources:\n  - a.mp4\n"
+                                            "  - {source: b.MOV, lag: 0, set: [gate.radius_px=9]}\n")
+    a, b = read_manifest(manifest)
+    assert a.options == SourceOptions(report=False, lag_s=1.0)
+    assert b.options == SourceOptions(report=False, lag_s=0.0, overrides=("gate.radius_px=9",))
+
+
+@pytest.mark.parametrize(("text", "problem"), [
+    pytest.param("source,colour\na.mp4,red\n", "list.csv:1: unknown column 'colour'", id="unknown-column"),
+    pytest.param("name\nx\n", "has no 'source' column", id="no-source-column"),
+    pytest.param("source\na.mp4\nmissing.mp4\n", "list.csv:3: source ", id="missing-file"),
+    pytest.param("source,name\na.mp4,x\nb.MOV,x\n", "two sources are named 'x'", id="repeated-name"),
+    pytest.param("source,name\na.mp4,../up\n", "cannot name a results folder", id="unsafe-name"),
+    pytest.param("source,lag\na.mp4,soon\n", "lag must be a number", id="bad-number"),
+    pytest.param("source,report\na.mp4,maybe\n", "report must be true or false", id="bad-flag"),
+    pytest.param("source\n", "holds no source", id="empty"),
+])
+def test_a_bad_csv_manifest_is_refused_naming_the_file_and_row(folder: Path, text: str, problem: str) -> None:
+    with pytest.raises(InputError) as err:
+        read_manifest(_touch(folder / "list.csv", text))
+    assert problem in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_bad_option_of_a_source_is_refused_before_any_work_naming_the_source(folder: Path, tmp_path: Path) -> None:
+    manifest = _touch(folder / "list.csv", "source,tracker\na.mp4,fastest\n")
+    with pytest.raises(InputError, match="source a: --tracker: unknown tracker 'fastest'"):
+        plan_batch(manifest, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_output_folder_is_new_a_batch_to_resume_or_one_to_overwrite(folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match="holds no batch to resume"):
+        plan_batch(folder, out, resume=True)
+    with pytest.raises(ConfigError, match="--resume"):
+        plan_batch(folder, out, resume=True, overwrite=True)
+    _touch(out / "someone.txt")
+    with pytest.raises(InputError, match="already holds files"):
+        plan_batch(folder, out)
+    with pytest.raises(InputError, match="not a crowdtrack run"):
+        plan_batch(folder, out, overwrite=True)
+    _touch(out / "batch.json", "{}")
+    assert plan_batch(folder, out, overwrite=True).overwrite
+    assert plan_batch(folder, out, resume=True).complete == frozenset()
