@@ -181,6 +181,11 @@ def ablation_command(
                                             "online).")] = 2.0,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an earlier ablation's files in --out.")
                          ] = False,
+    address: Annotated[str | None, typer.Option(help="Run one task per sequence on Ray: local (a cluster started "
+                                                     "here), auto, HOST:PORT or ray://HOST:PORT (pip install "
+                                                     "'crowdtrack[batch]').")] = None,
+    workers: Annotated[int | None, typer.Option(min=1, max=4096, help="With --address: sequences at once "
+                                                                      "(default: one per CPU).")] = None,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
     from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, write_whole
@@ -191,8 +196,13 @@ def ablation_command(
     from crowdtrack.track.lag import lag_frames
 
     lag_frames(lag, 25.0)  # refuses a bad --lag before any work
+    from crowdtrack.jobs._ray import Cluster
+
+    if workers is not None and address is None:
+        raise ConfigError("--workers", "sets the Ray workers of --address; give --address local to use this machine")
     report = ablation(data, progress=lambda name: typer.echo(f"running {name}", err=True),
-                      remove_duplicates=remove_duplicates, lag_s=lag)
+                      remove_duplicates=remove_duplicates, lag_s=lag,
+                      cluster=Cluster(address, workers) if address is not None else None)
     make_output_folder(out)
     text = markdown(report)
     write_whole(out / "ablation.md", text)

@@ -36,12 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.config import read_yaml
-from crowdtrack.errors import InputError
+from crowdtrack.errors import CrowdtrackError, InputError
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.source import open_source
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.io.weights import load_classifier, load_localiser
 from crowdtrack.jobs._online import altitude_at
+from crowdtrack.jobs._ray import BLAS_DEFAULT, Cluster, connect, import_ray, sizes
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
@@ -177,14 +178,20 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
 
 def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: CropClassifier | None = None,
              progress: Callable[[str], None] | None = None, remove_duplicates: bool = False,
-             lag_s: float = DEFAULT_LAG_S) -> dict[str, dict[str, dict[str, float]]]:
+             lag_s: float = DEFAULT_LAG_S, cluster: Cluster | None = None) -> dict[str, dict[str, dict[str, float]]]:
     """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``
-    (``lag_s``: the ``crowdtrack`` row's lag; the paper's rows are strictly online)."""
+    (``lag_s``: the ``crowdtrack`` row's lag; the paper's rows are strictly online).
+
+    With ``cluster`` each sequence is one task on a Ray cluster (:func:`run_on_ray`), the rest as here."""
     groups = find_sequences(data_dir)
     inputs = {folder: check_sequence(folder) for folders in groups.values() for folder in folders}
     localiser = localiser or load_localiser()
     classifier = classifier or load_classifier()
     configs = rows(remove_duplicates, lag_s)
+    if cluster is not None:
+        runs = run_on_ray([f for folders in groups.values() for f in folders], localiser, classifier, configs,
+                          {f: i.altitudes for f, i in inputs.items()}, cluster, progress)
+        progress = None
     report: dict[str, dict[str, dict[str, float]]] = {}
     for group, folders in groups.items():
         results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}
@@ -193,7 +200,8 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
         for folder in folders:
             if progress is not None:
                 progress(f"{group}: {folder.name}")
-            tracks, secs, loc_s, n = run_sequence(folder, localiser, classifier, configs, inputs[folder].altitudes)
+            tracks, secs, loc_s, n = runs[folder] if cluster is not None else run_sequence(
+                folder, localiser, classifier, configs, inputs[folder].altitudes)
             for key, table in tracks.items():
                 results[key].append(evaluate_sequence(folder.name, inputs[folder].truth, table, n))
                 seconds[key] += secs[key]
@@ -203,6 +211,47 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
         report[group]["_localiser"] = {"fps": frames / max(localise_s, 1e-9), "sequences": len(folders),
                                        "frames": frames}
     return report
+
+
+def _sequence_task(folder: Path, models: tuple[Localiser, CropClassifier], configs: dict[str, Row],
+                   altitudes: np.ndarray | None, threads: int) -> tuple:
+    """One sequence on a Ray worker, with its share of the node's cores."""
+    import torch
+
+    torch.set_num_threads(threads)
+    return run_sequence(folder, models[0], models[1], configs, altitudes)
+
+
+def run_on_ray(folders: list[Path], localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row],
+               altitudes: dict[Path, np.ndarray | None], cluster: Cluster,
+               progress: Callable[[str], None] | None = None) -> dict[Path, tuple]:
+    """:func:`run_sequence` of every folder, one Ray task each (the networks sent once to the object store);
+    a sequence's own error comes back as itself, a worker that dies is retried."""
+    from ray.exceptions import RayTaskError
+
+    ray = import_ray("--address")
+    owned = not ray.is_initialized()
+    workers, threads = connect(ray, cluster) if owned else sizes(ray, cluster, local=False)
+    try:
+        task = ray.remote(_sequence_task).options(num_cpus=threads, max_retries=3, runtime_env=BLAS_DEFAULT)
+        models = ray.put((localiser, classifier))
+        refs = {task.remote(f, models, configs, altitudes[f], threads): f for f in folders}
+        done: dict[Path, tuple] = {}
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            folder = refs.pop(ready[0])
+            try:
+                done[folder] = ray.get(ready[0])
+            except RayTaskError as err:
+                if isinstance(err.cause, CrowdtrackError):
+                    raise err.cause from None
+                raise
+            if progress is not None:
+                progress(f"done {folder.name} ({len(done)} of {len(folders)}, {workers} workers)")
+    finally:
+        if owned:
+            ray.shutdown()
+    return done
 
 
 def markdown(report: dict[str, dict[str, dict[str, float]]]) -> str:

@@ -22,8 +22,6 @@ At the end, the sources with ground truth are scored on the same workers and
 
 from __future__ import annotations
 
-import logging
-import os
 import time
 import uuid
 from collections import deque
@@ -37,14 +35,13 @@ from crowdtrack.io.batch_manifest import BatchSource, SourceOptions, read_manife
 from crowdtrack.io.batch_records import RECORDS, read_record
 from crowdtrack.io.outputs import check_output_folder, make_output_folder, write_json
 from crowdtrack.jobs._batch_worker import BatchWorker, ProgressBoard, SourceTask
+from crowdtrack.jobs._ray import BLAS_DEFAULT, Cluster, connect, import_ray, sizes
 from crowdtrack.jobs.batch_report import write_report
 
 #: Times Ray restarts a dead worker, and retries the task it was running.
 RESTARTS = 3
 #: Seconds between two looks of the driver at the running tasks (and two progress updates).
 POLL_S = 0.5
-#: Object store of a local cluster, bytes: the tasks pass file paths and small records only.
-OBJECT_STORE_BYTES = 128 * 1024**2
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,19 +135,6 @@ def _complete(out: Path, source: BatchSource) -> bool:
             and (out / source.name / "summary.json").is_file())
 
 
-@dataclass(frozen=True, slots=True)
-class Cluster:
-    """Where the batch runs: ``address`` of a running Ray cluster (None: start a local one), and
-    ``workers`` actors (None: one per core of the machine, or per CPU of the cluster)."""
-
-    address: str | None = None
-    workers: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.workers is not None and not 1 <= self.workers <= 4096:
-            raise ConfigError("--workers", f"must be between 1 and 4096, got {self.workers}")
-
-
 def run_batch(plan: BatchPlan, cluster: Cluster = Cluster(),
               progress: Callable[[BatchProgress], None] | None = None) -> BatchResult:
     """Track every source of ``plan`` still to do on a Ray cluster, score those with ground truth, and
@@ -159,14 +143,14 @@ def run_batch(plan: BatchPlan, cluster: Cluster = Cluster(),
     A Ray already initialised in this process (a test's cluster) is used as it is and left running;
     otherwise Ray is started (or joined) here and shut down at the end.
     """
-    ray = _ray()
+    ray = import_ray("crowdtrack batch")
     started = time.perf_counter()
     make_output_folder(plan.out, clear=plan.overwrite)
     write_json(plan.out / "batch.json", {"finished": False, "manifest": str(plan.manifest),
                                          "sources": [s.name for s in plan.sources]})
     (plan.out / RECORDS).mkdir(exist_ok=True)
     owned = not ray.is_initialized()
-    workers, threads = _connect(ray, cluster) if owned else _sizes(ray, cluster, local=False)
+    workers, threads = connect(ray, cluster) if owned else sizes(ray, cluster, local=False)
     up_s = time.perf_counter() - started
     try:
         pool = _Pool(ray, workers, threads)
@@ -188,44 +172,6 @@ def run_batch(plan: BatchPlan, cluster: Cluster = Cluster(),
     return result
 
 
-def _ray() -> Any:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("crowdtrack batch", "needs Ray: pip install 'crowdtrack[batch]'") from None
-    return ray
-
-
-def _connect(ray: Any, cluster: Cluster) -> tuple[int, int]:
-    """Start a local cluster sized to the workers (or join ``cluster.address``): workers and threads.
-
-    The local cluster is always a new one (``address="local"``): a plain ``ray.init()`` would join
-    whatever cluster the machine last started, or fail on a stale record of one."""
-    quiet = {"include_dashboard": False, "log_to_driver": False, "logging_level": logging.ERROR,
-             "configure_logging": True}
-    if cluster.address is None:
-        workers, threads = _sizes(ray, cluster, local=True)
-        ray.init(address="local", num_cpus=workers * threads, object_store_memory=OBJECT_STORE_BYTES, **quiet)
-        return workers, threads
-    try:
-        ray.init(address=cluster.address, **{k: v for k, v in quiet.items() if k != "include_dashboard"})
-    except (ConnectionError, RuntimeError, ValueError) as err:
-        raise ConfigError("--address", f"cannot join the Ray cluster at {cluster.address}: "
-                                       f"{' '.join(str(err).split())[:200]}") from None
-    return _sizes(ray, cluster, local=False)
-
-
-def _sizes(ray: Any, cluster: Cluster, *, local: bool) -> tuple[int, int]:
-    """Workers and torch threads per worker: the cores (of the machine, or the cluster's CPUs) shared
-    out, one worker per core by default, never more workers than the cluster can place."""
-    cores = (os.cpu_count() or 1) if local else max(1, int(ray.cluster_resources().get("CPU", 1)))
-    workers = cluster.workers or cores
-    threads = max(1, cores // workers)
-    if not local:
-        workers = min(workers, max(1, cores // threads))
-    return workers, threads
-
-
 class _Pool:
     """The worker actors and the progress board, and the loop that keeps every worker busy."""
 
@@ -234,10 +180,8 @@ class _Pool:
         self.threads = threads
         self.board_name = f"crowdtrack-batch-board-{uuid.uuid4().hex}"
         self.board = ray.remote(num_cpus=0)(ProgressBoard).options(name=self.board_name).remote()
-        # OpenBLAS's threads stay the node's default (Ray would set OMP_NUM_THREADS to the worker's CPUs): the
-        # tracks' last digits depend on them, and a source must come out as `crowdtrack track` writes it alone.
         self.actor_class = ray.remote(num_cpus=threads, max_restarts=RESTARTS, max_task_retries=RESTARTS,
-                                      runtime_env={"env_vars": {"OMP_NUM_THREADS": ""}})(BatchWorker)
+                                      runtime_env=BLAS_DEFAULT)(BatchWorker)
         self.actors = [self._new() for _ in range(workers)]
 
     def _new(self) -> Any:

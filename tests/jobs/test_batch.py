@@ -256,3 +256,23 @@ def test_a_batch_on_a_hand_started_two_node_cluster_uses_both_nodes(
     assert doc["workers"] == 2 and doc["threads_per_worker"] == 1
     # one worker per node (each has one CPU), and both took sources
     assert len({r["node"] for r in doc["sources"] if "node" in r}) == 2
+
+
+def test_the_ablation_on_ray_gives_the_same_table_as_in_one_process(clips: Path, cluster: object,
+                                                                    tmp_path: Path) -> None:
+    """``crowdtrack ablation --address``: one task per sequence, the same numbers (but the speeds)."""
+    from crowdtrack.jobs._ray import Cluster
+    from crowdtrack.jobs.ablation import ablation
+
+    data = tmp_path / "data"
+    for name in GOOD[:2]:
+        shutil.copytree(clips / name, data / name)
+    here = ablation(data)
+    there = ablation(data, cluster=Cluster(workers=2))
+
+    def no_speeds(report: dict) -> dict:
+        return {g: {row: {k: v for k, v in m.items() if k != "fps"} for row, m in t.items()}
+                for g, t in report.items()}
+
+    assert no_speeds(there) == no_speeds(here)
+    assert sum(t["_localiser"]["sequences"] for t in there.values()) == 2
