@@ -16,10 +16,11 @@ worker's first (a first task also waits for its worker to start and load the net
 apart as ``worker_load_s``); and that overhead against the processing time of a one-minute video
 (1500 frames at the measured seconds per frame of one worker). Prints one JSON line last::
 
-    nice -n 5 python benchmarks/batch_speed.py --frames 40
+    nice -n 5 python benchmarks/batch_speed.py --frames 40 [--rounds 3]
 
-The machine's load (``/proc/loadavg``) before and after is printed with the numbers: on a shared
-machine the ratio moves with what else runs.
+The machine's load (``/proc/loadavg``) before, after each round and at the end is printed with the
+numbers: on a shared machine the ratio moves with what else runs (``--rounds`` runs the three ways in
+turn several times and reports medians, so that a change of load does not fall on one way only).
 """
 
 from __future__ import annotations
@@ -71,12 +72,33 @@ def overheads(doc: dict) -> dict:
             "tasks_after_first": len(later), "s_per_frame": sum(per_frame) / len(per_frame)}
 
 
+def one_round(clips: list[Path], root: Path, workers: int) -> dict:
+    """The three ways once, in this order, each into fresh folders; their wall times and the batch's record."""
+    serial_cli_s = 0.0
+    for clip in clips:
+        serial_cli_s += crowdtrack("track", str(clip / f"{clip.name}.mp4"), "--out", str(root / "serial" / clip.name),
+                                   "--telemetry", str(clip / "telemetry.csv"), *OPTIONS)
+    library_s = serial_library(clips, root / "library")
+    batch_s = crowdtrack("batch", str(clips[0].parent), "--out", str(root / "batch"), "--workers", str(workers),
+                         *OPTIONS, check=False)
+    doc = json.loads((root / "batch" / "batch.json").read_text())
+    same = all((root / "batch" / c.name / "tracks.txt").read_bytes()
+               == (root / "serial" / c.name / "tracks.txt").read_bytes() for c in clips)
+    return {"serial_cli_s": serial_cli_s, "serial_library_s": library_s, "batch_s": batch_s, "doc": doc,
+            "same": same, "load": load()}
+
+
+def median(values: list[float]) -> float:
+    return sorted(values)[len(values) // 2]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--preset", default="demo")
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--clips", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=1, help="the three ways in turn, this many times (medians)")
     args = parser.parse_args()
     before = load()
     with tempfile.TemporaryDirectory() as tmp:
@@ -85,36 +107,37 @@ def main() -> None:
             crowdtrack("sim", "--preset", args.preset, "--frames", str(args.frames), "--seed", str(i),
                        "--name", f"clip{i}", "--out", str(root / "clips"))
         clips = sorted((root / "clips").iterdir())
-        serial_cli_s = 0.0
-        for clip in clips:
-            serial_cli_s += crowdtrack("track", str(clip / f"{clip.name}.mp4"), "--out",
-                                       str(root / "serial" / clip.name), "--telemetry", str(clip / "telemetry.csv"),
-                                       *OPTIONS)
-        library_s = serial_library(clips, root / "library")
-        batch_s = crowdtrack("batch", str(root / "clips"), "--out", str(root / "batch"), "--workers",
-                             str(args.workers), *OPTIONS)
-        doc = json.loads((root / "batch" / "batch.json").read_text())
-        same = all((root / "batch" / c.name / "tracks.txt").read_bytes()
-                   == (root / "serial" / c.name / "tracks.txt").read_bytes() for c in clips)
+        rounds = [one_round(clips, root / f"round{r}", args.workers) for r in range(args.rounds)]
+    doc = rounds[-1]["doc"]
     cost = overheads(doc)
     minute_s = 1500 * cost["s_per_frame"]
+    serial_cli_s = median([r["serial_cli_s"] for r in rounds])
+    library_s = median([r["serial_library_s"] for r in rounds])
+    batch_s = median([r["batch_s"] for r in rounds])
+    start_s = doc["ray_start_s"] + max(doc["worker_load_s"])
     result = {
         "preset": args.preset, "frames": args.frames, "clips": args.clips, "workers": args.workers,
+        "rounds": [{k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items() if k != "doc"}
+                   for r in rounds],
         "serial_cli_s": round(serial_cli_s, 2), "serial_library_s": round(library_s, 2), "batch_s": round(batch_s, 2),
         "ratio_vs_cli": round(serial_cli_s / batch_s, 3), "ratio_vs_library": round(library_s / batch_s, 3),
         "ray_start_s": round(doc["ray_start_s"], 2), "batch_inner_s": round(doc["wall_s"], 2),
-        "worker_load_s": doc["worker_load_s"], "done": doc["done"], "same_tracks_as_track": same,
+        "worker_load_s": doc["worker_load_s"], "done": doc["done"],
+        "same_tracks_as_track": all(r["same"] for r in rounds),
         "overhead_s_median": cost["overhead_s_median"], "overhead_s_max": cost["overhead_s_max"],
         "tasks_after_first": cost["tasks_after_first"], "one_minute_video_s": round(minute_s, 1),
         "overhead_pct_of_one_minute_video": (round(100 * cost["overhead_s_max"] / minute_s, 3)
                                              if cost["overhead_s_max"] is not None else None),
+        "startup_pct_of_one_minute_video": round(100 * start_s / minute_s, 2),
         "load_before": before, "load_after": load(),
     }
     print(f"serial crowdtrack track: {serial_cli_s:.1f} s; serial track_video: {library_s:.1f} s; "
           f"crowdtrack batch --workers {args.workers}: {batch_s:.1f} s (Ray start {doc['ray_start_s']:.1f} s) -> "
-          f"{result['ratio_vs_cli']:.2f}x / {result['ratio_vs_library']:.2f}x less wall time")
+          f"{result['ratio_vs_cli']:.2f}x / {result['ratio_vs_library']:.2f}x less wall time (medians of "
+          f"{args.rounds} rounds)")
     print(f"per-task overhead {cost['overhead_s_max']} s at most over {cost['tasks_after_first']} tasks, each "
-          f"worker's model load {doc['worker_load_s']} s, against {minute_s:.0f} s for a one-minute video")
+          f"worker's model load {doc['worker_load_s']} s, Ray start {doc['ray_start_s']:.1f} s, against "
+          f"{minute_s:.0f} s for a one-minute video")
     print(json.dumps(result))
 
 

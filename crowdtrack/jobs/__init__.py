@@ -13,6 +13,8 @@ _PUBLIC = {
     "georeference": "crowdtrack.jobs.georeference",
     "GeoOptions": "crowdtrack.jobs.georeference",
     "ablation": "crowdtrack.jobs.ablation",
+    "plan_batch": "crowdtrack.jobs.batch",
+    "run_batch": "crowdtrack.jobs.batch",
     "localise_video": "crowdtrack.jobs.localise_video",
     "train_localiser": "crowdtrack.jobs.train",
     "train_crop_classifier": "crowdtrack.jobs.train",

@@ -96,7 +96,8 @@ def plan_batch(manifest: str | Path, out: str | Path, *, defaults: SourceOptions
         CrowdtrackError: for a bad manifest, a source's bad option (named with the source), or an
             output folder that is neither new, nor a batch's with ``resume`` or ``overwrite``.
     """
-    manifest, out = Path(manifest), Path(out)
+    # absolute paths: the workers of a cluster do not run in this folder
+    manifest, out = Path(manifest).absolute(), Path(out).absolute()
     if resume and overwrite:
         raise ConfigError("--resume", "continues the batch in --out; --overwrite would replace it: give one of them")
     sources = read_manifest(manifest, defaults)
@@ -224,9 +225,11 @@ class _Pool:
         try:
             return self.ray.get(ref), actor
         except RayError as err:
-            first = next((ln for ln in str(err).splitlines() if ln.strip()), type(err).__name__)
+            cause = getattr(err, "cause", None)  # a RayTaskError's own exception
+            what = cause if isinstance(cause, Exception) else err
+            first = next((ln for ln in str(what).splitlines() if ln.strip()), "")
             record = {"name": task.source.name, "source": str(task.source.source), "status": "failed",
-                      "error": f"{type(err).__name__}: {first.strip()[:300]}"}
+                      "error": f"{type(what).__name__}: {first.strip()[:300]}"}
             if isinstance(err, ActorDiedError):
                 self.actors[self.actors.index(actor)] = actor = self._new()
             return record, actor
