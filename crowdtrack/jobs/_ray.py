@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,6 +58,7 @@ def connect(ray: Any, cluster: Cluster) -> tuple[int, int]:
         workers, threads = sizes(ray, cluster, local=True)
         ray.init(address="local", num_cpus=workers * threads, object_store_memory=OBJECT_STORE_BYTES, **quiet)
         return workers, threads
+    _check_reachable(cluster.address)
     try:
         ray.init(address=cluster.address, **{k: v for k, v in quiet.items() if k != "include_dashboard"})
     except (ConnectionError, RuntimeError, ValueError) as err:
@@ -74,3 +76,31 @@ def sizes(ray: Any, cluster: Cluster, *, local: bool) -> tuple[int, int]:
     if not local:
         workers = min(workers, max(1, cores // threads))
     return workers, threads
+
+
+#: Seconds to wait for a cluster's head to answer before ``--address`` is refused.
+CONNECT_TIMEOUT_S = 5.0
+
+
+def _check_reachable(address: str) -> None:
+    """Refuse a ``HOST:PORT`` (or ``ray://HOST:PORT``) that nothing answers at, at once: Ray itself
+    retries for minutes. ``auto`` is left to Ray (it reads the address of the cluster last started here).
+
+    >>> _check_reachable("auto")
+    >>> _check_reachable("no-port-given")
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.ConfigError: --address: expected auto, HOST:PORT or ray://HOST:PORT, got 'no-port-given'
+    """
+    if address == "auto":
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError("--address", f"expected auto, HOST:PORT or ray://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as err:
+        raise ConfigError("--address", f"no Ray cluster answers at {host}:{port} "
+                                       f"({err.strerror or type(err).__name__}); start one with ray start --head, "
+                                       "or leave --address out for a local one") from None
+

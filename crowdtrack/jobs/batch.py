@@ -146,14 +146,14 @@ def run_batch(plan: BatchPlan, cluster: Cluster = Cluster(),
     """
     ray = import_ray("crowdtrack batch")
     started = time.perf_counter()
-    make_output_folder(plan.out, clear=plan.overwrite)
-    write_json(plan.out / "batch.json", {"finished": False, "manifest": str(plan.manifest),
-                                         "sources": [s.name for s in plan.sources]})
-    (plan.out / RECORDS).mkdir(exist_ok=True)
     owned = not ray.is_initialized()
     workers, threads = connect(ray, cluster) if owned else sizes(ray, cluster, local=False)
     up_s = time.perf_counter() - started
     try:
+        make_output_folder(plan.out, clear=plan.overwrite)
+        write_json(plan.out / "batch.json", {"finished": False, "manifest": str(plan.manifest),
+                                             "sources": [s.name for s in plan.sources]})
+        (plan.out / RECORDS).mkdir(exist_ok=True)
         pool = _Pool(ray, workers, threads)
         records = pool.track([SourceTask(s, plan.out) for s in plan.todo], len(plan.sources), len(plan.complete),
                              progress)

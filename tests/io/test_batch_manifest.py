@@ -101,3 +101,12 @@ def test_the_output_folder_is_new_a_batch_to_resume_or_one_to_overwrite(folder: 
     _touch(out / "batch.json", "{}")
     assert plan_batch(folder, out, overwrite=True).overwrite
     assert plan_batch(folder, out, resume=True).complete == frozenset()
+
+
+def test_an_address_nothing_answers_at_is_refused_at_once() -> None:
+    from crowdtrack.jobs._ray import _check_reachable
+
+    with pytest.raises(ConfigError, match="--address: no Ray cluster answers at 127.0.0.1:1"):
+        _check_reachable("127.0.0.1:1")
+    with pytest.raises(ConfigError, match="expected auto, HOST:PORT"):
+        _check_reachable("ray://head")
