@@ -28,6 +28,9 @@ def eval_command(
                                                "in --json too.")] = False,
     brief_frames: Annotated[int, typer.Option(help="--explain: people never confirmed and in view fewer annotated "
                                                    "frames than this are 'brief'.")] = 25,
+    address: Annotated[str | None, typer.Option(help="Score each sequence as one task on Ray: local (a cluster "
+                                                     "started here), auto, HOST:PORT or ray://HOST:PORT (pip install "
+                                                     "'crowdtrack[batch]').")] = None,
 ) -> None:
     """Score tracker output with the paper's protocol (HOTA, T-mAP, T-AP@10, ID-SW, Tr-MAE, Tr-nMAE), and the
     count errors: people in view per frame (Count-MAE, Count-nMAE, Count-bias) and the unique count's bias."""
@@ -38,7 +41,10 @@ def eval_command(
 
     config = EvalConfig(tap_grid=tap_grid, brief_frames=brief_frames)
     check_output_file(json_out, "--json")
-    result = evaluate(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs)
+    from crowdtrack.jobs._ray import Cluster
+
+    result = evaluate(gt, pred, seqmap=seqmap, allow_missing=allow_missing, config=config, jobs=jobs,
+                      cluster=Cluster(address) if address is not None else None)
     render_eval(result, per_sequence=per_sequence)
     if explain:
         render_explain(result, config)

@@ -10,10 +10,12 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import ConfigError, CrowdtrackError
 
 #: Object store of a local cluster, bytes: the tasks pass file paths, small records and track tables.
 OBJECT_STORE_BYTES = 128 * 1024**2
@@ -76,6 +78,49 @@ def sizes(ray: Any, cluster: Cluster, *, local: bool) -> tuple[int, int]:
     if not local:
         workers = min(workers, max(1, cores // threads))
     return workers, threads
+
+
+def _with_threads(fn: Callable[..., Any], threads: int, *args: Any) -> Any:
+    """``fn(*args)`` on a worker, torch's threads (where the arguments brought torch in) its share of the cores."""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
+    return fn(*args)
+
+
+def ray_map(fn: Callable[..., Any], calls: Sequence[tuple], cluster: Cluster, what: str,
+            progress: Callable[[int, Any], None] | None = None, shared: Sequence[Any] = ()) -> list[Any]:
+    """``fn(*shared, *call)`` for every call, one Ray task each, results in the order of ``calls``.
+
+    ``shared`` (the networks, say) go to the object store once, not once per task. A worker that
+    dies is retried by Ray; a task's own :class:`CrowdtrackError` is raised here as itself (one line
+    for the user), any other error as Ray reports it. ``progress(index, result)`` is called as each
+    task ends. A Ray already initialised in this process is used and left running.
+    """
+    from ray.exceptions import RayTaskError
+
+    ray = import_ray(what)
+    owned = not ray.is_initialized()
+    _, threads = connect(ray, cluster) if owned else sizes(ray, cluster, local=False)
+    try:
+        task = ray.remote(_with_threads).options(num_cpus=threads, max_retries=3, runtime_env=BLAS_DEFAULT)
+        refs = [ray.put(value) for value in shared]
+        pending = {task.remote(fn, threads, *refs, *call): i for i, call in enumerate(calls)}
+        results: dict[int, Any] = {}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(ready[0])
+            try:
+                results[index] = ray.get(ready[0])
+            except RayTaskError as err:
+                if isinstance(err.cause, CrowdtrackError):
+                    raise err.cause from None
+                raise
+            if progress is not None:
+                progress(index, results[index])
+    finally:
+        if owned:
+            ray.shutdown()
+    return [results[i] for i in range(len(calls))]
 
 
 #: Seconds to wait for a cluster's head to answer before ``--address`` is refused.

@@ -36,13 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.config import read_yaml
-from crowdtrack.errors import CrowdtrackError, InputError
+from crowdtrack.errors import InputError
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.source import open_source
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.io.weights import load_classifier, load_localiser
 from crowdtrack.jobs._online import altitude_at
-from crowdtrack.jobs._ray import BLAS_DEFAULT, Cluster, connect, import_ray, sizes
+from crowdtrack.jobs._ray import Cluster, ray_map
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
@@ -213,45 +213,23 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
     return report
 
 
-def _sequence_task(folder: Path, models: tuple[Localiser, CropClassifier], configs: dict[str, Row],
-                   altitudes: np.ndarray | None, threads: int) -> tuple:
-    """One sequence on a Ray worker, with its share of the node's cores."""
-    import torch
-
-    torch.set_num_threads(threads)
-    return run_sequence(folder, models[0], models[1], configs, altitudes)
-
-
 def run_on_ray(folders: list[Path], localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row],
                altitudes: dict[Path, np.ndarray | None], cluster: Cluster,
                progress: Callable[[str], None] | None = None) -> dict[Path, tuple]:
-    """:func:`run_sequence` of every folder, one Ray task each (the networks sent once to the object store);
-    a sequence's own error comes back as itself, a worker that dies is retried."""
-    from ray.exceptions import RayTaskError
+    """:func:`run_sequence` of every folder, one Ray task each (the networks sent once to the object store)."""
+    def done(index: int, _: object) -> None:
+        if progress is not None:
+            progress(f"done {folders[index].name}")
 
-    ray = import_ray("--address")
-    owned = not ray.is_initialized()
-    workers, threads = connect(ray, cluster) if owned else sizes(ray, cluster, local=False)
-    try:
-        task = ray.remote(_sequence_task).options(num_cpus=threads, max_retries=3, runtime_env=BLAS_DEFAULT)
-        models = ray.put((localiser, classifier))
-        refs = {task.remote(f, models, configs, altitudes[f], threads): f for f in folders}
-        done: dict[Path, tuple] = {}
-        while refs:
-            ready, _ = ray.wait(list(refs), num_returns=1)
-            folder = refs.pop(ready[0])
-            try:
-                done[folder] = ray.get(ready[0])
-            except RayTaskError as err:
-                if isinstance(err.cause, CrowdtrackError):
-                    raise err.cause from None
-                raise
-            if progress is not None:
-                progress(f"done {folder.name} ({len(done)} of {len(folders)}, {workers} workers)")
-    finally:
-        if owned:
-            ray.shutdown()
-    return done
+    runs = ray_map(_sequence_task, [(f.absolute(), configs, altitudes[f]) for f in folders], cluster, "--address", done,
+                   shared=(localiser, classifier))
+    return dict(zip(folders, runs, strict=True))
+
+
+def _sequence_task(localiser: Localiser, classifier: CropClassifier, folder: Path, configs: dict[str, Row],
+                   altitudes: np.ndarray | None) -> tuple:
+    """:func:`run_sequence` as a Ray task: the networks first, from the object store."""
+    return run_sequence(folder, localiser, classifier, configs, altitudes)
 
 
 def markdown(report: dict[str, dict[str, dict[str, float]]]) -> str:

@@ -11,6 +11,7 @@ import numpy as np
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.io.sequences import iter_sequence_pairs, read_sequence_pair, sequence_plan
+from crowdtrack.jobs._ray import Cluster, ray_map
 from crowdtrack.metrics.evaluate import EvalConfig, Results, SequenceResult, combine, evaluate_sequence
 from crowdtrack.metrics.localisation import LocalisationResult, localisation_ap
 
@@ -24,18 +25,24 @@ def evaluate(
     config: EvalConfig = EvalConfig(),
     jobs: int = 1,
     progress: Callable[[str], None] | None = None,
+    cluster: Cluster | None = None,
 ) -> Results:
     """Evaluate a folder of prediction files against a folder of ground-truth sequences.
 
     Args:
         jobs: worker processes; sequences are independent, so each is read and scored whole in
             one worker. Results come back in sequence-list order whatever the number of jobs.
+        cluster: score each sequence as one task on this Ray cluster instead (``jobs`` unused);
+            the folders must be at the same paths on its nodes.
     """
     if jobs < 1:
         raise ConfigError("jobs", f"must be >= 1, got {jobs}")
     plan = sequence_plan(gt_dir, pred_dir, seqmap=seqmap, allow_missing=allow_missing)
     tasks = [(Path(gt_dir), name, path, config) for name, path in plan]
-    if jobs == 1 or len(tasks) == 1:
+    if cluster is not None:  # absolute paths: the workers of a cluster do not run in this folder
+        results = ray_map(_evaluate_task, [((g.absolute(), n, p.absolute() if p else None, c),)
+                                           for g, n, p, c in tasks], cluster, "--address")
+    elif jobs == 1 or len(tasks) == 1:
         results = [_evaluate_task(t) for t in tasks]
     else:
         # Largest files first, so that no long sequence starts last and keeps one worker busy alone.

@@ -276,3 +276,17 @@ def test_the_ablation_on_ray_gives_the_same_table_as_in_one_process(clips: Path,
 
     assert no_speeds(there) == no_speeds(here)
     assert sum(t["_localiser"]["sequences"] for t in there.values()) == 2
+
+
+def test_the_evaluation_on_ray_gives_the_same_numbers_as_in_one_process(
+        clips: Path, alone: dict[str, bytes], cluster: object, tmp_path: Path) -> None:
+    """``crowdtrack eval --address``: one task per sequence."""
+    from crowdtrack.jobs._ray import Cluster
+    from crowdtrack.jobs.evaluate import evaluate
+
+    for name, tracks in alone.items():
+        (tmp_path / f"{name}.txt").write_bytes(tracks)
+    here = evaluate(clips, tmp_path, allow_missing=True)
+    there = evaluate(clips, tmp_path, allow_missing=True, cluster=Cluster())
+    assert [s.name for s in there.sequences] == sorted([*GOOD, CORRUPT])
+    assert there.summary() == here.summary()
