@@ -85,6 +85,18 @@ class BatchSource:
     gt: Path | None = None
     options: SourceOptions = field(default_factory=SourceOptions)
 
+    def identity(self) -> dict[str, object]:
+        """What the source's results depend on, as JSON values: a batch record made with another
+        identity is not this source's (``--resume`` tracks it again).
+
+        >>> BatchSource("a", Path("a.mp4")).identity()["source"]
+        'a.mp4'
+        """
+        options = {k: (str(v) if isinstance(v, Path) else list(v) if isinstance(v, tuple) else v)
+                   for k, v in ((f, getattr(self.options, f)) for f in SourceOptions.__dataclass_fields__)}
+        return {"source": str(self.source), "telemetry": str(self.telemetry) if self.telemetry else None,
+                "camera": str(self.camera) if self.camera else None, "options": options}
+
 
 def read_manifest(path: str | Path, defaults: SourceOptions = SourceOptions()) -> tuple[BatchSource, ...]:
     """Every source of a manifest (a folder, a ``.csv`` or a ``.yaml``/``.yml`` file), checked.

@@ -90,14 +90,15 @@ class BatchWorker:
 
         name = task.source.name
         earlier = read_record(task.out, name)
-        if earlier is not None and earlier.get("status") == "done" and earlier.get("source") == str(
-                task.source.source):
+        if earlier is not None and earlier.get("status") == "done" and earlier.get("identity") == \
+                task.source.identity():
             return earlier
         about = {"name": name, "pid": os.getpid(), "node": _node_id()}
         append_event(task.out, {"event": "start", **about, "time": time.time()})
         started = time.perf_counter()
         record: dict[str, Any] = {"name": name, "source": str(task.source.source), "pid": os.getpid(),
-                                  "node": _node_id(), "host": socket.gethostname(), "started_at": time.time()}
+                                  "node": _node_id(), "host": socket.gethostname(), "started_at": time.time(),
+                                  "identity": task.source.identity()}
         try:
             run = track_video(task.source.source, task.out / name, overwrite=True, progress=self._reporter(name),
                               models=self._load(task.source.options.weights), **track_kwargs(task.source))

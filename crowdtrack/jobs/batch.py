@@ -130,9 +130,9 @@ def _check_source(manifest: Path, source: BatchSource) -> None:
 
 def _complete(out: Path, source: BatchSource) -> bool:
     """Whether a source of an earlier run of the batch in ``out`` is complete (its record says done,
-    for this very source, and its run's summary is there)."""
+    for this very source with these options, and its run's summary is there)."""
     record = read_record(out, source.name)
-    return (record is not None and record.get("status") == "done" and record.get("source") == str(source.source)
+    return (record is not None and record.get("status") == "done" and record.get("identity") == source.identity()
             and (out / source.name / "summary.json").is_file())
 
 

@@ -110,3 +110,19 @@ def test_an_address_nothing_answers_at_is_refused_at_once() -> None:
         _check_reachable("127.0.0.1:1")
     with pytest.raises(ConfigError, match="expected auto, HOST:PORT"):
         _check_reachable("ray://head")
+
+
+def test_resume_keeps_only_the_sources_done_with_the_same_inputs_and_options(folder: Path, tmp_path: Path) -> None:
+    from crowdtrack.io.batch_records import write_record
+
+    out = tmp_path / "out"
+    _touch(out / "batch.json", "{}")
+    sources = {s.name: s for s in plan_batch(folder, out, resume=True).sources}
+    for name in ("a", "b", "clip"):
+        _touch(out / name / "summary.json", "{}")
+    write_record(out, "a", {"status": "done", "identity": sources["a"].identity()})
+    write_record(out, "b", {"status": "failed", "identity": sources["b"].identity()})
+    write_record(out, "clip", {"status": "done", "identity": sources["clip"].identity()})
+    assert plan_batch(folder, out, resume=True).complete == {"a", "clip"}
+    # the same batch with another option: nothing of it is complete
+    assert plan_batch(folder, out, resume=True, defaults=SourceOptions(lag_s=0.0)).complete == frozenset()
