@@ -574,6 +574,37 @@ case("ablation-json-under-a-file", "r.json",
 case("ablation-json-uncreatable", "crowdtrack-bad-inputs",
      lambda w, t: ab(t, ab_data(w, t), "--json", UNCREATABLE + ".json"))
 
+# -- batch ----------------------------------------------------------------------------------------------------------
+
+
+def bt(t: Path, manifest: str, *extra: str, out: str | None = None) -> list[str]:
+    return ["batch", manifest, "--out", out or out_of(t), "--workers", "1", *extra]
+
+
+def bt_csv(w: World, t: Path, text: str) -> str:
+    """A CSV manifest in the case folder; ``{video}`` and ``{telemetry}`` stand for the shared clip's."""
+    return b.write(t / "list.csv", text.format(video=w.video, telemetry=w.telemetry))
+
+
+case("batch-manifest-missing", "nope", lambda w, t: bt(t, str(t / "nope")))
+case("batch-manifest-no-source", "empty", lambda w, t: bt(t, mkdir(t / "empty")))
+case("batch-manifest-not-csv-or-yaml", "a-file", lambda w, t: bt(t, b.a_file(t)))
+case("batch-csv-unknown-column", "colour", lambda w, t: bt(t, bt_csv(w, t, "source,colour\n{video},red\n")))
+case("batch-csv-source-missing", "nope.mp4", lambda w, t: bt(t, bt_csv(w, t, "source\n{video}\nnope.mp4\n")))
+case("batch-csv-repeated-name", "list.csv",
+     lambda w, t: bt(t, bt_csv(w, t, "source,name\n{video},x\n{video},x\n")))
+case("batch-csv-bad-setting", "gate.radius_px",
+     lambda w, t: bt(t, bt_csv(w, t, "source,set\n{video},gate.radius_px=-1\n")))
+case("batch-csv-bad-lag", "lag", lambda w, t: bt(t, bt_csv(w, t, "source,lag\n{video},soon\n")))
+case("batch-csv-not-utf8", "list.csv", lambda w, t: bt(t, b.write(t / "list.csv", NOT_UTF8)))
+case("batch-yaml-malformed", "list.yaml", lambda w, t: bt(t, b.write(t / "list.yaml", "sources: [a\n")))
+case("batch-workers-zero", "--workers", lambda w, t: bt(t, str(w.clip.parent), "--workers", "0"))
+case("batch-address-malformed", "--address", lambda w, t: bt(t, str(w.clip.parent), "--address", "nowhere"))
+case("batch-address-unreachable", "--address", lambda w, t: bt(t, str(w.clip.parent), "--address", "127.0.0.1:1"))
+case("batch-resume-no-batch", "out", lambda w, t: bt(t, str(w.clip.parent), "--resume"))
+case("batch-out-is-a-file", "a-file", lambda w, t: bt(t, str(w.clip.parent), out=b.a_file(t)), absent=())
+case("batch-out-uncreatable", "crowdtrack-bad-inputs", lambda w, t: bt(t, str(w.clip.parent), out=UNCREATABLE))
+
 # -- geo ------------------------------------------------------------------------------------------------------------
 
 
@@ -1117,7 +1148,7 @@ def test_the_table_covers_every_command() -> None:
     ids = [p.id for p in CASES]  # type: ignore[attr-defined]
     assert len(ids) == len(set(ids))
     commands = ("eval", "eval-loc", "perturb", "sample", "sim", "localise", "detsim", "track-dets", "ablation",
-                "geo", "track", "demo", "train-localiser", "train-classifier", "annotate")
+                "geo", "track", "demo", "train-localiser", "train-classifier", "annotate", "batch")
     for command in commands:
         assert any(i.startswith(command + "-") for i in ids), command
     assert not set(TODAY) - set(ids), "TODAY names cases that are not in the table"
