@@ -31,6 +31,10 @@ def batch_command(
     lag: Annotated[float | None, typer.Option(help="--lag of crowdtrack track for every source (default: the "
                                                    "preset's).")] = None,
     no_report: Annotated[bool, typer.Option("--no-report", help="Map files but no report.html.")] = False,
+    preset: Annotated[str | None, typer.Option(help="dronecrowd or upcount: the altitude to assume for the sources "
+                                                    "without telemetry (100 m, 60 m).")] = None,
+    altitude: Annotated[float | None, typer.Option(help="Altitude of every frame, m, for the sources without "
+                                                        "telemetry.")] = None,
 ) -> None:
     """Track every source of MANIFEST as crowdtrack track would, one Ray task per source, the networks
     loaded once per worker; a source that fails is recorded and the batch goes on. Exit code 1 when
@@ -40,7 +44,8 @@ def batch_command(
     from crowdtrack.io.batch_manifest import SourceOptions
     from crowdtrack.jobs.batch import BatchProgress, Cluster, plan_batch, run_batch
 
-    defaults = SourceOptions(tracker=tracker, overrides=tuple(settings or ()), lag_s=lag, report=not no_report)
+    defaults = SourceOptions(tracker=tracker, overrides=tuple(settings or ()), lag_s=lag, report=not no_report,
+                             altitude_m=altitude, dataset=preset)
     cluster = Cluster(address=address, workers=workers)
     plan = plan_batch(manifest, out, defaults=defaults, resume=resume, overwrite=overwrite)
     if plan.complete:
