@@ -42,6 +42,7 @@ from crowdtrack.io.source import open_source
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.io.weights import load_classifier, load_localiser
 from crowdtrack.jobs._online import altitude_at
+from crowdtrack.jobs._ray import Cluster, ray_map
 from crowdtrack.localise.infer import Localiser
 from crowdtrack.metrics.evaluate import combine, evaluate_sequence
 from crowdtrack.offline.gog import gog_tracks
@@ -177,14 +178,20 @@ def run_sequence(folder: Path, localiser: Localiser, classifier: CropClassifier,
 
 def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: CropClassifier | None = None,
              progress: Callable[[str], None] | None = None, remove_duplicates: bool = False,
-             lag_s: float = DEFAULT_LAG_S) -> dict[str, dict[str, dict[str, float]]]:
+             lag_s: float = DEFAULT_LAG_S, cluster: Cluster | None = None) -> dict[str, dict[str, dict[str, float]]]:
     """``{preset: {row: {combined metrics..., "fps": ...}}}`` over the sequences under ``data_dir``
-    (``lag_s``: the ``crowdtrack`` row's lag; the paper's rows are strictly online)."""
+    (``lag_s``: the ``crowdtrack`` row's lag; the paper's rows are strictly online).
+
+    With ``cluster`` each sequence is one task on a Ray cluster (:func:`run_on_ray`), the rest as here."""
     groups = find_sequences(data_dir)
     inputs = {folder: check_sequence(folder) for folders in groups.values() for folder in folders}
     localiser = localiser or load_localiser()
     classifier = classifier or load_classifier()
     configs = rows(remove_duplicates, lag_s)
+    if cluster is not None:
+        runs = run_on_ray([f for folders in groups.values() for f in folders], localiser, classifier, configs,
+                          {f: i.altitudes for f, i in inputs.items()}, cluster, progress)
+        progress = None
     report: dict[str, dict[str, dict[str, float]]] = {}
     for group, folders in groups.items():
         results: dict[str, list] = {k: [] for k in [*configs, "GOG"]}
@@ -193,7 +200,8 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
         for folder in folders:
             if progress is not None:
                 progress(f"{group}: {folder.name}")
-            tracks, secs, loc_s, n = run_sequence(folder, localiser, classifier, configs, inputs[folder].altitudes)
+            tracks, secs, loc_s, n = runs[folder] if cluster is not None else run_sequence(
+                folder, localiser, classifier, configs, inputs[folder].altitudes)
             for key, table in tracks.items():
                 results[key].append(evaluate_sequence(folder.name, inputs[folder].truth, table, n))
                 seconds[key] += secs[key]
@@ -203,6 +211,25 @@ def ablation(data_dir: Path, localiser: Localiser | None = None, classifier: Cro
         report[group]["_localiser"] = {"fps": frames / max(localise_s, 1e-9), "sequences": len(folders),
                                        "frames": frames}
     return report
+
+
+def run_on_ray(folders: list[Path], localiser: Localiser, classifier: CropClassifier, configs: dict[str, Row],
+               altitudes: dict[Path, np.ndarray | None], cluster: Cluster,
+               progress: Callable[[str], None] | None = None) -> dict[Path, tuple]:
+    """:func:`run_sequence` of every folder, one Ray task each (the networks sent once to the object store)."""
+    def done(index: int, _: object) -> None:
+        if progress is not None:
+            progress(f"done {folders[index].name}")
+
+    runs = ray_map(_sequence_task, [(f.absolute(), configs, altitudes[f]) for f in folders], cluster, "--address", done,
+                   shared=(localiser, classifier))
+    return dict(zip(folders, runs, strict=True))
+
+
+def _sequence_task(localiser: Localiser, classifier: CropClassifier, folder: Path, configs: dict[str, Row],
+                   altitudes: np.ndarray | None) -> tuple:
+    """:func:`run_sequence` as a Ray task: the networks first, from the object store."""
+    return run_sequence(folder, localiser, classifier, configs, altitudes)
 
 
 def markdown(report: dict[str, dict[str, dict[str, float]]]) -> str:
