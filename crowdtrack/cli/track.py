@@ -55,16 +55,29 @@ def track_command(
                                                    "by what came after (tracks written back from their first "
                                                    "detection, coasting gaps corrected); 0: strictly online. "
                                                    "Default: 2 for crowdtrack, 0 for the paper's presets.")] = None,
+    serve: Annotated[str | None, typer.Option(metavar="[HOST:]PORT", help="Serve a live page while tracking: the "
+                                                                         "frame, the map, counts and alerts (host "
+                                                                         "default 127.0.0.1; another address needs "
+                                                                         "a token).")] = None,
+    token: Annotated[str | None, typer.Option(help="With --serve: the token every request must carry (?token= or "
+                                                   "Authorization: Bearer); default: none on 127.0.0.1, a new "
+                                                   "random one, printed, elsewhere.")] = None,
+    linger: Annotated[float, typer.Option(help="With --serve: keep serving this many seconds after the source "
+                                               "ends and the report is written.")] = 0.0,
+    alert_webhook: Annotated[str | None, typer.Option(help="With --serve: POST every alert as JSON to this "
+                                                           "http(s) URL (also written to alerts.jsonl).")] = None,
 ) -> None:
     """Track and count the people of a drone video, online, with every module of the paper; with
     --telemetry, also put them on the map (crowdtrack geo's files and report.html). Ctrl-C stops at
-    the next frame with a checkpoint that --resume continues from."""
+    the next frame with a checkpoint that --resume continues from. With --serve, a live page shows the
+    run as it goes, with the alerts of the --lines file (alerts.jsonl)."""
     from rich.progress import Progress
 
     from crowdtrack.cli.geo import geo_options
     from crowdtrack.jobs.track_video import track_video
 
     options = geo_options(telemetry_offset=telemetry_offset, heading=heading, hfov=hfov)
+    live = live_request(serve, token, linger, alert_webhook)
     with Progress(transient=True) as bar, stop_on_sigint() as stop:
         task = bar.add_task("tracking", total=None)
 
@@ -81,11 +94,24 @@ def track_command(
                           tracker=tracker, overrides=settings or [], cmc=not no_cmc, alt=not no_alt,
                           cls=not no_cls, ddcf=not no_ddcf, altitude_m=altitude, dataset=preset, video=video,
                           report=not no_report, geo_options=options, overwrite=overwrite, resume=resume,
-                          progress=progress, log=log, stop=stop, lag_s=lag)
+                          progress=progress, log=log, stop=stop, lag_s=lag, live=live)
     summary = run.summary
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
                f"wrote {out / 'tracks.txt'} and {out / 'summary.json'}"
                + (f" ({summary['dropped_frames']} frames dropped)" if summary["dropped_frames"] else ""))
+
+
+def live_request(serve: str | None, token: str | None, linger: float, webhook: str | None) -> object | None:
+    """The --serve options as a ``LiveRequest`` (None without --serve; its options alone are refused)."""
+    from crowdtrack.jobs.live import LiveRequest, parse_serve
+
+    if serve is None:
+        for name, value in (("--token", token), ("--alert-webhook", webhook), ("--linger", linger or None)):
+            if value is not None:
+                raise ConfigError(name, "serves the live page: give --serve [HOST:]PORT with it")
+        return None
+    host, port = parse_serve(serve)
+    return LiveRequest(host, port, token=token, linger_s=linger, webhook=webhook)
 
 
 def demo_command(

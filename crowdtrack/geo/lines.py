@@ -314,13 +314,22 @@ class ZoneStats:
     @property
     def area_m2(self) -> float:
         """The polygon's area (shoelace), m²."""
-        x, y = self.polygon_m[:, 0], self.polygon_m[:, 1]
-        return float(abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) / 2.0)
+        return polygon_area_m2(self.polygon_m)
 
     @property
     def density(self) -> np.ndarray:
         """(F,) occupancy / area, persons/m² (crush risk from about 5)."""
         return self.occupancy / self.area_m2
+
+
+def polygon_area_m2(polygon_m: np.ndarray) -> float:
+    """The area of a polygon (K, 2) of ENU metres (shoelace), m².
+
+    >>> polygon_area_m2(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 3.0], [0.0, 3.0]]))
+    6.0
+    """
+    x, y = polygon_m[:, 0], polygon_m[:, 1]
+    return float(abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) / 2.0)
 
 
 def zone_samples(polygon: np.ndarray, n: int = 64) -> np.ndarray:

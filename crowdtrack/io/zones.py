@@ -8,10 +8,16 @@ YAML takes ``[lat, lon]`` pairs, the order users copy from map sites::
     zones:
       - name: stage
         points: [[52.4066, 16.9250], [52.4066, 16.9254], [52.4068, 16.9254], [52.4068, 16.9250]]
+        alert: {density_per_m2: 4.0, for_s: 10}   # optional: the live monitor's threshold
 
 GeoJSON (RFC 7946, ``[lon, lat]``, as drawn in geojson.io or QGIS) gives a line per two-point
 ``LineString`` feature and a zone per ``Polygon`` feature (its outer ring), named by the ``name``
-property (``line 1``, ``zone 1``, ... when a feature has none).
+property (``line 1``, ``zone 1``, ... when a feature has none); an ``alert`` property holds the
+same mapping as in YAML.
+
+An entry's optional ``alert`` (:func:`crowdtrack.geo.alerts.parse_alert`): ``density_per_m2`` and/or
+``occupancy`` for a zone, ``flow_per_min`` for a line, with ``for_s`` (how long the value must hold)
+and ``clear_ratio``; ``crowdtrack track --serve`` raises them, the report ignores them.
 
 Every problem is an :class:`~crowdtrack.errors.InputError` naming the file and the entry.
 """
@@ -25,10 +31,11 @@ from typing import Any
 
 from crowdtrack.config import parse_json, parse_yaml, read_text, shown
 from crowdtrack.errors import ConfigError, InputError
+from crowdtrack.geo.alerts import AlertRule, parse_alert
 from crowdtrack.geo.lines import CountingLine, Zone
 
 _TOP_KEYS = ("lines", "zones")
-_ENTRY_KEYS = ("name", "points")
+_ENTRY_KEYS = ("name", "points", "alert")
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,10 +45,12 @@ class LinesAndZones:
     Attributes:
         lines: the counting lines, in file order.
         zones: the zones, in file order.
+        alerts: the entries' alert thresholds, in file order (lines first).
     """
 
     lines: tuple[CountingLine, ...] = ()
     zones: tuple[Zone, ...] = ()
+    alerts: tuple[AlertRule, ...] = ()
 
 
 def read_lines_and_zones(path: str | Path) -> LinesAndZones:
@@ -74,7 +83,20 @@ def _from_yaml(path: Path, text: str) -> LinesAndZones:
         raise InputError(path, f"unknown key(s) {', '.join(map(repr, unknown))}; known: lines, zones")
     lines = tuple(_yaml_entry(path, "line", i, e) for i, e in enumerate(_list(path, doc, "lines"), 1))
     zones = tuple(_yaml_entry(path, "zone", i, e) for i, e in enumerate(_list(path, doc, "zones"), 1))
-    return _finish(path, lines, zones)  # type: ignore[arg-type]
+    alerts = [r for kind, entries in (("line", doc.get("lines")), ("zone", doc.get("zones")))
+              for item, entry in zip(lines if kind == "line" else zones, entries or [], strict=True)
+              for r in _alert(path, kind, item.name, entry.get("alert"))]
+    return _finish(path, lines, zones, tuple(alerts))  # type: ignore[arg-type]
+
+
+def _alert(path: Path, kind: str, name: str, entry: object) -> tuple[AlertRule, ...]:
+    """An entry's alert thresholds (none without an ``alert``), a bad one refused naming the entry."""
+    if entry is None:
+        return ()
+    try:
+        return parse_alert(kind, name, entry)
+    except ConfigError as err:
+        raise InputError(path, f"{kind} {name!r}: {err.field}: {err.problem}") from None
 
 
 def _list(path: Path, doc: dict[str, Any], key: str) -> list[Any]:
@@ -92,7 +114,8 @@ def _yaml_entry(path: Path, kind: str, number: int, entry: object) -> CountingLi
         raise InputError(path, f"{where}: expected a mapping with name and points")
     unknown = sorted(str(k) for k in entry if k not in _ENTRY_KEYS)
     if unknown:
-        raise InputError(path, f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; known: name, points")
+        raise InputError(path, f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; known: name, points, "
+                               "alert")
     if "name" not in entry or "points" not in entry:
         raise InputError(path, f"{where}: needs both name and points")
     if isinstance(entry["name"], bool) or not isinstance(entry["name"], str | int) or str(entry["name"]) == "":
@@ -132,7 +155,8 @@ def _build(path: Path, kind: str, name: str, pairs: list[tuple[float, float]]) -
         raise InputError(path, f"{kind} {name!r}: {err.problem}") from None
 
 
-def _finish(path: Path, lines: tuple[CountingLine, ...], zones: tuple[Zone, ...]) -> LinesAndZones:
+def _finish(path: Path, lines: tuple[CountingLine, ...], zones: tuple[Zone, ...],
+            alerts: tuple[AlertRule, ...] = ()) -> LinesAndZones:
     if not lines and not zones:
         raise InputError(path, "defines no lines and no zones")
     for kind, items in (("line", lines), ("zone", zones)):
@@ -140,7 +164,7 @@ def _finish(path: Path, lines: tuple[CountingLine, ...], zones: tuple[Zone, ...]
         repeated = sorted({n for n in names if names.count(n) > 1})
         if repeated:
             raise InputError(path, f"{kind} name {repeated[0]!r} is used more than once")
-    return LinesAndZones(lines, zones)
+    return LinesAndZones(lines, zones, alerts)
 
 
 def _from_geojson(path: Path, text: str) -> LinesAndZones:
@@ -151,6 +175,7 @@ def _from_geojson(path: Path, text: str) -> LinesAndZones:
         raise InputError(path, "expected a GeoJSON FeatureCollection (or one Feature)")
     lines: list[CountingLine] = []
     zones: list[Zone] = []
+    alerts: list[AlertRule] = []
     for number, feature in enumerate(doc["features"], 1):
         geometry = feature.get("geometry") if isinstance(feature, dict) else None
         kind = geometry.get("type") if isinstance(geometry, dict) else None
@@ -164,12 +189,14 @@ def _from_geojson(path: Path, text: str) -> LinesAndZones:
         if kind == "LineString":
             name = str(props.get("name", f"line {len(lines) + 1}"))
             lines.append(_geojson_item(path, "line", name, coords))  # type: ignore[arg-type]
+            alerts.extend(_alert(path, "line", name, props.get("alert")))
         else:
             name = str(props.get("name", f"zone {len(zones) + 1}"))
             if not (isinstance(coords, list) and coords):
                 raise InputError(path, f"zone {name!r}: a Polygon needs at least its outer ring")
             zones.append(_geojson_item(path, "zone", name, coords[0]))  # type: ignore[arg-type]
-    return _finish(path, tuple(lines), tuple(zones))
+            alerts.extend(_alert(path, "zone", name, props.get("alert")))
+    return _finish(path, tuple(lines), tuple(zones), tuple(alerts))
 
 
 def _geojson_item(path: Path, kind: str, name: str, coords: object) -> CountingLine | Zone:

@@ -110,6 +110,11 @@ CHECKPOINT_VERSION = 2
 REDERIVED = ("_previous_features",)
 
 
+#: ``on_frame(index, shown, settled, rgb)`` of :func:`run`: a frame's number, what the tracker shows in it now,
+#: the frames it settled (``Settings.lag_s`` back), and the frame itself.
+FrameObserver = Callable[[int, TrackedPoints, list[TrackedPoints], np.ndarray], None]
+
+
 def altitude_at(altitudes: np.ndarray | None, index: int, default: float | None = None) -> float | None:
     """Frame ``index``'s altitude from per-frame telemetry (index 0 for frame 1; frames beyond it keep
     the last value), or ``default`` without telemetry."""
@@ -265,7 +270,7 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
         classifier: CropClassifier | None = None, altitudes: np.ndarray | None = None,
         progress: Callable[[int, float], None] | None = None, *,
         resume: tuple[dict, dict[str, np.ndarray]] | None = None, stop: Callable[[], bool] | None = None,
-        about: dict[str, object] | None = None) -> dict[str, object]:
+        about: dict[str, object] | None = None, on_frame: FrameObserver | None = None) -> dict[str, object]:
     """Track the people of ``source`` into ``out_dir``; return the summary (also in ``summary.json``).
 
     Args:
@@ -278,6 +283,9 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
             recompute the state the checkpoint left out.
         stop: asked after every frame; True ends the run there (checkpointed, unfinished).
         about: more entries for the summary (what the caller knows of the source).
+        on_frame: called after every frame with its number, what the tracker shows in it now, the
+            frames settled by it and the RGB frame (the live monitor of ``--serve``); it must be quick,
+            since the next frame waits for it.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in (CHECKPOINT, "summary.json"):  # what a run killed while writing them left half-written
@@ -300,7 +308,7 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
         online.rederive(rederived(resume[0]["tracker"]), item[1])
     online.checkpoint()
     try:
-        _loop(online, frames, progress, stop)
+        _loop(online, frames, progress, stop, on_frame)
     finally:  # an interrupted run still leaves a playable video and a summary of what it did
         if online.writer is not None:
             online.writer.close()  # type: ignore[attr-defined]
@@ -311,7 +319,7 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
 
 
 def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None,
-          stop: Callable[[], bool] | None) -> None:
+          stop: Callable[[], bool] | None, on_frame: FrameObserver | None = None) -> None:
     settings, out_dir = online.settings, online.out_dir
     last_checkpoint = time.monotonic()
     with TrackFileWriter(out_dir / "tracks.txt", keep_bytes=online.tracks_bytes) as tracks_file:
@@ -329,6 +337,8 @@ def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: C
             if settings.video:
                 online.draw(rgb, shown)
             online.seconds["write"] += time.perf_counter() - t1
+            if on_frame is not None:
+                on_frame(index, shown, settled, rgb)
             if stop is not None and stop():
                 online.interrupted = True
                 online.checkpoint()

@@ -394,17 +394,26 @@ def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOpt
     too. Other formats are aligned by time; the heading does not matter here, so a file without one
     is not refused for it. A live stream (``num_frames`` 0) gets as many frames as the log covers.
     """
-    from crowdtrack.io.telemetry import ONE_ROW_PER_FRAME, align, read_altitudes, read_telemetry, sniff_file
+    from crowdtrack.io.telemetry import align, read_altitudes, read_telemetry, sniff_file
 
     if options.telemetry_format in ("auto", "crowdtrack") and sniff_file(path) == "crowdtrack":
         return read_altitudes(path, num_frames or None)
     tel = read_telemetry(path, options.telemetry_format)
     if num_frames <= 0:
-        one_per_frame = tel.dialect in ONE_ROW_PER_FRAME
-        num_frames = len(tel) if one_per_frame else int(np.floor((tel.time_s[-1] - options.offset_s) * fps + 1e-6)) + 1
+        num_frames = telemetry_frames(tel, fps, options.offset_s)
     heading = options.heading_deg if options.heading_deg is not None or tel.heading_deg is not None else 0.0
     return align(tel, num_frames, fps, offset_s=options.offset_s, heading_deg=heading,
                  pitch_deg=options.pitch_deg, roll_deg=options.roll_deg).alt_m
+
+
+def telemetry_frames(tel: object, fps: float, offset_s: float = 0.0) -> int:
+    """The video frames a telemetry log covers, for a live stream whose length is not known: one a row
+    for the one-row-per-frame formats, else up to its last sample's time."""
+    from crowdtrack.io.telemetry import ONE_ROW_PER_FRAME
+
+    if tel.dialect in ONE_ROW_PER_FRAME:  # type: ignore[attr-defined]
+        return len(tel)  # type: ignore[arg-type]
+    return int(np.floor((tel.time_s[-1] - offset_s) * fps + 1e-6)) + 1  # type: ignore[attr-defined]
 
 
 def telemetry_has_heading(path: Path, options: GeoOptions) -> bool:

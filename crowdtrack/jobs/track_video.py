@@ -32,6 +32,8 @@ from crowdtrack.track.config import preset as tracker_preset
 from crowdtrack.types import MotTable
 
 if TYPE_CHECKING:
+    from crowdtrack.jobs._online import FrameObserver
+    from crowdtrack.jobs.live import LiveRequest
     from crowdtrack.localise.infer import Localiser
     from crowdtrack.track.classify import CropClassifier
 
@@ -156,7 +158,7 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 report: bool = True, geo_options: GeoOptions | None = None, overwrite: bool = False,
                 resume: bool = False, progress: Callable[[int, float], None] | None = None,
                 log: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None,
-                lag_s: float | None = None) -> Run:
+                lag_s: float | None = None, live: LiveRequest | None = None) -> Run:
     """Track and count the people of a drone video, online; with ``telemetry``, also put them on the map.
 
     Args:
@@ -189,6 +191,8 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         progress: called after every frame with its number and the frames per second so far.
         log: called with what the user should know (the notes of the returned run, as they arise).
         stop: asked after every frame; True stops the run there, checkpointed for ``resume``.
+        live: serve the run live while it goes (``--serve``: :mod:`crowdtrack.jobs.live`); the
+            server is bound and the alerts' inputs read before the first frame.
 
     Raises:
         CrowdtrackError: for a bad input or option, before any frame is processed.
@@ -218,28 +222,73 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     inputs = _read_inputs(str(source), out, telemetry, geo, settings, resume)
     if inputs.unmapped:
         note(f"{inputs.unmapped}: the tracks will not be put on the map")
+    plan = _plan_live(live, str(source), inputs, telemetry, geo, note)
     localiser = load_localiser(localiser_path)
     classifier = load_classifier(classifier_path) if settings.tracker.classify else None
     if inputs.resume is None and resume:  # a finished run: only the map may be missing
         summary = _finished_summary(out)
         note(f"the run in {out} is finished ({summary['frames']} frames); nothing to resume")
+        _live_session(plan, out, note, start=False)
     else:
         if not resume:
             make_output_folder(out, clear=overwrite)
-        summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note)
-    if telemetry is not None and not inputs.unmapped and "geo" not in summary:
-        summary["geo"] = _map_tracks(str(source), out, telemetry, summary, geo, note)
-        write_json(out / "summary.json", summary)
+        session = _live_session(plan, out, note)
+        ended_well = False
+        try:
+            summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note,
+                             session.monitor.on_frame if session is not None else None)
+            summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
+            ended_well = True
+        finally:
+            if session is not None:
+                session.close(ended_well)
+    summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
     return Run(out, summary, tuple(notes))
+
+
+def _plan_live(live: LiveRequest | None, source: str, inputs: _Inputs, telemetry: Path | None, geo: GeoRequest,
+               note: Callable[[str], None]) -> object | None:
+    """With ``live``: its socket bound and its inputs read, before the first frame (else None)."""
+    if live is None:
+        return None
+    from crowdtrack.jobs.live import plan_live
+
+    return plan_live(live, source, inputs.frames, telemetry, geo, inputs.unmapped, note)
+
+
+def _map_if_mapped(source: str, out: Path, telemetry: Path | None, summary: dict, geo: GeoRequest, inputs: _Inputs,
+                   note: Callable[[str], None]) -> dict:
+    """The tracks on the map (once) when the telemetry and the camera allow it."""
+    if telemetry is not None and not inputs.unmapped and "geo" not in summary:
+        summary["geo"] = _map_tracks(source, out, telemetry, summary, geo, note)
+        write_json(out / "summary.json", summary)
+    return summary
+
+
+def _live_session(plan: object | None, out: Path, note: Callable[[str], None], start: bool = True) -> object | None:
+    """The live monitor and its server, started (None without ``live``; not ``start``: its socket closed)."""
+    if plan is None:
+        return None
+    from crowdtrack.jobs.live import LiveSession
+
+    if not start:
+        plan.sock.close()  # type: ignore[attr-defined]
+        return None
+    try:
+        return LiveSession(plan, out, note)  # type: ignore[arg-type]
+    except BaseException:
+        plan.sock.close()  # type: ignore[attr-defined]
+        raise
 
 
 def _track(source: str, out: Path, inputs: _Inputs, settings: Settings, localiser: Localiser,
            classifier: CropClassifier | None, progress: Callable[[int, float], None] | None,
-           stop: Callable[[], bool] | None, note: Callable[[str], None]) -> dict:
+           stop: Callable[[], bool] | None, note: Callable[[str], None],
+           on_frame: FrameObserver | None = None) -> dict:
     """The online run itself; a video that decoded short of its frames (or damaged) is noted."""
     about = {"source_path": source, "source_bytes": _source_bytes(source)}
     summary = run(inputs.frames, out, settings, localiser, classifier, inputs.altitudes, progress,
-                  resume=inputs.resume, stop=stop, about=about)
+                  resume=inputs.resume, stop=stop, about=about, on_frame=on_frame)
     if summary["interrupted"]:
         raise RunInterruptedError(f"{out}: stopped after frame {summary['frames']}; continue with the same "
                                   "command and --resume")
