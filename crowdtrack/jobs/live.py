@@ -491,6 +491,12 @@ def plan_live(request: LiveRequest, source: str, frames: object, telemetry: Path
     from crowdtrack.io.zones import read_lines_and_zones
     from crowdtrack.viz.live_server import bind
 
+    try:
+        import starlette  # noqa: F401
+        import uvicorn  # noqa: F401
+    except ImportError:
+        raise ConfigError("--serve", "the live server needs starlette and uvicorn: pip install 'crowdtrack[live]'"
+                          ) from None
     shapes = read_lines_and_zones(geo.lines) if geo.lines is not None else None  # type: ignore[attr-defined]
     live_map = None
     if telemetry is not None and not unmapped:
