@@ -248,6 +248,7 @@ class LiveMonitor:
         self.unique = 0
         self.frame = 0
         self.image: dict | None = None
+        self._last_rgb: np.ndarray | None = None  # the latest frame (a reference, not a copy), for a new viewer
         self._last_jpeg = -math.inf
         self._last_frame_at = time.monotonic()
         self.stalled = False
@@ -275,6 +276,7 @@ class LiveMonitor:
         with self._lock:
             self.frame = index
             self.history.append([index, len(ids)])
+            self._last_rgb = rgb
             image = self._jpeg(index, rgb)
             state = {**self._base_state(), "frame": index, "time_s": round(time_s, 3), "processed_ms": processed_ms,
                      "in_view": len(ids), "unique": self.unique, "people": people, **geo_part,
@@ -355,10 +357,10 @@ class LiveMonitor:
         lon, lat = np.mean(np.asarray(ring, dtype=float), axis=0)
         return {"lat": round(float(lat), 7), "lon": round(float(lon), 7)}
 
-    def _jpeg(self, index: int, rgb: np.ndarray) -> dict | None:
+    def _jpeg(self, index: int, rgb: np.ndarray, force: bool = False) -> dict | None:
         """The frame as a base64 JPEG, while someone watches and at most ``jpeg_fps`` a second."""
         now = time.monotonic()
-        if self.viewers() == 0 or now - self._last_jpeg < 1.0 / self.request.jpeg_fps:
+        if not force and (self.viewers() == 0 or now - self._last_jpeg < 1.0 / self.request.jpeg_fps):
             return None
         import cv2
 
@@ -413,7 +415,7 @@ class LiveMonitor:
     # ---------- the server's side ----------
 
     def _base_state(self) -> dict:
-        return {"title": self.title, "frame": self.frame, "in_view": 0, "unique": self.unique,
+        return {"title": self.title, "frame": self.frame, "time_s": 0.0, "in_view": 0, "unique": self.unique,
                 "fps": self.fps, "finished": self.finished, "source": "stalled" if self.stalled else "ok",
                 "people": [], "zones": [], "lines": [], "drone": None}
 
@@ -424,6 +426,8 @@ class LiveMonitor:
                    "alerts": list(self.active.values()), "recent_alerts": list(self.recent)}
             if with_history:
                 doc["history"] = list(self.history)
+                if self._last_rgb is not None and (self.image is None or self.image["frame"] != self.frame):
+                    self._jpeg(self.frame, self._last_rgb, force=True)  # a viewer joining sees the frame now
                 doc["image"] = self.image
         return doc
 

@@ -36,6 +36,10 @@
     return DENSITY_COLOURS[k];
   }
 
+  function densityText(d) {  // two decimals where they matter, two significant digits below 0.1
+    return d >= 0.1 || d === 0 ? d.toFixed(2) : d.toPrecision(2);
+  }
+
   function withToken(path) {
     return TOKEN ? path + (path.indexOf("?") < 0 ? "?" : "&") + "token=" + encodeURIComponent(TOKEN) : path;
   }
@@ -93,7 +97,7 @@
       const d = z.density_per_m2;
       layer.setStyle({ fillColor: d === null ? "#999" : densityColour(d) });
       layer.setTooltipContent(z.name + ": " + (z.occupancy === null ? "?" : z.occupancy) +
-        (d === null ? "" : " (" + d.toFixed(2) + "/m\u00b2)"));
+        (d === null ? "" : " (" + densityText(d) + "/m\u00b2)"));
     }
     for (const ln of state.lines) {
       let layer = lineLayers.get(ln.name);
@@ -240,7 +244,7 @@
     fillTable("lines-table", state.lines.map(function (l) { return [l.name, l.in, l.out, l.flow_per_min.toFixed(1)]; }));
     fillTable("zones-table", state.zones.map(function (z) {
       return [z.name, z.occupancy === null ? "?" : z.occupancy,
-        z.density_per_m2 === null ? "?" : z.density_per_m2.toFixed(2), z.area_m2];
+        z.density_per_m2 === null ? "?" : densityText(z.density_per_m2), z.area_m2];
     }));
     drawAlerts(state);
     drawChart(state.fps || 25);
