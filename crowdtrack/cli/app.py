@@ -14,7 +14,7 @@ import sys
 import typer
 from typer.core import TyperGroup
 
-from crowdtrack.cli import annotate, data, evaluate, geo, localise, track
+from crowdtrack.cli import annotate, data, evaluate, geo, live, localise, track
 from crowdtrack.errors import CrowdtrackError, RunInterruptedError
 
 
@@ -89,6 +89,7 @@ app.command("geo")(geo.geo_command)
 app.command("track")(track.track_command)
 app.command("demo")(track.demo_command)
 app.command("annotate")(annotate.annotate_command)
+app.command("serve")(live.serve_command)
 app.add_typer(train_app, name="train")
 train_app.command("localiser")(localise.train_localiser_command)
 train_app.command("classifier")(localise.train_classifier_command)

@@ -249,6 +249,7 @@ class LiveMonitor:
         self.frame = 0
         self.image: dict | None = None
         self._last_rgb: np.ndarray | None = None  # the latest frame (a reference, not a copy), for a new viewer
+        self.frame_size: list[int] | None = None  # [width, height]
         self._last_jpeg = -math.inf
         self._last_frame_at = time.monotonic()
         self.stalled = False
@@ -260,8 +261,9 @@ class LiveMonitor:
 
     # ---------- the tracker's side ----------
 
-    def on_frame(self, index: int, shown: TrackedPoints, settled: list[TrackedPoints], rgb: np.ndarray) -> None:
-        """The online loop's observer: the new state after frame ``index``, pushed to the viewers."""
+    def on_frame(self, index: int, shown: TrackedPoints, settled: list[TrackedPoints], rgb: np.ndarray | None) -> None:
+        """The online loop's observer: the new state after frame ``index``, pushed to the viewers (``rgb``
+        None: no picture, as for a run folder watched by ``crowdtrack serve``)."""
         processed_ms = time.time() * 1e3
         self._last_frame_at = time.monotonic()
         time_s = (index - 1) / self.fps
@@ -276,11 +278,13 @@ class LiveMonitor:
         with self._lock:
             self.frame = index
             self.history.append([index, len(ids)])
-            self._last_rgb = rgb
-            image = self._jpeg(index, rgb)
+            image = None
+            if rgb is not None:
+                self._last_rgb, self.frame_size = rgb, [int(rgb.shape[1]), int(rgb.shape[0])]
+                image = self._jpeg(index, rgb)
             state = {**self._base_state(), "frame": index, "time_s": round(time_s, 3), "processed_ms": processed_ms,
                      "in_view": len(ids), "unique": self.unique, "people": people, **geo_part,
-                     "size": [int(rgb.shape[1]), int(rgb.shape[0])]}
+                     "size": self.frame_size}
             self._state = state
         for event, position in events:
             self._record(event, index, time_s, position)

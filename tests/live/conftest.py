@@ -100,9 +100,10 @@ def webhook() -> Iterator[Webhook]:
 class Tracking:
     """``crowdtrack track ... --serve`` running in a child process; :attr:`url` is its page's address."""
 
-    def __init__(self, args: list[str], timeout_s: float = 90.0, env: dict[str, str] | None = None) -> None:
+    def __init__(self, args: list[str], timeout_s: float = 90.0, env: dict[str, str] | None = None,
+                 command: str = "track") -> None:
         env = {**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "400", **(env or {})}
-        self.proc = subprocess.Popen([sys.executable, "-c", "from crowdtrack.cli.app import app; app()", "track",
+        self.proc = subprocess.Popen([sys.executable, "-c", "from crowdtrack.cli.app import app; app()", command,
                                       *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True)
         self.output: list[str] = []
