@@ -25,6 +25,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Annotating your footage: annotate.md
+  - Live monitoring: live.md
   - How it works: how-it-works.md
   - Formats: formats.md
   - Evaluation protocol: evaluation.md
