@@ -65,13 +65,13 @@ class SseViewer(threading.Thread):
 
 
 def one_round(clip: Path, frames: list[np.ndarray], fps: float, viewers: int, kind: str, browser: object,
-              localiser: object, classifier: object, tmp: Path) -> tuple[float, list[float]]:
+              localiser: object, classifier: object, tmp: Path, num_frames: int) -> tuple[float, list[float]]:
     """Track the clip once with ``viewers`` viewers; returns the tracker's fps and the latencies, ms."""
     from crowdtrack.io.zones import read_lines_and_zones
 
     out = Path(tempfile.mkdtemp(dir=tmp))
     shapes = read_lines_and_zones(tmp / "zones.yaml")
-    geo = live_geo(str(clip), clip / "telemetry.csv", clip / "camera.json", GeoOptions(), shapes, len(frames), fps,
+    geo = live_geo(str(clip), clip / "telemetry.csv", clip / "camera.json", GeoOptions(), shapes, num_frames, fps,
                    None)
     monitor = LiveMonitor(out, LiveRequest(), fps, geo=geo, rules=shapes.alerts)
     server = LiveServer(bind("127.0.0.1", 0), render_live_page("bench", None), monitor.state_json, None)
@@ -135,13 +135,14 @@ def main() -> None:
             playwright = sync_playwright().start()
             browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", headless=True,
                                                  args=["--no-sandbox", "--disable-gpu"])
-        one_round(clip, frames[:10], source.fps, 0, args.viewers, browser, localiser, classifier, tmp)  # warm-up
+        one_round(clip, frames[:10], source.fps, 0, args.viewers, browser, localiser, classifier, tmp,
+                  len(frames))  # warm-up
         fps: dict[int, list[float]] = {0: [], 2: []}
         latencies: list[float] = []
         for r in range(args.rounds):
             for viewers in ((0, 2) if r % 2 == 0 else (2, 0)):
                 rate, lat = one_round(clip, frames, source.fps, viewers, args.viewers, browser, localiser, classifier,
-                                      tmp)
+                                      tmp, len(frames))
                 fps[viewers].append(rate)
                 latencies += lat
                 print(f"round {r + 1}, {viewers} viewers: {rate:.2f} fps" + (

@@ -523,11 +523,12 @@ class LiveSession:
     """The monitor and its server for one run: :meth:`open` before the first frame, :meth:`close`
     after the report (lingering first when the run ended well)."""
 
-    def __init__(self, plan: LivePlan, out_dir: Path, note: Callable[[str], None]) -> None:
+    def __init__(self, plan: LivePlan, out_dir: Path, note: Callable[[str], None],
+                 stop: Callable[[], bool] | None = None) -> None:
         from crowdtrack.viz.live_page import render_live_page
         from crowdtrack.viz.live_server import LiveServer
 
-        self.plan, self.note = plan, note
+        self.plan, self.note, self.stop = plan, note, stop
         origin = (plan.geo.poses.origin_lat, plan.geo.poses.origin_lon) if plan.geo is not None else (0.0, 0.0)
         lines = tuple(LiveLine(ln.name, *ln.enu(*origin)) for ln in plan.lines)  # type: ignore[attr-defined]
         self.monitor = LiveMonitor(out_dir, plan.request, plan.fps, live_source=plan.live_source, geo=plan.geo,
@@ -545,8 +546,10 @@ class LiveSession:
             self.monitor.finish("the flight has ended" if ended_well else "the run stopped")
             linger = self.plan.request.linger_s
             if ended_well and linger > 0:
-                self.note(f"live: serving {linger:g} s more (--linger)")
-                time.sleep(linger)
+                self.note(f"live: serving {linger:g} s more (--linger; Ctrl-C ends it)")
+                end = time.monotonic() + linger
+                while time.monotonic() < end and not (self.stop is not None and self.stop()):
+                    time.sleep(min(0.2, max(end - time.monotonic(), 0.0)))
         finally:
             self.server.stop()
             self.monitor.close()

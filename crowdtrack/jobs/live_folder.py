@@ -103,7 +103,7 @@ def watch_folder(folder: Path, monitor: LiveMonitor, *, stop: Callable[[], bool]
 def serve_folder(plan: LivePlan, folder: Path, note: Callable[[str], None],
                  stop: Callable[[], bool] | None = None) -> dict | None:
     """Serve the live page of the run in ``folder`` until it is finished (then ``linger_s`` more)."""
-    session = LiveSession(plan, folder, note)
+    session = LiveSession(plan, folder, note, stop)
     ended_well = False
     try:
         summary = watch_folder(folder, session.monitor, stop=stop)

@@ -232,7 +232,7 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     else:
         if not resume:
             make_output_folder(out, clear=overwrite)
-        session = _live_session(plan, out, note)
+        session = _live_session(plan, out, note, stop=stop)
         ended_well = False
         try:
             summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note,
@@ -265,7 +265,8 @@ def _map_if_mapped(source: str, out: Path, telemetry: Path | None, summary: dict
     return summary
 
 
-def _live_session(plan: object | None, out: Path, note: Callable[[str], None], start: bool = True) -> object | None:
+def _live_session(plan: object | None, out: Path, note: Callable[[str], None], start: bool = True,
+                  stop: Callable[[], bool] | None = None) -> object | None:
     """The live monitor and its server, started (None without ``live``; not ``start``: its socket closed)."""
     if plan is None:
         return None
@@ -275,7 +276,7 @@ def _live_session(plan: object | None, out: Path, note: Callable[[str], None], s
         plan.sock.close()  # type: ignore[attr-defined]
         return None
     try:
-        return LiveSession(plan, out, note)  # type: ignore[arg-type]
+        return LiveSession(plan, out, note, stop)  # type: ignore[arg-type]
     except BaseException:
         plan.sock.close()  # type: ignore[attr-defined]
         raise
