@@ -6,6 +6,12 @@ DDCF) tracks it with the live monitor attached (``--serve`` as ``crowdtrack trac
 positions from the clip's telemetry, a zone with a density alert, JPEG frames at 5 a second), in
 rounds that alternate 0 viewers and 2 viewers so that drifting machine load hits both alike.
 
+On a shared machine the wall-clock frame rate swings with other work by more than the monitor
+could cost, so the cost is also measured where that load cannot reach it: the CPU time of the
+tracking thread per frame (``time.thread_time``; it includes the monitor's own work after each
+frame, which is also timed alone), and the CPU time of the whole process (the server's thread,
+which shares the cores) per frame.
+
 Viewers are either two Python clients reading ``/events`` (``--viewers sse``: latency = received
 minus the moment the tracker finished the frame) or two Chromium pages (``--viewers browser``:
 latency = the page's own measure, after the animation frame that painted the update; the pages'
@@ -65,8 +71,8 @@ class SseViewer(threading.Thread):
 
 
 def one_round(clip: Path, frames: list[np.ndarray], fps: float, viewers: int, kind: str, browser: object,
-              localiser: object, classifier: object, tmp: Path, num_frames: int) -> tuple[float, list[float]]:
-    """Track the clip once with ``viewers`` viewers; returns the tracker's fps and the latencies, ms."""
+              localiser: object, classifier: object, tmp: Path, num_frames: int) -> tuple[dict, list[float]]:
+    """Track the clip once with ``viewers`` viewers; returns the tracker's rates and the latencies, ms."""
     from crowdtrack.io.zones import read_lines_and_zones
 
     out = Path(tempfile.mkdtemp(dir=tmp))
@@ -92,9 +98,17 @@ def one_round(clip: Path, frames: list[np.ndarray], fps: float, viewers: int, ki
     while server.viewers() < viewers:
         time.sleep(0.01)
     source = FrameSource("bench", fps, len(frames), _frames=iter(frames))
-    t0 = time.perf_counter()
-    summary = run(source, out, Settings(), localiser, classifier, on_frame=monitor.on_frame)  # type: ignore[arg-type]
-    wall = time.perf_counter() - t0
+    hook = [0.0]
+
+    def on_frame(*args: object) -> None:
+        h0 = time.thread_time()
+        monitor.on_frame(*args)  # type: ignore[arg-type]
+        hook[0] += time.thread_time() - h0
+
+    t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
+    summary = run(source, out, Settings(), localiser, classifier, on_frame=on_frame)  # type: ignore[arg-type]
+    wall, cpu, process = time.perf_counter() - t0, time.thread_time() - c0, time.process_time() - p0
+    n = summary["frames_tracked"]
     time.sleep(0.5)
     latencies = [v for c in clients for v in c.latencies]
     for page in pages:
@@ -104,7 +118,8 @@ def one_round(clip: Path, frames: list[np.ndarray], fps: float, viewers: int, ki
         c.stop = True
     server.stop()
     monitor.close()
-    return summary["frames_tracked"] / wall, latencies
+    rates = {"fps": n / wall, "thread_ms": 1e3 * cpu / n, "process_ms": 1e3 * process / n, "hook_ms": 1e3 * hook[0] / n}
+    return rates, latencies
 
 
 def main() -> None:
@@ -137,23 +152,27 @@ def main() -> None:
                                                  args=["--no-sandbox", "--disable-gpu"])
         one_round(clip, frames[:10], source.fps, 0, args.viewers, browser, localiser, classifier, tmp,
                   len(frames))  # warm-up
-        fps: dict[int, list[float]] = {0: [], 2: []}
+        rates: dict[int, list[dict]] = {0: [], 2: []}
         latencies: list[float] = []
         for r in range(args.rounds):
             for viewers in ((0, 2) if r % 2 == 0 else (2, 0)):
                 rate, lat = one_round(clip, frames, source.fps, viewers, args.viewers, browser, localiser, classifier,
                                       tmp, len(frames))
-                fps[viewers].append(rate)
+                rates[viewers].append(rate)
                 latencies += lat
-                print(f"round {r + 1}, {viewers} viewers: {rate:.2f} fps" + (
-                    f", latency p50 {np.percentile(lat, 50):.0f} ms, p95 {np.percentile(lat, 95):.0f} ms"
-                    if lat else ""), flush=True)
+                print(f"round {r + 1}, {viewers} viewers: {rate['fps']:.2f} fps, tracking thread "
+                      f"{rate['thread_ms']:.1f} ms CPU/frame (monitor {rate['hook_ms']:.2f}), process "
+                      f"{rate['process_ms']:.1f} ms CPU/frame" + (
+                          f", latency p50 {np.percentile(lat, 50):.0f} ms, p95 {np.percentile(lat, 95):.0f} ms"
+                          if lat else ""), flush=True)
         if browser is not None:
             browser.close()
             playwright.stop()
-    f0, f2 = statistics.median(fps[0]), statistics.median(fps[2])
     print(f"\n{args.preset}, {args.frames} frames x {args.rounds} rounds, viewers: {args.viewers}")
-    print(f"tracker fps, median: 0 viewers {f0:.2f}, 2 viewers {f2:.2f} ({(f2 / f0 - 1) * 100:+.1f} %)")
+    for key, what in (("fps", "tracker fps (wall clock)"), ("thread_ms", "tracking thread, ms CPU per frame"),
+                      ("process_ms", "whole process, ms CPU per frame"), ("hook_ms", "monitor, ms CPU per frame")):
+        v0, v2 = (statistics.median(r[key] for r in rates[k]) for k in (0, 2))
+        print(f"{what}, median: 0 viewers {v0:.2f}, 2 viewers {v2:.2f} ({(v2 / v0 - 1) * 100:+.1f} %)")
     print(f"update latency (frame processed -> {'drawn' if args.viewers == 'browser' else 'received'}): "
           f"p50 {np.percentile(latencies, 50):.0f} ms, p95 {np.percentile(latencies, 95):.0f} ms, "
           f"max {np.max(latencies):.0f} ms over {len(latencies)} updates")

@@ -7,6 +7,7 @@ from crowdtrack._lazy import exports
 _PUBLIC = {
     "track_video": "crowdtrack.jobs.track_video",
     "Run": "crowdtrack.jobs.track_video",
+    "LiveRequest": "crowdtrack.jobs.live",
     "track_detections": "crowdtrack.jobs.track_detections",
     "evaluate": "crowdtrack.jobs.evaluate",
     "evaluate_localisation": "crowdtrack.jobs.evaluate",

@@ -22,10 +22,8 @@ from __future__ import annotations
 import base64
 import json
 import math
-import queue
 import threading
 import time
-import urllib.request
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,8 +34,10 @@ import numpy as np
 
 from crowdtrack.errors import ConfigError
 from crowdtrack.geo.alerts import AlertEvent, AlertRule, AlertWatch
-from crowdtrack.geo.georef import FramePoses, georeference, lon_lat
-from crowdtrack.geo.live_counts import LiveLine, LiveZone
+from crowdtrack.geo.georef import lon_lat
+from crowdtrack.geo.live_counts import LiveLine
+from crowdtrack.jobs._live_geo import LiveGeo, live_geo
+from crowdtrack.jobs._webhook import Webhook
 from crowdtrack.types import TrackedPoints
 
 #: Addresses that only this machine reaches: served there without a token.
@@ -110,96 +110,6 @@ def serve_token(request: LiveRequest) -> str | None:
     if request.token is not None:
         return request.token
     return None if request.loopback else secrets.token_urlsafe(18)
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class LiveGeo:
-    """What maps a frame's points to the ground: the poses of every frame the telemetry covers."""
-
-    poses: FramePoses
-    height_m: float
-    footprints_lonlat: np.ndarray  # (F, 32, 2)
-    zones: tuple[LiveZone, ...]
-    zone_rings: tuple[list, ...]  # [lon, lat] rings for the page
-    line_coords: tuple[list, ...]
-    drone_lat: np.ndarray  # (F,)
-    drone_lon: np.ndarray
-
-    def map(self, frame: int, xy: np.ndarray) -> np.ndarray | None:
-        """(K, 2) east/north of the points of 1-based ``frame`` (NaN where a ray misses), or None beyond
-        the telemetry."""
-        if not 1 <= frame <= len(self.poses):
-            return None
-        return georeference(self.poses, np.full(len(xy), frame), np.asarray(xy, dtype=float).reshape(-1, 2),
-                            self.height_m)
-
-
-def live_geo(source: str, telemetry: Path, camera: Path | None, options: object, shapes: object | None,
-             frame_count: int, fps: float, size: tuple[int, int] | None) -> LiveGeo:
-    """The poses of the flight for the live map, read as ``crowdtrack geo`` reads them (the camera file,
-    or one beside the source, or ``--hfov``; the telemetry aligned to the frames); a live stream, whose
-    length is unknown, gets as many frames as the log covers."""
-    from crowdtrack.geo.georef import footprints, poses_from_telemetry
-    from crowdtrack.io.telemetry import align, read_telemetry
-    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera, telemetry_frames
-
-    hfov = options.hfov_deg  # type: ignore[attr-defined]
-    camera = camera or (find_camera(source) if hfov is None else None)
-    width, height = size or (None, None)
-    cam = camera_for(camera, VideoFacts(frame_count, fps, width, height), hfov)
-    tel = read_telemetry(telemetry, options.telemetry_format)  # type: ignore[attr-defined]
-    offset = options.offset_s  # type: ignore[attr-defined]
-    frames = align(tel, frame_count or telemetry_frames(tel, fps, offset), fps, offset_s=offset,
-                   heading_deg=options.heading_deg, pitch_deg=options.pitch_deg,  # type: ignore[attr-defined]
-                   roll_deg=options.roll_deg)  # type: ignore[attr-defined]
-    origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None and cam.origin_lon is not None else None
-    poses = poses_from_telemetry(frames, cam.intr, fps, origin)
-    given = options.head_height_m  # type: ignore[attr-defined]
-    lat0, lon0 = poses.origin_lat, poses.origin_lon
-    zones = tuple(LiveZone(z.name, z.enu(lat0, lon0)) for z in (shapes.zones if shapes else ()))  # type: ignore
-    rings = tuple([[lon, lat] for lat, lon in z.points] for z in (shapes.zones if shapes else ()))  # type: ignore
-    coords = tuple([[ln.a[1], ln.a[0]], [ln.b[1], ln.b[0]]] for ln in (shapes.lines if shapes else ()))  # type: ignore
-    return LiveGeo(poses, cam.head_height_m if given is None else given, lon_lat(footprints(poses), lat0, lon0),
-                   zones, rings, coords, *poses.lat_lon())
-
-
-class Webhook:
-    """POSTs alerts as JSON from a thread of its own, in order; a failure is logged once and the alert
-    dropped, so a dead or slow endpoint never holds up the run."""
-
-    def __init__(self, url: str, log: Callable[[str], None], timeout_s: float = 5.0) -> None:
-        self.url, self.log, self.timeout_s = url, log, timeout_s
-        self.failed = False
-        self.sent = 0
-        self._queue: queue.Queue[dict | None] = queue.Queue(maxsize=1000)
-        self._thread = threading.Thread(target=self._run, name="crowdtrack-webhook", daemon=True)
-        self._thread.start()
-
-    def post(self, body: dict) -> None:
-        """Queue one alert (dropped when 1000 are already waiting)."""
-        try:
-            self._queue.put_nowait(body)
-        except queue.Full:
-            pass
-
-    def _run(self) -> None:
-        while (body := self._queue.get()) is not None:
-            request = urllib.request.Request(self.url, data=json.dumps(body).encode(), method="POST",
-                                             headers={"Content-Type": "application/json"})
-            try:
-                with urllib.request.urlopen(request, timeout=self.timeout_s) as response:  # noqa: S310 (http(s) only)
-                    response.read()
-                self.sent += 1
-            except (OSError, ValueError) as err:
-                if not self.failed:
-                    self.failed = True
-                    self.log(f"warning: --alert-webhook {self.url}: {err} (alerts are still in alerts.jsonl; "
-                             "later failures are not reported)")
-
-    def close(self, wait_s: float = 5.0) -> None:
-        """Send what is queued (for at most ``wait_s``), then stop."""
-        self._queue.put(None)
-        self._thread.join(wait_s)
 
 
 def _people(ids: np.ndarray, xy: np.ndarray, coasting: np.ndarray, lonlat: np.ndarray | None) -> list[dict]:
