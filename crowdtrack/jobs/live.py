@@ -14,7 +14,8 @@ frame beyond the telemetry (``telemetry``). Every alert raised or cleared is app
 POSTed from a thread of its own (:class:`Webhook`): a dead webhook never slows or stops the run.
 
 The tracker pays little for it: the mapping and counting cost in proportion to the people in view;
-the JPEG of the frame is made only while someone watches, at most ``jpeg_fps`` a second.
+the JPEG of the frame is made only while someone watches, at most ``jpeg_fps`` a second, in a
+thread of its own (sent as an ``image`` event).
 """
 
 from __future__ import annotations
@@ -150,7 +151,7 @@ class LiveMonitor:
         self.alerts_path = out_dir / "alerts.jsonl"
         self._alerts_file = open(self.alerts_path, "a", encoding="utf-8")  # noqa: SIM115 (open for the run)
         self._lock = threading.Lock()
-        self.publish: Callable[[str], None] | None = None  # set by the server
+        self.publish: Callable[..., None] | None = None  # publish(text, event="message"), set by the server
         self.viewers: Callable[[], int] = lambda: 0  # set by the server
         self.history: deque[list] = deque(maxlen=HISTORY)
         self.recent: deque[dict] = deque(maxlen=RECENT_ALERTS)
@@ -168,6 +169,10 @@ class LiveMonitor:
         self._stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch_source, name="crowdtrack-live-watchdog", daemon=True)
         self._watchdog.start()
+        self._to_encode: tuple[int, np.ndarray] | None = None  # the frame waiting for its JPEG (latest wins)
+        self._encode_ready = threading.Condition()
+        self._encoder = threading.Thread(target=self._encode_frames, name="crowdtrack-live-jpeg", daemon=True)
+        self._encoder.start()
 
     # ---------- the tracker's side ----------
 
@@ -188,17 +193,16 @@ class LiveMonitor:
         with self._lock:
             self.frame = index
             self.history.append([index, len(ids)])
-            image = None
             if rgb is not None:
                 self._last_rgb, self.frame_size = rgb, [int(rgb.shape[1]), int(rgb.shape[0])]
-                image = self._jpeg(index, rgb)
+                self._hand_to_encoder(index, rgb)
             state = {**self._base_state(), "frame": index, "time_s": round(time_s, 3), "processed_ms": processed_ms,
                      "in_view": len(ids), "unique": self.unique, "people": people, **geo_part,
                      "size": self.frame_size}
             self._state = state
         for event, position in events:
             self._record(event, index, time_s, position)
-        self._push(image)
+        self._push()
 
     def _map(self, index: int, time_s: float, shown: TrackedPoints, ids: np.ndarray,
              events: list) -> tuple[list, dict]:
@@ -271,20 +275,43 @@ class LiveMonitor:
         lon, lat = np.mean(np.asarray(ring, dtype=float), axis=0)
         return {"lat": round(float(lat), 7), "lon": round(float(lon), 7)}
 
-    def _jpeg(self, index: int, rgb: np.ndarray, force: bool = False) -> dict | None:
-        """The frame as a base64 JPEG, while someone watches and at most ``jpeg_fps`` a second."""
+    def _hand_to_encoder(self, index: int, rgb: np.ndarray) -> None:
+        """Give the frame to the JPEG thread, while someone watches and at most ``jpeg_fps`` a second (the
+        tracker does not wait for the encoding)."""
         now = time.monotonic()
-        if not force and (self.viewers() == 0 or now - self._last_jpeg < 1.0 / self.request.jpeg_fps):
-            return None
+        if self.viewers() == 0 or now - self._last_jpeg < 1.0 / self.request.jpeg_fps:
+            return
+        self._last_jpeg = now
+        with self._encode_ready:
+            self._to_encode = (index, rgb)
+            self._encode_ready.notify()
+
+    def _encode_frames(self) -> None:
+        """The JPEG thread: encode the latest frame handed over and send it to the viewers (an ``image``
+        event)."""
+        while not self._stop.is_set():
+            with self._encode_ready:
+                while self._to_encode is None and not self._stop.is_set():
+                    self._encode_ready.wait(0.5)
+                item, self._to_encode = self._to_encode, None
+            if item is None:
+                continue
+            image = self._jpeg(*item)
+            with self._lock:
+                if self.image is None or image["frame"] >= self.image["frame"]:
+                    self.image = image
+            if self.publish is not None and self.viewers() > 0:
+                self.publish(json.dumps(image), "image")
+
+    def _jpeg(self, index: int, rgb: np.ndarray) -> dict:
+        """The frame as a base64 JPEG, at most ``jpeg_width`` wide."""
         import cv2
 
-        self._last_jpeg = now
         scale = min(1.0, self.request.jpeg_width / rgb.shape[1])
         small = rgb if scale == 1.0 else cv2.resize(rgb, (round(rgb.shape[1] * scale), round(rgb.shape[0] * scale)),
                                                     interpolation=cv2.INTER_AREA)
         ok, data = cv2.imencode(".jpg", np.ascontiguousarray(small[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 75])
-        self.image = {"frame": index, "jpeg": base64.b64encode(data.tobytes()).decode("ascii")} if ok else None
-        return self.image
+        return {"frame": index, "jpeg": base64.b64encode(data.tobytes()).decode("ascii") if ok else ""}
 
     # ---------- alerts ----------
 
@@ -324,7 +351,7 @@ class LiveMonitor:
                 self._record(self._system("source", "raised", round(silent, 1),
                                           f"no frame from the source for {silent:.0f} s"), self.frame,
                              max(self.frame - 1, 0) / self.fps, None)
-                self._push(None)
+                self._push()
 
     # ---------- the server's side ----------
 
@@ -341,7 +368,7 @@ class LiveMonitor:
             if with_history:
                 doc["history"] = list(self.history)
                 if self._last_rgb is not None and (self.image is None or self.image["frame"] != self.frame):
-                    self._jpeg(self.frame, self._last_rgb, force=True)  # a viewer joining sees the frame now
+                    self.image = self._jpeg(self.frame, self._last_rgb)  # a viewer joining sees the frame now
                 doc["image"] = self.image
         return doc
 
@@ -349,11 +376,10 @@ class LiveMonitor:
         """:meth:`state` as JSON text."""
         return json.dumps(self.state(with_history))
 
-    def _push(self, image: dict | None) -> None:
+    def _push(self) -> None:
         if self.publish is None or self.viewers() == 0:
             return
         doc = self.state()
-        doc["image"] = image
         doc["history_point"] = [doc["frame"], doc["in_view"]]
         self.publish(json.dumps(doc))
 
@@ -362,12 +388,15 @@ class LiveMonitor:
         self.finished = True
         with self._lock:
             self._state = {**self._state, "note": note}
-        self._push(None)
+        self._push()
 
     def close(self) -> None:
         """Stop the watchdog, send the webhook's queue and close ``alerts.jsonl``."""
         self._stop.set()
+        with self._encode_ready:
+            self._encode_ready.notify()
         self._watchdog.join(2.0)
+        self._encoder.join(2.0)
         if self.webhook is not None:
             self.webhook.close()
         with self._lock:

@@ -6,7 +6,8 @@ it, 401 and nothing else):
 - ``GET /``: the page (:mod:`crowdtrack.viz.live_page`, everything inlined: it works offline);
 - ``GET /state``: the current state as JSON;
 - ``GET /events``: server-sent events, the current state first (with the chart's history and the
-  latest frame), then every update.
+  latest frame), then every update: a state after each frame (the default event), the frame's
+  JPEG now and then (``image`` events).
 
 Each viewer has a slot of one update: a new update replaces one not yet sent, so a viewer on a slow
 connection misses updates (its socket's buffer full, its sender waits) while the tracker, which
@@ -50,13 +51,17 @@ def bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-class _Viewer:
-    """One connected page: the update waiting for it (latest wins) and the event that wakes it."""
+#: The kinds of update, in the order a viewer is sent them: the state, then the frame's picture.
+EVENTS = ("message", "image")
 
-    __slots__ = ("slot", "wake", "dropped")
+
+class _Viewer:
+    """One connected page: the update of each kind waiting for it (latest wins) and the event that wakes it."""
+
+    __slots__ = ("slots", "wake", "dropped")
 
     def __init__(self) -> None:
-        self.slot: str | None = None
+        self.slots: dict[str, str] = {}
         self.wake = asyncio.Event()
         self.dropped = 0
 
@@ -87,16 +92,17 @@ class LiveServer:
         """Pages connected now."""
         return len(self._viewers)
 
-    def publish(self, text: str) -> None:
-        """Hand one update to every viewer (from any thread; never blocks)."""
+    def publish(self, text: str, event: str = "message") -> None:
+        """Hand one update (``message``: a state; ``image``: a frame) to every viewer, from any thread;
+        never blocks."""
         loop = self._loop
         if loop is not None and self._viewers:
-            loop.call_soon_threadsafe(self._fill, text)
+            loop.call_soon_threadsafe(self._fill, text, event)
 
-    def _fill(self, text: str) -> None:
+    def _fill(self, text: str, event: str) -> None:
         for viewer in self._viewers:
-            viewer.dropped += viewer.slot is not None
-            viewer.slot = text
+            viewer.dropped += event in viewer.slots
+            viewer.slots[event] = text
             viewer.wake.set()
 
     # ---------- the app ----------
@@ -154,9 +160,10 @@ class LiveServer:
                     yield ": keepalive\n\n"
                     continue
                 viewer.wake.clear()
-                text, viewer.slot = viewer.slot, None
-                if text is not None:
-                    yield f"data: {text}\n\n"
+                for event in EVENTS:
+                    text = viewer.slots.pop(event, None)
+                    if text is not None:
+                        yield ("" if event == "message" else f"event: {event}\n") + f"data: {text}\n\n"
         finally:
             self._viewers.discard(viewer)
 

@@ -171,7 +171,8 @@ class StreamSender:
 
         with av.open(str(video)) as container:
             self.frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
-        self.port, self.period_s, self.gap_after, self.gap_s, self.hold_after = port, period_s, gap_after, gap_s, hold_after
+        self.port, self.period_s, self.hold_after = port, period_s, hold_after
+        self.gap_after, self.gap_s = gap_after, gap_s
         self.go = threading.Event()
         self.sent = 0
         self.error: BaseException | None = None

@@ -61,14 +61,16 @@ def test_rules_refuse_what_makes_no_sense() -> None:
     with pytest.raises(ConfigError, match="must be a number"):
         parse_alert("line", "l", {"flow_per_min": "60"})
     both = parse_alert("zone", "z", {"density_per_m2": 4, "occupancy": 200, "for_s": 10})
-    assert [(r.metric, r.threshold, r.for_s) for r in both] == [("density_per_m2", 4.0, 10.0), ("occupancy", 200.0, 10.0)]
+    assert [(r.metric, r.threshold, r.for_s) for r in both] == [("density_per_m2", 4.0, 10.0),
+                                                                  ("occupancy", 200.0, 10.0)]
 
 
 def test_the_lines_file_carries_alerts_in_yaml_and_geojson(tmp_path: Path) -> None:
     yaml = tmp_path / "z.yaml"
     yaml.write_text("lines:\n  - name: gate\n    points: [[52.4065, 16.9251], [52.4065, 16.9254]]\n"
                     "    alert: {flow_per_min: 60, for_s: 10}\n"
-                    "zones:\n  - name: stage\n    points: [[52.4066, 16.9250], [52.4066, 16.9254], [52.4068, 16.9254]]\n"
+                    "zones:\n  - name: stage\n"
+                    "    points: [[52.4066, 16.9250], [52.4066, 16.9254], [52.4068, 16.9254]]\n"
                     "    alert: {density_per_m2: 4.0, for_s: 10}\n"
                     "  - name: quiet\n    points: [[52.4066, 16.9250], [52.4066, 16.9254], [52.4067, 16.9254]]\n")
     shapes = read_lines_and_zones(yaml)

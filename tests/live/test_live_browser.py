@@ -20,7 +20,10 @@ pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
 from tests.live.conftest import FRAMES, Tracking, distances_m, ground_truth, lines_file  # noqa: E402
-from tests.viz.test_report_browser import Visit, browser  # noqa: E402, F401 (the fixture)
+from tests.viz import test_report_browser as report_browser  # noqa: E402
+
+Visit = report_browser.Visit
+browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
 
 #: The live points are the tracker's (the localiser's, Kalman-filtered), not the truth: at 30 m a
 #: pixel of this 320 px wide clip is 13 cm on the ground.
@@ -60,6 +63,7 @@ def test_two_pages_follow_a_run_live_with_positions_and_alerts(browser: object, 
             banner = visit.page.locator("#alert-banner")
             assert banner.is_visible() and "plaza" in banner.inner_text()
             assert visit.eval("window.__live.beeps") >= 1
+            assert visit.eval("window.__live.images") >= 1  # the frame's picture, sent beside the states
         pages[0].close()
         updates = pages[1].eval("window.__live.updates")
         pages[1].page.wait_for_function("window.__live.state.finished === true", timeout=90000)

@@ -37,8 +37,10 @@ from tests.live.conftest import (  # noqa: E402
     lines_file,
 )
 from tests.test_georeport import srt_of  # noqa: E402
-from tests.viz.test_report_browser import Visit, browser  # noqa: E402, F401 (the fixture)
+from tests.viz import test_report_browser as report_browser  # noqa: E402
 
+Visit = report_browser.Visit
+browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
 TOKEN = "test-token-5f3a9c"
 #: Less probing before the stream opens (FFmpeg's default reads seconds of it), set for OpenCV's FFmpeg.
 CAPTURE_OPTIONS = {"OPENCV_FFMPEG_CAPTURE_OPTIONS": "analyzeduration;300000|probesize;50000"}

@@ -18,7 +18,7 @@
   const CHART_S = 60;
 
   const live = {
-    frame: 0, connected: false, updates: 0, beeps: 0, latencies: [], alerts: [], log: [], state: null,
+    frame: 0, connected: false, updates: 0, images: 0, beeps: 0, latencies: [], alerts: [], log: [], state: null,
     markerLatLngs: function () { return markerList().map(function (m) { return [m.getLatLng().lat, m.getLatLng().lng]; }); },
     markerIds: function () { return markerList().map(function (m) { return m.options.personId; }); },
     markerCount: function () { return markers.size; },
@@ -248,10 +248,7 @@
     }));
     drawAlerts(state);
     drawChart(state.fps || 25);
-    if (state.image && state.image.frame !== pictureFrame) {
-      pictureFrame = state.image.frame;
-      picture.src = "data:image/jpeg;base64," + state.image.jpeg;
-    }
+    if (state.image) showPicture(state.image);
     drawFrame();
     const processed = state.processed_ms;
     if (processed) {
@@ -263,12 +260,19 @@
     }
   }
 
+  function showPicture(image) {  // a newer frame's JPEG; the tracks are drawn over it by drawFrame
+    if (image.frame === pictureFrame || !image.jpeg) return;
+    pictureFrame = image.frame;
+    picture.src = "data:image/jpeg;base64," + image.jpeg;
+  }
+
   /* ---------- the stream ---------- */
 
   function connect() {
     const source = new EventSource(withToken("events"));
     source.onopen = function () { live.connected = true; };
     source.onmessage = function (ev) { update(JSON.parse(ev.data)); };
+    source.addEventListener("image", function (ev) { showPicture(JSON.parse(ev.data)); live.images++; });
     source.onerror = function () {
       live.connected = false;
       document.getElementById("link-dot").className = "dot bad";
