@@ -52,6 +52,21 @@ def distances_m(latlon: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.sqrt((d ** 2).sum(-1)).min(axis=1)
 
 
+#: The live points are the tracker's (the localiser's, Kalman-filtered), not the truth: at 30 m a pixel
+#: of this 320 px wide clip is 13 cm on the ground, and a tracker shows the odd false track (the
+#: simulator's clutter), so most markers, not every one, must be near a true person.
+MEDIAN_ERROR_M = 0.6
+NEAR_M = 1.0
+
+
+def assert_near_truth(error_m: np.ndarray) -> None:
+    """The markers' distances to the nearest true person: a median under 0.6 m, and all but one in five
+    (at least one) within 1 m."""
+    far = int(np.sum(error_m >= NEAR_M))
+    assert len(error_m) and np.median(error_m) < MEDIAN_ERROR_M and far <= max(1, len(error_m) // 5), \
+        error_m.round(2).tolist()
+
+
 def lines_file(clip: Path, folder: Path, density: float = 0.0004) -> Path:
     """A zone around the whole crowd with a low density threshold (raised as soon as people are
     tracked), and a line through its middle."""

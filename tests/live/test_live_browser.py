@@ -19,16 +19,19 @@ import pytest
 pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
-from tests.live.conftest import FRAMES, Tracking, distances_m, ground_truth, lines_file  # noqa: E402
+from tests.live.conftest import (  # noqa: E402
+    FRAMES,
+    MEDIAN_ERROR_M,
+    Tracking,
+    assert_near_truth,
+    distances_m,
+    ground_truth,
+    lines_file,
+)
 from tests.viz import test_report_browser as report_browser  # noqa: E402
 
 Visit = report_browser.Visit
 browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
-
-#: The live points are the tracker's (the localiser's, Kalman-filtered), not the truth: at 30 m a
-#: pixel of this 320 px wide clip is 13 cm on the ground.
-MEDIAN_ERROR_M = 0.5
-MAX_ERROR_M = 1.5
 
 
 def _snapshot(visit: Visit) -> tuple[int, np.ndarray]:
@@ -52,8 +55,7 @@ def test_two_pages_follow_a_run_live_with_positions_and_alerts(browser: object, 
             for visit in pages:
                 visit.page.wait_for_function("window.__live.markerCount() > 2", timeout=60000)
                 frame, latlon = _snapshot(visit)
-                err = distances_m(latlon, truth[frame])
-                assert np.median(err) < MEDIAN_ERROR_M and err.max() < MAX_ERROR_M, (frame, err.round(2).tolist())
+                assert_near_truth(distances_m(latlon, truth[frame]))
                 checked += 1
             if checked >= 6:
                 break

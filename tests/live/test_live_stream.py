@@ -31,6 +31,7 @@ from tests.live.conftest import (  # noqa: E402
     FRAMES,
     StreamSender,
     Tracking,
+    assert_near_truth,
     distances_m,
     free_udp_port,
     ground_truth,
@@ -83,7 +84,7 @@ def test_a_live_udp_stream_with_a_gap_served_with_a_token(browser: object, clip:
         for visit in pages:
             visit.page.wait_for_function("window.__live.markerCount() > 2", timeout=60000)
             error = _position_error(visit, truth)
-            assert np.median(error) < 0.6 and error.max() < 1.5, error.round(2).tolist()
+            assert_near_truth(error)
         for visit in pages:  # the silence, seen as such, then the frames again
             visit.page.wait_for_function("window.__live.state.source === 'stalled'", timeout=60000)
             assert "stalled" in visit.page.locator("#link-text").inner_text()
@@ -96,7 +97,7 @@ def test_a_live_udp_stream_with_a_gap_served_with_a_token(browser: object, clip:
                                          timeout=30000)
             assert "raised: zone plaza" in visit.page.locator("#alert-log").inner_text()
         error = _position_error(pages[1], truth)  # after the silence
-        assert np.median(error) < 0.6 and error.max() < 1.5, error.round(2).tolist()
+        assert_near_truth(error)
         pages[0].close()
         pages[1].page.wait_for_function("window.__live.state.finished === true", timeout=60000)
         assert pages[1].errors == [] and pages[1].outside == []
