@@ -229,3 +229,16 @@ def test_the_page_carries_its_token_and_inlines_everything() -> None:
     page = render_live_page("crowd <live>", "abc-token-123")
     assert "crowd &lt;live&gt;" in page and '"abc-token-123"' in page
     assert "src=" not in page.split("<script>")[0] and "http://" not in page.replace("http://www.w3.org", "")
+
+
+def test_without_a_map_the_state_has_image_positions_only(tmp_path: Path) -> None:
+    monitor = LiveMonitor(tmp_path, LiveRequest(), 25.0)
+    try:
+        monitor.on_frame(1, _points(1, 3), [], np.zeros((180, 320, 3), np.uint8))
+        state = monitor.state(with_history=True)
+    finally:
+        monitor.close()
+    assert state["in_view"] == 3 and state["zones"] == [] and state["drone"] is None
+    assert [set(p) for p in state["people"]] == [{"id", "x", "y", "coasting"}] * 3
+    assert state["history"] == [[1, 3]] and state["image"]["frame"] == 1 and state["size"] == [320, 180]
+    assert (tmp_path / "alerts.jsonl").read_text() == ""
