@@ -426,6 +426,21 @@ def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: Fram
               pitch_deg=geo.options.pitch_deg, roll_deg=geo.options.roll_deg)
 
 
+def _is_stream(source: str) -> bool:
+    from crowdtrack.io.source import is_stream
+
+    return is_stream(source)
+
+
+def _telemetry_frames(telemetry: Path, fps: float, options: GeoOptions) -> int:
+    """The frames the telemetry covers (a one-row-per-frame log: its rows, so that a stream that
+    delivered fewer frames than the flight's rows still maps)."""
+    from crowdtrack.io.telemetry import read_telemetry
+    from crowdtrack.jobs.georeference import telemetry_frames
+
+    return telemetry_frames(read_telemetry(telemetry, options.telemetry_format), fps, options.offset_s)
+
+
 def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: GeoRequest,
                 note: Callable[[str], None]) -> dict:
     """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) with the camera of
@@ -435,6 +450,8 @@ def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: Geo
     camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
     w, h = summary["frame_size"] or (None, None)
     claimed = (summary.get("decoding") or {}).get("frames_claimed") or 0
+    if summary["frames"] and _is_stream(source):  # a stream's length was not known: the telemetry's is its flight's
+        claimed = max(claimed, _telemetry_frames(telemetry, summary["source_fps"], geo.options))
     facts = VideoFacts(max(summary["frames"], claimed), summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
     result = georeference(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,

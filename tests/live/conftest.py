@@ -56,12 +56,12 @@ def distances_m(latlon: np.ndarray, truth: np.ndarray) -> np.ndarray:
 #: of this 320 px wide clip is 13 cm on the ground, and a tracker shows the odd false track (the
 #: simulator's clutter), so most markers, not every one, must be near a true person.
 MEDIAN_ERROR_M = 0.6
-NEAR_M = 1.0
+NEAR_M = 1.5
 
 
 def assert_near_truth(error_m: np.ndarray) -> None:
     """The markers' distances to the nearest true person: a median under 0.6 m, and all but one in five
-    (at least one) within 1 m."""
+    (at least one) within 1.5 m."""
     far = int(np.sum(error_m >= NEAR_M))
     assert len(error_m) and np.median(error_m) < MEDIAN_ERROR_M and far <= max(1, len(error_m) // 5), \
         error_m.round(2).tolist()

@@ -11,8 +11,8 @@ loads its weights are not numbered, so a page's frame k may be the clip's frame 
 (at most the frames dropped): the positions are checked against the truth at the best d in 0..10
 (over 10 frames the people and the drone move less than the tracker's own error on this 320 px
 clip, so d itself is not identifiable). Nothing is lost after the start: every frame sent is
-either tracked or counted as dropped. The telemetry is the clip's as a DJI subtitle file, aligned
-by time, because a stream's length is not known beforehand.
+either tracked or counted as dropped. The telemetry is the clip's own ``telemetry.csv`` (one row a
+frame), longer than the frames the stream delivers: the map after the flight still comes out.
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ from tests.live.conftest import (  # noqa: E402
     ground_truth,
     lines_file,
 )
-from tests.test_georeport import srt_of  # noqa: E402
 from tests.viz import test_report_browser as report_browser  # noqa: E402
 
 Visit = report_browser.Visit
@@ -69,8 +68,8 @@ def test_a_live_udp_stream_with_a_gap_served_with_a_token(browser: object, clip:
     sender = StreamSender(clip / "tiny.mp4", port, period_s=0.5, gap_after=GAP_AFTER, gap_s=GAP_S,
                           hold_after=10**6)
     out = tmp_path / "run"
-    srt = srt_of(clip, tmp_path / "DJI_0001.SRT")
-    run = Tracking([f"udp://127.0.0.1:{port}", "--telemetry", str(srt), "--camera", str(clip / "camera.json"),
+    run = Tracking([f"udp://127.0.0.1:{port}", "--telemetry", str(clip / "telemetry.csv"),
+                    "--camera", str(clip / "camera.json"),
                     "--out", str(out), "--lines", str(lines_file(clip, tmp_path)), "--serve", "0.0.0.0:0",
                     "--token", TOKEN, "--linger", "30", "--set", "confirmation.min_hits=5"], env=CAPTURE_OPTIONS)
     truth = ground_truth(clip)
