@@ -59,11 +59,11 @@ MEDIAN_ERROR_M = 0.6
 NEAR_M = 1.5
 
 
-def assert_near_truth(error_m: np.ndarray) -> None:
-    """The markers' distances to the nearest true person: a median under 0.6 m, and all but one in five
-    (at least one) within 1.5 m."""
+def assert_near_truth(error_m: np.ndarray, median_m: float = MEDIAN_ERROR_M) -> None:
+    """The markers' distances to the nearest true person: a median under ``median_m`` (0.6 m), and all
+    but one in five (at least one) within 1.5 m."""
     far = int(np.sum(error_m >= NEAR_M))
-    assert len(error_m) and np.median(error_m) < MEDIAN_ERROR_M and far <= max(1, len(error_m) // 5), \
+    assert len(error_m) and np.median(error_m) < median_m and far <= max(1, len(error_m) // 5), \
         error_m.round(2).tolist()
 
 

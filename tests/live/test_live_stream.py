@@ -10,9 +10,13 @@ A stream's frames are numbered as they arrive, and the frames the reader drops w
 loads its weights are not numbered, so a page's frame k may be the clip's frame k + d for a small d
 (at most the frames dropped): the positions are checked against the truth at the best d in 0..10
 (over 10 frames the people and the drone move less than the tracker's own error on this 320 px
-clip, so d itself is not identifiable). Nothing is lost after the start: every frame sent is
-either tracked or counted as dropped. The telemetry is the clip's own ``telemetry.csv`` (one row a
-frame), longer than the frames the stream delivers: the map after the flight still comes out.
+clip, so d itself is not identifiable). The pose that put them on the map is the telemetry row of
+the frame's number, so the same d shifts it too (the clip's drone flies 1.5 m/s and turns 4 degrees
+a second: about 6 cm a frame), hence a looser median than for a file (1.0 m instead of 0.6 m).
+That is a limit of a stream numbered by arrival, which the stream's own timestamps would lift.
+Nothing is lost after the start: every frame sent is either tracked or counted as dropped. The
+telemetry is the clip's own ``telemetry.csv`` (one row a frame), longer than the frames the stream
+delivers: the map after the flight still comes out.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ TOKEN = "test-token-5f3a9c"
 #: Less probing before the stream opens (FFmpeg's default reads seconds of it), set for OpenCV's FFmpeg.
 CAPTURE_OPTIONS = {"OPENCV_FFMPEG_CAPTURE_OPTIONS": "analyzeduration;300000|probesize;50000"}
 GAP_AFTER, GAP_S = 22, 5.5
+#: Median distance of the markers to the truth: see the module's docstring.
+STREAM_MEDIAN_ERROR_M = 1.0
 
 
 def _status(port: int, path: str, headers: dict | None = None) -> int:
@@ -83,7 +89,7 @@ def test_a_live_udp_stream_with_a_gap_served_with_a_token(browser: object, clip:
         for visit in pages:
             visit.page.wait_for_function("window.__live.markerCount() > 2", timeout=60000)
             error = _position_error(visit, truth)
-            assert_near_truth(error)
+            assert_near_truth(error, median_m=STREAM_MEDIAN_ERROR_M)
         for visit in pages:  # the silence, seen as such, then the frames again
             visit.page.wait_for_function("window.__live.state.source === 'stalled'", timeout=60000)
             assert "stalled" in visit.page.locator("#link-text").inner_text()
@@ -96,7 +102,7 @@ def test_a_live_udp_stream_with_a_gap_served_with_a_token(browser: object, clip:
                                          timeout=30000)
             assert "raised: zone plaza" in visit.page.locator("#alert-log").inner_text()
         error = _position_error(pages[1], truth)  # after the silence
-        assert_near_truth(error)
+        assert_near_truth(error, median_m=STREAM_MEDIAN_ERROR_M)
         pages[0].close()
         pages[1].page.wait_for_function("window.__live.state.finished === true", timeout=60000)
         assert pages[1].errors == [] and pages[1].outside == []
