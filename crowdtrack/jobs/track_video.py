@@ -32,6 +32,8 @@ from crowdtrack.track.lag import DEFAULT_LAG_S, default_lag_s
 from crowdtrack.types import MotTable
 
 if TYPE_CHECKING:
+    from crowdtrack.jobs._online import FrameObserver
+    from crowdtrack.jobs.live import LiveRequest
     from crowdtrack.localise.infer import Localiser
     from crowdtrack.track.classify import CropClassifier
 
@@ -156,7 +158,7 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 report: bool = True, geo_options: GeoOptions | None = None, overwrite: bool = False,
                 resume: bool = False, progress: Callable[[int, float], None] | None = None,
                 log: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None,
-                lag_s: float | None = None,
+                lag_s: float | None = None, live: LiveRequest | None = None,
                 models: tuple[Localiser, CropClassifier | None] | None = None) -> Run:
     """Track and count the people of a drone video, online; with ``telemetry``, also put them on the map.
 
@@ -192,6 +194,8 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         stop: asked after every frame; True stops the run there, checkpointed for ``resume``.
         models: the localiser and crop classifier already loaded (``weights`` is then not read): a
             worker of ``crowdtrack batch`` loads them once for all its videos.
+        live: serve the run live while it goes (``--serve``: :mod:`crowdtrack.jobs.live`); the
+            server is bound and the alerts' inputs read before the first frame.
 
     Raises:
         CrowdtrackError: for a bad input or option, before any frame is processed.
@@ -221,29 +225,75 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     inputs = _read_inputs(str(source), out, telemetry, geo, settings, resume)
     if inputs.unmapped:
         note(f"{inputs.unmapped}: the tracks will not be put on the map")
+    plan = _plan_live(live, str(source), inputs, telemetry, geo, note)
     localiser, classifier = models or (load_localiser(localiser_path), load_classifier(classifier_path)
                                        if settings.tracker.classify else None)
     classifier = classifier if settings.tracker.classify else None
     if inputs.resume is None and resume:  # a finished run: only the map may be missing
         summary = _finished_summary(out)
         note(f"the run in {out} is finished ({summary['frames']} frames); nothing to resume")
+        _live_session(plan, out, note, start=False)
     else:
         if not resume:
             make_output_folder(out, clear=overwrite)
-        summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note)
-    if telemetry is not None and not inputs.unmapped and "geo" not in summary:
-        summary["geo"] = _map_tracks(str(source), out, telemetry, summary, geo, note)
-        write_json(out / "summary.json", summary)
+        session = _live_session(plan, out, note, stop=stop)
+        ended_well = False
+        try:
+            summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note,
+                             session.monitor.on_frame if session is not None else None)
+            summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
+            ended_well = True
+        finally:
+            if session is not None:
+                session.close(ended_well)
+    summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
     return Run(out, summary, tuple(notes))
+
+
+def _plan_live(live: LiveRequest | None, source: str, inputs: _Inputs, telemetry: Path | None, geo: GeoRequest,
+               note: Callable[[str], None]) -> object | None:
+    """With ``live``: its socket bound and its inputs read, before the first frame (else None)."""
+    if live is None:
+        return None
+    from crowdtrack.jobs.live import plan_live
+
+    return plan_live(live, source, inputs.frames, telemetry, geo, inputs.unmapped, note)
+
+
+def _map_if_mapped(source: str, out: Path, telemetry: Path | None, summary: dict, geo: GeoRequest, inputs: _Inputs,
+                   note: Callable[[str], None]) -> dict:
+    """The tracks on the map (once) when the telemetry and the camera allow it."""
+    if telemetry is not None and not inputs.unmapped and "geo" not in summary:
+        summary["geo"] = _map_tracks(source, out, telemetry, summary, geo, note)
+        write_json(out / "summary.json", summary)
+    return summary
+
+
+def _live_session(plan: object | None, out: Path, note: Callable[[str], None], start: bool = True,
+                  stop: Callable[[], bool] | None = None) -> object | None:
+    """The live monitor and its server, started (None without ``live``; not ``start``: its socket closed)."""
+    if plan is None:
+        return None
+    from crowdtrack.jobs.live import LiveSession
+
+    if not start:
+        plan.sock.close()  # type: ignore[attr-defined]
+        return None
+    try:
+        return LiveSession(plan, out, note, stop)  # type: ignore[arg-type]
+    except BaseException:
+        plan.sock.close()  # type: ignore[attr-defined]
+        raise
 
 
 def _track(source: str, out: Path, inputs: _Inputs, settings: Settings, localiser: Localiser,
            classifier: CropClassifier | None, progress: Callable[[int, float], None] | None,
-           stop: Callable[[], bool] | None, note: Callable[[str], None]) -> dict:
+           stop: Callable[[], bool] | None, note: Callable[[str], None],
+           on_frame: FrameObserver | None = None) -> dict:
     """The online run itself; a video that decoded short of its frames (or damaged) is noted."""
     about = {"source_path": source, "source_bytes": _source_bytes(source)}
     summary = run(inputs.frames, out, settings, localiser, classifier, inputs.altitudes, progress,
-                  resume=inputs.resume, stop=stop, about=about)
+                  resume=inputs.resume, stop=stop, about=about, on_frame=on_frame)
     if summary["interrupted"]:
         raise RunInterruptedError(f"{out}: stopped after frame {summary['frames']}; continue with the same "
                                   "command and --resume")
@@ -380,6 +430,21 @@ def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: Fram
               pitch_deg=geo.options.pitch_deg, roll_deg=geo.options.roll_deg)
 
 
+def _is_stream(source: str) -> bool:
+    from crowdtrack.io.source import is_stream
+
+    return is_stream(source)
+
+
+def _telemetry_frames(telemetry: Path, fps: float, options: GeoOptions) -> int:
+    """The frames the telemetry covers (a one-row-per-frame log: its rows, so that a stream that
+    delivered fewer frames than the flight's rows still maps)."""
+    from crowdtrack.io.telemetry import read_telemetry
+    from crowdtrack.jobs.georeference import telemetry_frames
+
+    return telemetry_frames(read_telemetry(telemetry, options.telemetry_format), fps, options.offset_s)
+
+
 def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: GeoRequest,
                 note: Callable[[str], None]) -> dict:
     """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) with the camera of
@@ -389,6 +454,8 @@ def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: Geo
     camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
     w, h = summary["frame_size"] or (None, None)
     claimed = (summary.get("decoding") or {}).get("frames_claimed") or 0
+    if summary["frames"] and _is_stream(source):  # a stream's length was not known: the telemetry's is its flight's
+        claimed = max(claimed, _telemetry_frames(telemetry, summary["source_fps"], geo.options))
     facts = VideoFacts(max(summary["frames"], claimed), summary["source_fps"], w, h)
     video = out / "tracks.mp4" if (out / "tracks.mp4").is_file() else Path(source) if Path(source).exists() else None
     result = georeference(out / "tracks.txt", telemetry, out, camera=camera, facts=facts, options=geo.options,
