@@ -360,4 +360,7 @@ def test_the_port_is_free_again_once_closed(clip: Path, tmp_path: Path) -> None:
         assert running.request("GET", "/")[0] == 200
         running.stop()
     with socket.socket() as again:
+        # as a server binds (http.server does): a connection of the closed server left in TIME_WAIT
+        # does not hold the port then, a socket still listening on it would
+        again.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         again.bind(("127.0.0.1", port))  # released: binding it again works
