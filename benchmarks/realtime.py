@@ -94,7 +94,9 @@ def network_only(frames: list[np.ndarray]) -> dict[str, float]:
     net = DotLite()
     net.load_state_dict(state["model"], strict=False)
     plain = EvalPath(net.eval()).eval()
-    bgr = np.ascontiguousarray(frames[0][:1088, :1920, ::-1])
+    frames = [np.pad(f[:1088, :1920], ((0, max(0, 1088 - f.shape[0])), (0, max(0, 1920 - f.shape[1])), (0, 0)))
+              for f in frames]  # sides a multiple of 32, as the localiser pads them
+    bgr = np.ascontiguousarray(frames[0][..., ::-1])
     x = torch.from_numpy(bgr[..., ::-1].copy()).permute(2, 0, 1)[None].float() / 255.0
     shipped = load_localiser().model
     raw = torch.from_numpy(bgr).permute(2, 0, 1)[None]
@@ -105,7 +107,7 @@ def network_only(frames: list[np.ndarray]) -> dict[str, float]:
     prepared = prepare_fx(copy.deepcopy(plain), get_default_qconfig_mapping("x86"), (x,))
     with torch.inference_mode():
         for rgb in frames[:4]:
-            prepared(torch.from_numpy(rgb[:1088, :1920].copy()).permute(2, 0, 1)[None].float() / 255.0)
+            prepared(torch.from_numpy(rgb.copy()).permute(2, 0, 1)[None].float() / 255.0)
     quantised = convert_fx(prepared)
     with torch.inference_mode():
         out["int8 (x86 backend)"] = best_of(lambda: quantised(x))
@@ -127,6 +129,8 @@ def main() -> None:
         for key in args.clips.split(","):
             config, base = load_preset(CLIPS[key])
             config = replace(config, frames=args.frames)
+            if key == "4k":  # UP-COUNT-TRACK's footage is 4K; the preset renders 1080p
+                config = replace(config, camera=replace(config.camera, width=3840, height=2160))
             clip = simulate_clip(config, 4242, Path(tmp) / key, base)
             load0, (total0, steal0) = os.getloadavg()[0], cpu_times()
             summary = track(clip, config.name, Path(tmp) / f"{key}-run")
