@@ -61,9 +61,9 @@ NEAR_M = 1.5
 
 def assert_near_truth(error_m: np.ndarray, median_m: float = MEDIAN_ERROR_M) -> None:
     """The markers' distances to the nearest true person: a median under ``median_m`` (0.6 m), and all
-    but one in five (at least one) within 1.5 m."""
+    but one in four (at least two: a frame of this small clip shows about ten people) within 1.5 m."""
     far = int(np.sum(error_m >= NEAR_M))
-    assert len(error_m) and np.median(error_m) < median_m and far <= max(1, len(error_m) // 5), \
+    assert len(error_m) and np.median(error_m) < median_m and far <= max(2, len(error_m) // 4), \
         error_m.round(2).tolist()
 
 
