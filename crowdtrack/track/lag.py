@@ -31,7 +31,7 @@ shows them).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -43,6 +43,8 @@ from crowdtrack.types import FrameContext, TrackedPoints, TrackRows
 DEFAULT_LAG_S = 2.0
 #: Presets that reproduce the paper (or the authors' code): strictly online unless asked otherwise.
 ONLINE_PRESETS = ("paper", "paper-alt", "reference")
+#: The per-track columns of ``TrackRows`` (every field but ``frame``), as a checkpoint keeps them.
+_ROW_COLUMNS = tuple(f.name for f in fields(TrackRows) if f.name != "frame")
 
 
 def default_lag_s(preset: str) -> float:
@@ -138,7 +140,7 @@ class LaggedOutput:
         state = {"frames": np.array([r.frame for r in rows], np.int64),
                  "sizes": np.array([len(r) for r in rows], np.int64),
                  "key_id": self._key_id, "key_hits": self._key_hits}
-        for name in ("key", "id", "xy", "predicted", "matched", "score", "hits", "misses"):
+        for name in _ROW_COLUMNS:
             parts = [getattr(r, name) for r in rows]
             state[f"rows.{name}"] = cat(parts) if parts else np.zeros((0, 2) if name in ("xy", "predicted") else 0)
         return state
@@ -153,8 +155,7 @@ class LaggedOutput:
         if frames.shape != sizes.shape or (sizes < 0).any():
             raise ValueError("the waiting frames do not match their sizes")
         bounds = np.r_[0, np.cumsum(sizes)]
-        columns = {name: np.asarray(state[f"rows.{name}"]) for name in
-                   ("key", "id", "xy", "predicted", "matched", "score", "hits", "misses")}
+        columns = {name: np.asarray(state[f"rows.{name}"]) for name in _ROW_COLUMNS}
         if any(len(c) != bounds[-1] for c in columns.values()):
             raise ValueError("the waiting rows do not match their frames")
         self._rows = deque(TrackRows(int(f), **{k: c[lo:hi] for k, c in columns.items()})

@@ -4,8 +4,6 @@ file around its crowd, a local webhook, and ``crowdtrack track --serve`` in a pr
 from __future__ import annotations
 
 import csv
-import http.server
-import json
 import os
 import re
 import subprocess
@@ -20,6 +18,7 @@ import numpy as np
 import pytest
 
 from crowdtrack.geo.georef import metres_per_degree
+from tests.helpers.webhook import Webhook
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Frames of the test clip: enough for tracks to be confirmed and an alert to hold, under a minute.
@@ -83,30 +82,6 @@ def lines_file(clip: Path, folder: Path, density: float = 0.0004) -> Path:
                     f"zones:\n  - name: plaza\n    points: [[{s}, {w}], [{s}, {e}], [{n}, {e}], [{n}, {w}]]\n"
                     f"    alert: {{density_per_m2: {density}, for_s: 0.2}}\n")
     return path
-
-
-class Webhook:
-    """A local webhook that keeps the JSON bodies it was sent."""
-
-    def __init__(self) -> None:
-        got = self.got = []
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self) -> None:  # noqa: N802
-                got.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
-                self.send_response(204)
-                self.end_headers()
-
-            def log_message(self, format: str, *args: object) -> None:
-                """Quiet."""
-
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/hook"
-        threading.Thread(target=self.server.serve_forever, daemon=True).start()
-
-    def close(self) -> None:
-        self.server.shutdown()
-        self.server.server_close()
 
 
 @pytest.fixture

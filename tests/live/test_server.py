@@ -6,7 +6,6 @@ from __future__ import annotations
 import http.client
 import http.server
 import json
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -27,6 +26,7 @@ from crowdtrack.jobs.live import LiveGeo, LiveMonitor, LiveRequest, parse_serve,
 from crowdtrack.types import TrackedPoints  # noqa: E402
 from crowdtrack.viz.live_page import render_live_page  # noqa: E402
 from crowdtrack.viz.live_server import LiveServer, bind  # noqa: E402
+from tests.helpers.webhook import Webhook  # noqa: E402
 
 
 def _get(port: int, path: str, headers: dict | None = None) -> tuple[int, bytes]:
@@ -135,30 +135,6 @@ def _geo() -> LiveGeo:
     return LiveGeo(poses, 1.7, lon_lat(footprints(poses), 52.0, 17.0), (zone,), (ring,), (), *poses.lat_lon())
 
 
-class Hook:
-    """A local webhook that keeps what it was sent."""
-
-    def __init__(self) -> None:
-        got = self.got = []
-
-        class Handler(http.server.BaseHTTPRequestHandler):
-            def do_POST(self) -> None:  # noqa: N802
-                got.append(json.loads(self.rfile.read(int(self.headers["Content-Length"]))))
-                self.send_response(204)
-                self.end_headers()
-
-            def log_message(self, format: str, *args: object) -> None:
-                """Quiet."""
-
-        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/hook"
-        threading.Thread(target=self.server.serve_forever, daemon=True).start()
-
-    def close(self) -> None:
-        self.server.shutdown()
-        self.server.server_close()
-
-
 def _points(frame: int, n: int) -> TrackedPoints:
     """``n`` people near the image centre (so inside the zone)."""
     xy = np.column_stack([150.0 + np.arange(n) * 3, np.full(n, 90.0)])
@@ -166,7 +142,7 @@ def _points(frame: int, n: int) -> TrackedPoints:
 
 
 def test_a_dense_zone_raises_an_alert_in_alerts_jsonl_and_at_the_webhook_and_clears(tmp_path: Path) -> None:
-    hook = Hook()
+    hook = Webhook()
     logged: list[str] = []
     rule = AlertRule("zone", "square", "density_per_m2", 0.05, for_s=0.5)  # 5 people in 100 m²
     monitor = LiveMonitor(tmp_path, LiveRequest(webhook=hook.url), 10.0, geo=_geo(), rules=(rule,), log=logged.append)
