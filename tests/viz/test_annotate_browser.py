@@ -11,7 +11,6 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from pathlib import Path
-from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
@@ -22,7 +21,6 @@ from crowdtrack.io.training_data import read_labelled_frames
 from crowdtrack.jobs.annotate import AnnotationSession, annotate
 from tests.viz import test_report_browser as report_browser
 
-LOCAL_HOSTS = report_browser.LOCAL_HOSTS
 browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
 
 #: How close a saved point must be to where the test clicked, image px (the brief's 1 px).
@@ -42,28 +40,11 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "tiny" / "tiny.mp4"
 
 
-class Page:
+class Page(report_browser.Visit):
     """The annotation page with its errors and any request leaving the machine recorded."""
 
-    def __init__(self, browser: object, url: str, **options: object) -> None:
-        self.page = browser.new_page(viewport={"width": 1200, "height": 800}, **options)
-        self.errors: list[str] = []
-        self.outside: list[str] = []
-        self.page.on("pageerror", lambda err: self.errors.append(str(err)))
-        self.page.route("**/*", self._route)
-        self.page.goto(url)
-        self.page.wait_for_function("window.__annotateReady === true", timeout=15000)
-
-    def _route(self, route: object) -> None:
-        url = urlsplit(route.request.url)
-        if url.scheme in ("file", "data", "blob") or url.hostname in LOCAL_HOSTS:
-            route.continue_()
-        else:
-            self.outside.append(route.request.url)
-            route.abort()
-
-    def eval(self, script: str, arg: object = None) -> object:
-        return self.page.evaluate(script, arg)
+    READY = "window.__annotateReady === true"
+    VIEWPORT = {"width": 1200, "height": 800}
 
     def drawn(self) -> np.ndarray:
         """(k, 2) centres of the markers drawn on the page, image px."""

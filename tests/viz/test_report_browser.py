@@ -70,14 +70,18 @@ def served(folder: Path) -> Iterator[str]:
 class Visit:
     """A page with every request recorded, those leaving the machine aborted, and page errors kept."""
 
-    def __init__(self, browser: object, url: str) -> None:
-        self.page = browser.new_page(viewport={"width": 1400, "height": 900})
+    #: What the page sets once it is drawn, and the window it is opened in (other pages' tests change them).
+    READY = "window.__mapReady === true"
+    VIEWPORT = {"width": 1400, "height": 900}
+
+    def __init__(self, browser: object, url: str, **options: object) -> None:
+        self.page = browser.new_page(viewport=self.VIEWPORT, **options)
         self.errors: list[str] = []
         self.outside: list[str] = []
         self.page.on("pageerror", lambda err: self.errors.append(str(err)))
         self.page.route("**/*", self._route)
         self.page.goto(url)
-        self.page.wait_for_function("window.__mapReady === true", timeout=15000)
+        self.page.wait_for_function(self.READY, timeout=15000)
 
     def _route(self, route: object) -> None:
         url = urlsplit(route.request.url)
