@@ -26,7 +26,7 @@ import numpy as np
 
 from crowdtrack.io.source import FrameSource, open_source
 from crowdtrack.io.weights import load_classifier, load_localiser
-from crowdtrack.jobs._online import Settings, run
+from crowdtrack.jobs._online import OnlineProgress, Settings, run
 from crowdtrack.sim.clip import simulate_clip
 from crowdtrack.sim.config import load_preset
 
@@ -56,9 +56,9 @@ def main() -> None:
         readings: list[tuple[int, float, float]] = []
         started = time.perf_counter()
 
-        def progress(frame: int, fps: float) -> None:
-            if frame % args.every == 0 or frame == 1:
-                readings.append((frame, rss_mb(), time.perf_counter() - started))
+        def progress(at: OnlineProgress) -> None:
+            if at.frame % args.every == 0 or at.frame == 1:
+                readings.append((at.frame, rss_mb(), time.perf_counter() - started))
 
         source = FrameSource("long", 25.0, args.frames, _frames=stream())
         summary = run(source, Path(tmp) / "out", Settings(video=True), load_localiser(),

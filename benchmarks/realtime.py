@@ -2,14 +2,19 @@
 
 Usage::
 
-    python benchmarks/realtime.py [--frames 300] [--clips 1080p,4k] [--network-only]
+    python benchmarks/realtime.py [--frames 300] [--clips 1080p,4k] [--scales auto,native] [--stream 30]
+                                  [--network-only]
 
 Renders a 1080p ``dronecrowd-like`` and a 4K ``upcount-like`` clip (seed 4242, a flight no
 setting was chosen on), runs ``crowdtrack track`` on each video (CMC, the altitude-aware gate from
 its telemetry, the crop classifier, the correlation filters, the default lag), and prints the
 frames per second end to end and the milliseconds per frame of each stage from its
-``summary.json``, with the machine's load and steal time over the run. The targets are 25 fps at
-1080p and 8 fps at 4K on two cores.
+``summary.json``, the latency from a frame's decoding to its tracks shown (p50, p95), the
+localiser's input scale (``--scales auto,native`` runs both, with the tracks' HOTA against the
+clip's ground truth, so what shrinking costs is seen beside what it saves), with the machine's
+load and steal time over the run. ``--stream 30`` also sends the 1080p clip as a live MPEG-TS stream
+over UDP to localhost at 30 fps and follows it (frames skipped, memory over the run). The targets
+are 25 fps at 1080p and 8 fps at 4K on two cores.
 
 ``--network-only`` also times the localiser's network alone on a 1920 x 1088 input, in the forms
 this CPU offers: the shipped fp32 inference model, int8 (PyTorch's x86 backend, FX graph mode,
@@ -46,12 +51,119 @@ def cpu_times() -> tuple[int, int]:
     return sum(fields), fields[7] if len(fields) > 7 else 0
 
 
-def track(clip: Path, name: str, out: Path) -> dict:
-    """Run ``crowdtrack track`` on the clip's video; return its summary."""
+def track(clip: Path, name: str, out: Path, scale: str = "auto") -> dict:
+    """Run ``crowdtrack track`` on the clip's video; return its summary, with the tracks' HOTA added."""
+    from crowdtrack.io.mot import read_mot
+    from crowdtrack.metrics.evaluate import evaluate_sequence
+
     command = [sys.executable, "-c", "from crowdtrack.cli.app import app; app()", "track", str(clip / f"{name}.mp4"),
-               "--telemetry", str(clip / "telemetry.csv"), "--out", str(out), "--no-report"]
+               "--telemetry", str(clip / "telemetry.csv"), "--out", str(out), "--no-report", "--scale", scale]
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-    return json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    gt = read_mot(clip / "gt" / "gt.txt")
+    result = evaluate_sequence(name, gt, read_mot(out / "tracks.txt"), summary["frames"])
+    summary["hota"] = result.hota.hota0  # the paper's HOTA, as crowdtrack eval reports it
+    return summary
+
+
+def _udp_bound(port: int) -> bool:
+    """Whether something (the tracker's stream reader) listens on the UDP ``port`` of localhost."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return True
+    return False
+
+
+def _rss_mb(pid: int) -> float | None:
+    try:
+        fields = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines())
+    except (OSError, ValueError):
+        return None
+    return int(fields["VmRSS"].split()[0]) / 1024 if "VmRSS" in fields else None
+
+
+def send_stream(frames: list[np.ndarray], port: int, fps: float, sent: list[int], failed: list[BaseException]) -> None:
+    """Send ``frames`` as MPEG-TS (H.264) over UDP to localhost at ``fps``, once the port is listened on;
+    ``sent[0]`` counts the frames sent, ``failed`` gets the error that stopped it."""
+    import av
+
+    try:
+        deadline = time.monotonic() + 60
+        while not _udp_bound(port) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        h, w = frames[0].shape[:2]
+        with av.open(f"udp://127.0.0.1:{port}?pkt_size=1316", mode="w", format="mpegts") as link:
+            video = link.add_stream("libx264", rate=round(fps), options={"tune": "zerolatency", "preset": "ultrafast",
+                                                                          "g": str(round(fps))})
+            video.width, video.height, video.pix_fmt = w, h, "yuv420p"
+            start = time.monotonic()
+            for k, rgb in enumerate(frames):
+                time.sleep(max(0.0, start + k / fps - time.monotonic()))
+                frame = av.VideoFrame.from_ndarray(rgb, format="rgb24")
+                frame.pts = k
+                for packet in video.encode(frame):
+                    link.mux(packet)
+                sent[0] = k + 1
+            for packet in video.encode(None):
+                link.mux(packet)
+    except BaseException as err:  # noqa: BLE001 (reported by the caller)
+        failed.append(err)
+
+
+def stream(clip: Path, name: str, out: Path, fps: float, seconds: float, port: int = 47213) -> dict:
+    """Send the clip's video, for ``seconds``, as a live MPEG-TS stream over UDP to localhost at ``fps`` (PyAV,
+    H.264; the sender shares the machine's cores with the tracker) and
+    follow it with ``crowdtrack track udp://...``; return its summary with the tracker's memory
+    (resident MB, sampled twice a second) and the frames sent."""
+    import threading
+
+    import av
+
+    with av.open(str(clip / f"{name}.mp4")) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    loop = frames + frames[::-1]  # there and back, so the people walk on without a jump
+    frames = [loop[k % len(loop)] for k in range(round(seconds * fps))]
+    altitude = float(np.max(np.genfromtxt(clip / "telemetry.csv", delimiter=",", names=True)["alt_m"]))
+    # the clip's telemetry is timed for its own 25 fps: the stream's frames get the clip's altitude instead
+    command = [sys.executable, "-c", "from crowdtrack.cli.app import app; app()", "track",
+               f"udp://127.0.0.1:{port}", "--altitude", f"{altitude:g}", "--out", str(out)]
+    tracker = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    memory: list[float] = []
+    sent = [0]
+    failed: list[BaseException] = []
+
+    sender = threading.Thread(target=send_stream, args=(frames, port, fps, sent, failed), daemon=True)
+    sender.start()
+    while tracker.poll() is None:
+        rss = _rss_mb(tracker.pid)
+        if rss is not None:
+            memory.append(rss)
+        time.sleep(0.5)
+    sender.join(timeout=5)
+    if failed:
+        raise SystemExit(f"the stream sender failed: {failed[0]!r}")
+    if tracker.returncode != 0:
+        raise SystemExit(f"crowdtrack track on the stream exited {tracker.returncode}")
+    summary = json.loads((out / "summary.json").read_text())
+    summary["memory_mb"], summary["frames_sent"] = memory, sent[0]
+    return summary
+
+
+def report(key: str, summary: dict, load: tuple[float, float], steal: float) -> None:
+    """One run's line: fps end to end, per-stage working ms, latency, scale, HOTA, load and steal."""
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in summary["ms_per_frame"].items())
+    pipe = summary["pipeline"]
+    shown = pipe["latency_ms"]["shown"]
+    print(f"{key} ({summary['frame_size'][0]} x {summary['frame_size'][1]}, {summary['frames_processed']} frames, "
+          f"localiser input x {pipe['input_scale']:g}, {pipe['localise_workers']} localiser workers x "
+          f"{pipe['threads_per_worker']} threads): {summary['fps']:.2f} fps end to end; working ms per frame: "
+          f"{stages}; latency decode -> shown p50 {shown['p50']:.0f} ms, p95 {shown['p95']:.0f} ms; queues "
+          f"{pipe['queue_depth']['localise']:.2f} / {pipe['queue_depth']['track']:.2f}; HOTA {summary['hota']:.3f}; "
+          f"load average {load[0]:.1f} -> {load[1]:.1f}, steal {steal:.1f} %")
 
 
 def network_only(frames: list[np.ndarray]) -> dict[str, float]:
@@ -122,6 +234,10 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--clips", default="1080p,4k")
     parser.add_argument("--network-only", action="store_true")
+    parser.add_argument("--scales", default="auto", help="--scale of each run, comma-separated (auto,native)")
+    parser.add_argument("--stream", type=float, default=0.0, metavar="FPS",
+                        help="also follow the 1080p clip sent as a live UDP stream at this rate")
+    parser.add_argument("--stream-seconds", type=float, default=30.0)
     args = parser.parse_args()
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, "
           f"CPU capability {torch.backends.cpu.get_cpu_capability()}")
@@ -132,14 +248,22 @@ def main() -> None:
             if key == "4k":  # UP-COUNT-TRACK's footage is 4K; the preset renders 1080p
                 config = replace(config, camera=replace(config.camera, width=3840, height=2160))
             clip = simulate_clip(config, 4242, Path(tmp) / key, base)
-            load0, (total0, steal0) = os.getloadavg()[0], cpu_times()
-            summary = track(clip, config.name, Path(tmp) / f"{key}-run")
-            total1, steal1 = cpu_times()
-            stages = ", ".join(f"{k} {v:.1f}" for k, v in summary["ms_per_frame"].items())
-            print(f"{key} ({summary['frame_size'][0]} x {summary['frame_size'][1]}, {summary['frames_tracked']} "
-                  f"frames): {summary['fps']:.2f} fps end to end; ms per frame: {stages}; load average "
-                  f"{load0:.1f} -> {os.getloadavg()[0]:.1f}, "
-                  f"steal {100 * (steal1 - steal0) / max(total1 - total0, 1):.1f} %")
+            if args.stream and key == "1080p":
+                summary = stream(clip, config.name, Path(tmp) / "stream-run", args.stream, args.stream_seconds)
+                mem = summary["memory_mb"]
+                half = mem[len(mem) // 2:] or mem
+                shown = summary["pipeline"]["latency_ms"]["shown"]
+                print(f"1080p stream at {args.stream:g} fps over UDP: {summary['frames_sent']} frames sent, "
+                      f"{summary['frames_processed']} tracked, {summary['dropped_frames']} skipped (stride "
+                      f"{summary['skip_stride']} at the end), {summary['fps']:.2f} fps tracked; latency p50 "
+                      f"{shown['p50']:.0f} ms, p95 {shown['p95']:.0f} ms; resident memory "
+                      f"{min(mem):.0f}-{max(mem):.0f} MB, second half {min(half):.0f}-{max(half):.0f} MB")
+            for scale in args.scales.split(","):
+                load0, (total0, steal0) = os.getloadavg()[0], cpu_times()
+                summary = track(clip, config.name, Path(tmp) / f"{key}-{scale}-run", scale)
+                total1, steal1 = cpu_times()
+                report(f"{key} --scale {scale}", summary, (load0, os.getloadavg()[0]),
+                       100 * (steal1 - steal0) / max(total1 - total0, 1))
             if args.network_only and key == "1080p":
                 from crowdtrack.io.video import read_frames
 

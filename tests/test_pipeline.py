@@ -191,13 +191,14 @@ class _FastCamera:
 
 
 def test_a_live_source_drops_frames_instead_of_falling_behind() -> None:
-    source = FrameSource("stream", 25.0, 0, live=True)
-    source._frames = _LatestFrame(_FastCamera(), source).frames()  # type: ignore[arg-type]
+    source = FrameSource("stream", 1000.0, 0, live=True)
+    source._numbered = _LatestFrame(_FastCamera(), source).frames()  # type: ignore[arg-type]
     taken = []
-    for _, rgb in source:
-        taken.append(int(rgb[0, 0, 0]))
+    for index, rgb in source:
+        assert int(rgb[0, 0, 0]) == index  # numbered as the camera sent them
+        taken.append(index)
         time.sleep(0.01)  # a consumer ten times slower than the camera
-    assert taken == sorted(taken) and taken[-1] == 50  # always the newest, the last one included
+    assert taken == sorted(taken) and taken[-1] >= 50 - source.stride  # never far behind, to the end
     assert source.dropped == 50 - len(taken) > 20
     assert threading.active_count() >= 1
 

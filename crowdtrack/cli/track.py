@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from crowdtrack.cli._common import Settings, frame_size, stop_on_sigint, warn, write_json
 from crowdtrack.errors import ConfigError
+
+if TYPE_CHECKING:
+    from crowdtrack.jobs._online import OnlineProgress
 
 
 def track_command(
@@ -55,6 +58,13 @@ def track_command(
                                                    "by what came after (tracks written back from their first "
                                                    "detection, coasting gaps corrected); 0: strictly online. "
                                                    "Default: 2 for crowdtrack, 0 for the paper's presets.")] = None,
+    scale: Annotated[str, typer.Option(help="The localiser's input scale: auto shrinks the frames where the "
+                                            "telemetry's highest altitude and the camera say people stay at "
+                                            "least 12 px wide (faster; 1 without them), native never, or a "
+                                            "number in (0, 1].")] = "auto",
+    precision: Annotated[str, typer.Option(help="The localiser's arithmetic: auto (bf16 where the CPU computes it "
+                                                "natively: AMX or AVX-512 BF16; else fp32), fp32 or bf16.")
+                         ] = "auto",
     serve: Annotated[str | None, typer.Option(metavar="[HOST:]PORT", help="Serve a live page while tracking: the "
                                                                          "frame, the map, counts and alerts (host "
                                                                          "default 127.0.0.1; another address needs "
@@ -81,8 +91,10 @@ def track_command(
     with Progress(transient=True) as bar, stop_on_sigint() as stop:
         task = bar.add_task("tracking", total=None)
 
-        def progress(frame: int, fps: float) -> None:
-            bar.update(task, completed=frame, description=f"tracking, {fps:.1f} fps")
+        def progress(at: OnlineProgress) -> None:
+            skipped = f", {at.dropped} skipped" if at.dropped else ""
+            bar.update(task, completed=at.frame, description=f"tracking, {at.fps:.1f} fps, {at.latency_ms:.0f} ms "
+                                                             f"behind{skipped}")
 
         def log(text: str) -> None:
             if text.startswith("warning: "):
@@ -94,7 +106,8 @@ def track_command(
                           tracker=tracker, overrides=settings or [], cmc=not no_cmc, alt=not no_alt,
                           cls=not no_cls, ddcf=not no_ddcf, altitude_m=altitude, dataset=preset, video=video,
                           report=not no_report, geo_options=options, overwrite=overwrite, resume=resume,
-                          progress=progress, log=log, stop=stop, lag_s=lag, live=live)
+                          progress=progress, log=log, stop=stop, lag_s=lag, live=live, scale=scale,
+                          precision=precision)
     summary = run.summary
     typer.echo(f"{summary['frames']} frames at {summary['fps']:.1f} fps, {summary['unique_count']} people counted; "
                f"wrote {out / 'tracks.txt'} and {out / 'summary.json'}"

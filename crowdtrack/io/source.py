@@ -5,15 +5,22 @@
 its images in frame order (DroneCrowd ships sequences as numbered JPEGs); anything else must be a
 video file OpenCV's FFmpeg decodes (MP4, MOV, AVI, MKV; H.264 and the H.265 of DJI footage).
 
-Frames are RGB uint8, numbered from 1. A live source never falls behind: a reader thread keeps
-only the newest frame, and the frames the consumer was too slow to take are counted in
-``dropped`` rather than buffered without bound.
+Frames are RGB uint8, numbered from 1. A live source never falls behind and never queues: a
+reader thread numbers every frame as it arrives (so a frame's number is its time in the flight,
+whatever was skipped) and keeps one. When the consumer is slower than the camera it skips frames
+evenly: it keeps every ``stride``-th frame, the stride following the consumer's measured pace
+(``ceil(seconds per frame taken x camera fps)``), so the tracker steps at a steady rate its motion
+model and the camera motion estimate can follow, rather than at whatever frame happened to be
+newest. A kept frame the consumer has still not taken when the next is kept is replaced (the
+newest wins). Frames not taken are counted in ``dropped``; memory holds one frame.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import threading
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +51,7 @@ class FrameSource:
             data), complete once the frames are exhausted.
         first: the number of the first frame the source yields (1, or later for a resumed run).
         size: (width, height) of the frames when known before they are read (a file, a folder).
+        stride: a live source's current skip: every ``stride``-th frame is kept (1: none skipped).
     """
 
     name: str
@@ -54,14 +62,19 @@ class FrameSource:
     report: DecodeReport | None = None
     first: int = 1
     size: tuple[int, int] | None = None
+    stride: int = 1
     _frames: Iterator[np.ndarray] = field(default=iter(()), repr=False)
+    _numbered: Iterator[tuple[int, np.ndarray]] | None = field(default=None, repr=False)
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
+        if self._numbered is not None:  # a live source numbers its frames as they arrive
+            yield from self._numbered
+            return
         yield from enumerate(self._frames, start=self.first)
 
     def close(self) -> None:
         """Release the file or stream before the frames are exhausted."""
-        close = getattr(self._frames, "close", None)
+        close = getattr(self._numbered if self._numbered is not None else self._frames, "close", None)
         if close is not None:
             close()
 
@@ -176,12 +189,16 @@ def read_image(path: Path) -> np.ndarray:
 
 
 class _LatestFrame:
-    """A reader thread that keeps only the newest frame of a live capture."""
+    """A reader thread that numbers a live capture's frames as they arrive and keeps one of every
+    ``stride`` (see the module docstring)."""
 
     def __init__(self, capture: cv2.VideoCapture, source: FrameSource) -> None:
         self._capture, self._source = capture, source
-        self._frame: np.ndarray | None = None
+        self._frame: tuple[int, np.ndarray] | None = None
         self._ended = False
+        self._arrived = 0  # frames the camera has sent
+        self._kept = 0  # number of the last frame kept
+        self._pace_s: float | None = None  # seconds between the consumer's takes (running mean)
         self._ready = threading.Condition()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -194,23 +211,49 @@ class _LatestFrame:
                     self._ended = True
                     self._ready.notify()
                     return
+                self._arrived += 1
+                if self._kept and self._arrived - self._kept < self._source.stride:
+                    self._source.dropped += 1  # skipped: not this frame's turn
+                    continue
                 if self._frame is not None:
-                    self._source.dropped += 1  # the consumer did not take the previous one in time
-                self._frame = frame
+                    self._source.dropped += 1  # kept but not taken in time: the newer one wins
+                self._kept = self._arrived
+                self._frame = (self._arrived, frame)
                 self._ready.notify()
 
-    def frames(self) -> Iterator[np.ndarray]:
+    def _follow_pace(self, busy_s: float) -> None:
+        """Set the stride from the consumer's pace: the seconds it spent away between two takes (time it
+        then waited for the camera is not its own)."""
+        rate = _PACE_RATE if self._pace_s is not None else 1.0
+        self._pace_s = busy_s if self._pace_s is None else self._pace_s + rate * (busy_s - self._pace_s)
+        stride = math.ceil(self._pace_s * self._source.fps * _PACE_MARGIN)
+        self._source.stride = max(1, min(stride, MAX_STRIDE))
+
+    def frames(self) -> Iterator[tuple[int, np.ndarray]]:
         try:
+            returned: float | None = None  # when the consumer got the last frame
             while True:
+                asked = time.monotonic()
                 with self._ready:
                     while self._frame is None and not self._ended:
                         self._ready.wait()
                     if self._frame is None:
                         return
-                    frame, self._frame = self._frame, None
-                yield cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+                    (index, frame), self._frame = self._frame, None
+                now = time.monotonic()
+                if returned is not None:
+                    self._follow_pace(asked - returned)
+                returned = now
+                yield index, cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         finally:
             self._capture.release()
+
+
+#: A live source keeps at most one frame in this many (a consumer slower than that loses the stream).
+MAX_STRIDE = 250
+#: How fast the stride follows the consumer's pace (share of each new take), and the margin that keeps
+#: the stride from sitting exactly at the consumer's limit, where every other frame would be late.
+_PACE_RATE, _PACE_MARGIN = 0.2, 1.05
 
 
 def _stream(url: str, timeout_s: float) -> FrameSource:
@@ -228,5 +271,5 @@ def _stream(url: str, timeout_s: float) -> FrameSource:
         raise InputError(url, f"cannot open the stream{said} (is the address right and the stream up?)")
     fps = capture.get(cv2.CAP_PROP_FPS)
     source = FrameSource("stream", float(fps) if 0 < fps <= 10_000 else 25.0, 0, live=True)
-    source._frames = _LatestFrame(capture, source).frames()
+    source._numbered = _LatestFrame(capture, source).frames()
     return source

@@ -24,6 +24,7 @@ from crowdtrack.io.batch_manifest import BatchSource
 from crowdtrack.io.batch_records import append_event, read_record, write_record
 
 if TYPE_CHECKING:
+    from crowdtrack.jobs._online import OnlineProgress
     from crowdtrack.metrics.evaluate import SequenceResult
 
 #: Seconds between two progress reports of a worker.
@@ -113,17 +114,17 @@ class BatchWorker:
         append_event(task.out, {"event": record["status"], **about, "time": time.time()})
         return record
 
-    def _reporter(self, name: str) -> Callable[[int, float], None] | None:
+    def _reporter(self, name: str) -> Callable[[OnlineProgress], None] | None:
         if self.board is None:
             return None
         last = [0.0]
         pid = os.getpid()
 
-        def report(frame: int, fps: float) -> None:
+        def report(at: OnlineProgress) -> None:
             now = time.monotonic()
             if now - last[0] >= REPORT_EVERY_S:
                 last[0] = now
-                self.board.report.remote(name, frame, pid)
+                self.board.report.remote(name, at.frame, pid)
 
         return report
 

@@ -1,10 +1,13 @@
 """The online system, video to trajectories: decode, localise, compensate camera motion, track.
 
 ``run(source, out_dir, settings, localiser)`` takes frames from a ``FrameSource`` (video file, frame folder
-or live stream) and, per frame: the localiser gives points and its 16-channel feature map; CMC
-estimates the camera's motion from the image (corners away from the detections); the tracker
-steps with the altitude-aware gate, the crop classifier and the correlation filters on those
-features, each switchable (``Settings``). It writes as it goes:
+or live stream) and, per frame: the localiser gives points and its 16-channel feature map (on
+the frame shrunk by ``Settings.input_scale``); CMC estimates the camera's motion from the image
+(corners away from the detections); the tracker steps with the altitude-aware gate, the crop
+classifier and the correlation filters on those features, each switchable (``Settings``).
+Decoding, the localiser and the rest run side by side, in threads joined by bounded queues
+(:mod:`crowdtrack.jobs._pipeline`), each taking the frames in order, so the results are those of
+one step after the other. It writes as it goes:
 
 * ``tracks.txt``: MOT rows of the confirmed tracks (20 x 20 boxes; visibility 1 matched, 0 shown
   coasting), each frame ``Settings.lag_s`` late and settled by the frames since
@@ -37,17 +40,21 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from crowdtrack.errors import InputError, check_range
 from crowdtrack.io.checkpoint import write_checkpoint
 from crowdtrack.io.outputs import write_json
 from crowdtrack.io.source import FrameSource
 from crowdtrack.io.track_file import TrackFileWriter
+from crowdtrack.jobs._pipeline import Chain, Latency, Stage
 from crowdtrack.localise.infer import Localiser
+from crowdtrack.localise.scale import ScaledLocaliser
 from crowdtrack.track.classify import CropClassifier
 from crowdtrack.track.cmc import CameraMotionEstimator, CmcConfig
 from crowdtrack.track.config import TrackerConfig, preset
@@ -72,6 +79,10 @@ class Settings:
         lag_s: write each frame this many seconds late, settled by what came after
             (:class:`crowdtrack.track.lag.LaggedOutput`); 0: strictly online.
         checkpoint_s: write the summary and the checkpoint at least this often, s.
+        input_scale: the localiser sees each frame shrunk by this (where people are large enough:
+            :mod:`crowdtrack.localise.scale`); points and tracks stay in the frame's pixels.
+        precision: the arithmetic the localiser given to :func:`run` computes in (fp32, or bf16 where
+            the CPU has it: :mod:`crowdtrack.localise.precision`), as reported.
     """
 
     tracker: TrackerConfig = field(default_factory=lambda: preset("crowdtrack").with_modules(cls=True, ddcf=True))
@@ -81,17 +92,21 @@ class Settings:
     video: bool = False
     lag_s: float = DEFAULT_LAG_S
     checkpoint_s: float = 1.0
+    input_scale: float = 1.0
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         if self.altitude_m is not None:
             check_range(self.altitude_m, "altitude", 0.0, MAX_ALTITUDE_M, low_open=True)
         check_range(self.checkpoint_s, "checkpoint_s", 0.0, 3600.0, low_open=True)
+        check_range(self.input_scale, "input_scale", 0.0, 1.0, low_open=True)
         lag_frames(self.lag_s, 1.0)  # refuses a bad lag
 
     def to_dict(self) -> dict[str, object]:
         """The settings as JSON values (``summary.json``'s, and what a resumed run must match)."""
         return {"tracker": asdict(self.tracker), "cmc": self.cmc, "cmc_config": asdict(self.cmc_config),
-                "altitude_m": self.altitude_m, "video": self.video, "lag_s": self.lag_s}
+                "altitude_m": self.altitude_m, "video": self.video, "lag_s": self.lag_s,
+                "input_scale": self.input_scale, "precision": self.precision}
 
 
 #: The highest altitude taken, m (telemetry's own bound: no drone flies higher above the crowd).
@@ -108,6 +123,25 @@ CHECKPOINT_VERSION = 2
 #: frame with (16 channels at half resolution, 33 MB at 1080p: writing it every second cost 7 % of the
 #: run; the resumed run decodes that frame and localises it once more instead).
 REDERIVED = ("_previous_features",)
+
+
+@dataclass(frozen=True, slots=True)
+class OnlineProgress:
+    """Where a run stands after a frame (what the progress line shows).
+
+    Attributes:
+        frame: the frame just tracked.
+        fps: frames tracked per second so far, end to end.
+        latency_ms: from that frame's decoding to its tracks shown, ms.
+        dropped: frames a live source skipped so far.
+        queued: frames waiting in front of the localiser and of the tracker.
+    """
+
+    frame: int
+    fps: float
+    latency_ms: float
+    dropped: int
+    queued: tuple[int, ...]
 
 
 #: ``on_frame(index, shown, settled, rgb)`` of :func:`run`: a frame's number, what the tracker shows in it now,
@@ -131,13 +165,25 @@ class _Online:
                  about: dict[str, object] | None = None) -> None:
         self.source, self.out_dir, self.settings = source, out_dir, settings
         self.localiser, self.classifier, self.altitudes = localiser, classifier, altitudes
+        self.scaled = ScaledLocaliser(localiser, settings.input_scale)
         self.about = dict(about or {})
         self.tracker = Tracker(settings.tracker, classifier=classifier)
         self.lag = lag_frames(settings.lag_s, source.fps or 25.0)
         self.lagged = LaggedOutput(self.tracker, self.lag)
         self.stepped = 0  # frames the tracker has seen (the written ones are up to ``lag`` behind)
         self.cmc = CameraMotionEstimator(settings.cmc_config) if settings.cmc else None
-        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self.seconds = dict.fromkeys(STAGES, 0.0)  # of the runs this one resumes; the chain's clock adds this run's
+        self.chain: Chain | None = None
+        self.processed = 0  # frames localised and tracked (a live source's skipped frames are not)
+        self.latency = {"shown": Latency(), "written": Latency()}
+        self.captured: deque[float] = deque()  # when each frame still waiting for the lag was decoded
+        self.depth_sum = [0, 0]  # summed queue depths in front of the localiser and the tracker
+        # the localiser: for a file, two workers on their own frames when there are two cores or more,
+        # each with half of PyTorch's threads (two one-thread localisers outrun one two-thread localiser
+        # by about a sixth, but each frame takes twice as long); for a live source, one worker with
+        # every thread, so that what is shown is as close to now as the localiser allows
+        self.localise_workers = 2 if torch.get_num_threads() >= 2 and not source.live else 1
+        self.threads_per_worker = max(1, torch.get_num_threads() // self.localise_workers)
         self.counts: list[int] = []
         self.cmc_failures = 0
         self.writer: object | None = None
@@ -150,6 +196,8 @@ class _Online:
         self.tracks_bytes = 0  # bytes of tracks.txt that hold the frames done
         self.checkpoints = {"count": 0, "seconds": 0.0, "last_bytes": 0}  # what checkpointing costs
         self.frame_size: list[int] | None = None  # [width, height], for geo-referencing the tracks later
+        self.processed_before = 0  # frames of the runs this one resumes
+        self.seconds_before = dict(self.seconds)
 
     @property
     def frames_done(self) -> int:
@@ -161,31 +209,56 @@ class _Online:
         """Frames complete in ``tracks.txt``."""
         return len(self.counts)
 
-    def frame(self, index: int, rgb: np.ndarray) -> tuple[TrackedPoints, list[TrackedPoints]]:
-        """Localise, compensate and track one frame; returns what is shown in it now and the frames
+    def localise(self, item: _InFlight) -> _InFlight:
+        """The localiser's stage: the frame's people and feature map (in the localiser's thread)."""
+        item.found, item.features = self.scaled(np.ascontiguousarray(item.rgb[..., ::-1]))
+        return item
+
+    def frame(self, item: _InFlight) -> tuple[TrackedPoints, list[TrackedPoints]]:
+        """Compensate and track one localised frame; returns what is shown in it now and the frames
         settled by it (``lag`` frames back)."""
-        t0 = time.perf_counter()
+        index, rgb, found = item.index, item.rgb, item.found
         self.frame_size = self.frame_size or [int(rgb.shape[1]), int(rgb.shape[0])]
         if [rgb.shape[1], rgb.shape[0]] != self.frame_size:
             raise InputError(self.source.name, f"frame {index} is {rgb.shape[1]} x {rgb.shape[0]} px, the frames "
                                                f"before it {self.frame_size[0]} x {self.frame_size[1]}")
-        found, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
         t1 = time.perf_counter()
         warp = None
         if self.cmc is not None:
             motion = self.cmc.update(rgb, exclude=found[:, :2])
             warp = motion.warp if motion.ok else None
-            self.cmc_failures += index > 1 and not motion.ok
+            self.cmc_failures += self.processed > 0 and not motion.ok
         t2 = time.perf_counter()
         altitude = altitude_at(self.altitudes, index, self.settings.altitude_m)
-        shown, settled = self.lagged.step(FrameContext.from_localiser(index, rgb, found, features, altitude, warp))
+        shown, settled = self.lagged.step(FrameContext.from_localiser(index, rgb, found, item.features, altitude,
+                                                                      warp))
         t3 = time.perf_counter()
-        self.seconds["localise"] += t1 - t0
         self.seconds["cmc"] += t2 - t1
         self.seconds["track"] += t3 - t2
         self.stepped = index
+        self.processed += 1
         self.counts.extend(len(s) for s in settled)
+        self.latency["shown"].add(t3 - item.decoded)
+        self.captured.append(item.decoded)
+        for _ in settled:
+            self.latency["written"].add(t3 - self.captured.popleft())
         return shown, settled
+
+    def stage_seconds(self) -> dict[str, float]:
+        """Working seconds of each stage, this run's and those of the runs it resumes."""
+        busy = self.chain.clock.busy_s if self.chain is not None else {}
+        return {k: self.seconds[k] + busy.get(k, 0.0) for k in STAGES}
+
+    def pipeline(self) -> dict[str, object]:
+        """How the stages shared the work: per-frame working ms, queue depths, latency."""
+        frames = max(self.processed - self.processed_before, 1)
+        busy = self.chain.clock.busy_s if self.chain is not None else {}
+        return {"stage_ms": {k: 1e3 * busy.get(k, 0.0) / frames for k in ("decode", "localise")}
+                | {k: 1e3 * (self.seconds[k] - self.seconds_before[k]) / frames for k in ("cmc", "track", "write")},
+                "queue_depth": {"localise": self.depth_sum[0] / frames, "track": self.depth_sum[1] / frames},
+                "latency_ms": {k: v.to_dict() for k, v in self.latency.items()},
+                "input_scale": self.settings.input_scale,
+                "localise_workers": self.localise_workers, "threads_per_worker": self.threads_per_worker}
 
     def draw(self, rgb: np.ndarray, shown: TrackedPoints) -> None:
         """Append the frame, annotated, to ``tracks.mp4``."""
@@ -206,10 +279,11 @@ class _Online:
             "interrupted": self.interrupted, "resumed_at": self.resumed_at, "source_fps": self.source.fps,
             "frame_size": self.frame_size,
             "unique_count": int(self.tracker.next_id - 1), "count_per_frame": self.counts,
-            "lag_frames": self.lag, "frames_tracked": self.stepped,
-            "fps": self.stepped / wall if wall > 0 else 0.0,
-            "ms_per_frame": {k: 1e3 * v / max(self.stepped, 1) for k, v in self.seconds.items()},
-            "dropped_frames": self.source.dropped, "cmc_failures": self.cmc_failures,
+            "lag_frames": self.lag, "frames_tracked": self.stepped, "frames_processed": self.processed,
+            "fps": self.processed / wall if wall > 0 else 0.0,
+            "ms_per_frame": {k: 1e3 * v / max(self.processed, 1) for k, v in self.stage_seconds().items()},
+            "pipeline": self.pipeline(),
+            "dropped_frames": self.source.dropped, "skip_stride": self.source.stride, "cmc_failures": self.cmc_failures,
             "decoding": report.to_dict() if report is not None else None, "checkpoints": dict(self.checkpoints),
             "settings": {**self.settings.to_dict(), "telemetry": self.altitudes is not None,
                          "classifier": self.classifier.source if self.classifier is not None else None},
@@ -223,7 +297,7 @@ class _Online:
         manifest, arrays = capture(self.tracker, REDERIVED)
         state: dict[str, object] = {"version": CHECKPOINT_VERSION, "frame": self.frames_done,
                                     "tracks_bytes": self.tracks_bytes, "tracker": manifest,
-                                    "cmc_failures": self.cmc_failures, "seconds": self.seconds,
+                                    "cmc_failures": self.cmc_failures, "seconds": self.stage_seconds(),
                                     "frame_size": self.frame_size, "resumed_at": self.resumed_at,
                                     "wall_s": time.perf_counter() - self.started + self.earlier_wall,
                                     "settings": self.summary()["settings"], "about": self.about}
@@ -243,7 +317,7 @@ class _Online:
     def rederive(self, names: list[str], rgb: np.ndarray) -> None:
         """Compute the left-out state again from the checkpoint's own frame (see :data:`REDERIVED`)."""
         if names:
-            _, features = self.localiser(np.ascontiguousarray(rgb[..., ::-1]))
+            _, features = self.scaled(np.ascontiguousarray(rgb[..., ::-1]))
             for name in names:
                 setattr(self.tracker, name, features)
 
@@ -257,9 +331,10 @@ class _Online:
             restore(self.cmc, state["cmc"], part("cmc:"))
         self.lagged.load_state(part("lag:"))
         self.counts = [int(c) for c in arrays["counts"]]
-        self.stepped = int(state["frame"])
+        self.stepped = self.processed = self.processed_before = int(state["frame"])
         self.cmc_failures = int(state["cmc_failures"])
         self.seconds = {k: float(state["seconds"].get(k, 0.0)) for k in STAGES}
+        self.seconds_before = dict(self.seconds)
         self.frame_size = state["frame_size"]
         self.tracks_bytes = int(state["tracks_bytes"])
         self.earlier_wall = float(state["wall_s"])
@@ -268,7 +343,7 @@ class _Online:
 
 def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Localiser,
         classifier: CropClassifier | None = None, altitudes: np.ndarray | None = None,
-        progress: Callable[[int, float], None] | None = None, *,
+        progress: Callable[[OnlineProgress], None] | None = None, *,
         resume: tuple[dict, dict[str, np.ndarray]] | None = None, stop: Callable[[], bool] | None = None,
         about: dict[str, object] | None = None, on_frame: FrameObserver | None = None) -> dict[str, object]:
     """Track the people of ``source`` into ``out_dir``; return the summary (also in ``summary.json``).
@@ -276,7 +351,7 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
     Args:
         altitudes: per-frame altitude (telemetry), index 0 for frame 1; frames beyond it keep the
             last value.
-        progress: called after every frame with its number and the frames per second so far.
+        progress: called after every frame with where the run stands (:class:`OnlineProgress`).
         resume: a checkpoint (:func:`crowdtrack.io.checkpoint.read_checkpoint`) of an earlier run of
             this source with these settings into ``out_dir``; ``source`` must start at the
             checkpoint's frame (``open_source(..., start=max(frame, 1))``), which is decoded again to
@@ -305,10 +380,12 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
         item = next(frames, None)
         if item is None:
             raise InputError(source.name, f"has fewer frames than the {online.frames_done} the run had done")
-        online.rederive(rederived(resume[0]["tracker"]), item[1])
+        with torch_threads(online.threads_per_worker):  # as the frames after it will be localised
+            online.rederive(rederived(resume[0]["tracker"]), item[1])
     online.checkpoint()
     try:
-        _loop(online, frames, progress, stop, on_frame)
+        with torch_threads(online.threads_per_worker):
+            _loop(online, frames, progress, stop, on_frame)
     finally:  # an interrupted run still leaves a playable video and a summary of what it did
         if online.writer is not None:
             online.writer.close()  # type: ignore[attr-defined]
@@ -318,38 +395,72 @@ def run(source: FrameSource, out_dir: Path, settings: Settings, localiser: Local
     return online.summary()
 
 
-def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[int, float], None] | None,
+class _InFlight:
+    """A frame on its way through the stages."""
+
+    __slots__ = ("decoded", "features", "found", "index", "rgb")
+
+    def __init__(self, index: int, rgb: np.ndarray) -> None:
+        self.index, self.rgb = index, rgb
+        self.decoded = time.perf_counter()
+        self.found: np.ndarray = np.zeros((0, 3))
+        self.features: np.ndarray | None = None
+
+
+#: Frames each queue between two stages holds (a live source: one, so that no frame waits behind another).
+QUEUE_DEPTH, LIVE_QUEUE_DEPTH = 2, 1
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """PyTorch's intra-op threads set to ``threads`` for the block (each calling thread gets a team of them)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: Callable[[OnlineProgress], None] | None,
           stop: Callable[[], bool] | None, on_frame: FrameObserver | None = None) -> None:
     settings, out_dir = online.settings, online.out_dir
     last_checkpoint = time.monotonic()
-    with TrackFileWriter(out_dir / "tracks.txt", keep_bytes=online.tracks_bytes) as tracks_file:
-        while True:
-            t0 = time.perf_counter()
-            item = next(frames, None)
-            online.seconds["decode"] += time.perf_counter() - t0
-            if item is None:
-                break
-            index, rgb = item
-            shown, settled = online.frame(index, rgb)
-            t1 = time.perf_counter()
-            for points in settled:
+    decoded = (_InFlight(index, rgb) for index, rgb in frames)
+    chain = online.chain = Chain(decoded, [Stage("localise", online.localise,  # type: ignore[arg-type]
+                                                 workers=online.localise_workers)],
+                                 depth=LIVE_QUEUE_DEPTH if online.source.live else QUEUE_DEPTH)
+    started, first = time.perf_counter(), online.processed
+    try:
+        with TrackFileWriter(out_dir / "tracks.txt", keep_bytes=online.tracks_bytes) as tracks_file:
+            for item in chain:
+                depths = chain.depths()
+                online.depth_sum[0] += depths[0]
+                online.depth_sum[1] += depths[1]
+                shown, settled = online.frame(item)  # type: ignore[arg-type]
+                t1 = time.perf_counter()
+                for points in settled:
+                    online.tracks_bytes = tracks_file.write(points)
+                if settings.video:
+                    online.draw(item.rgb, shown)  # type: ignore[attr-defined]
+                online.seconds["write"] += time.perf_counter() - t1
+                if on_frame is not None:
+                    on_frame(item.index, shown, settled, item.rgb)  # type: ignore[attr-defined]
+                if stop is not None and stop():
+                    online.interrupted = True
+                    online.checkpoint()
+                    return
+                if time.monotonic() - last_checkpoint >= settings.checkpoint_s:
+                    online.checkpoint()
+                    last_checkpoint = time.monotonic()
+                if progress is not None:
+                    now = time.perf_counter()
+                    progress(OnlineProgress(item.index, (online.processed - first) / (now - started),  # type: ignore[attr-defined]
+                                            1e3 * (now - item.decoded), online.source.dropped, tuple(depths)))  # type: ignore[attr-defined]
+            rest = online.lagged.flush()  # the source has ended: the frames still waiting are settled
+            online.counts.extend(len(s) for s in rest)
+            for points in rest:
                 online.tracks_bytes = tracks_file.write(points)
-            if settings.video:
-                online.draw(rgb, shown)
-            online.seconds["write"] += time.perf_counter() - t1
-            if on_frame is not None:
-                on_frame(index, shown, settled, rgb)
-            if stop is not None and stop():
-                online.interrupted = True
-                online.checkpoint()
-                return
-            if time.monotonic() - last_checkpoint >= settings.checkpoint_s:
-                online.checkpoint()
-                last_checkpoint = time.monotonic()
-            if progress is not None:
-                progress(index, (index - online.source.first + 1) / (time.perf_counter() - online.started))
-        rest = online.lagged.flush()  # the source has ended: the frames still waiting are settled
-        online.counts.extend(len(s) for s in rest)
-        for points in rest:
-            online.tracks_bytes = tracks_file.write(points)
+    finally:
+        chain.close()
     online.finished = True

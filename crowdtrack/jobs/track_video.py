@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,7 +32,7 @@ from crowdtrack.track.lag import DEFAULT_LAG_S, default_lag_s
 from crowdtrack.types import MotTable
 
 if TYPE_CHECKING:
-    from crowdtrack.jobs._online import FrameObserver
+    from crowdtrack.jobs._online import FrameObserver, OnlineProgress
     from crowdtrack.jobs.live import LiveRequest
     from crowdtrack.localise.infer import Localiser
     from crowdtrack.track.classify import CropClassifier
@@ -148,6 +148,7 @@ class _Inputs:
     altitudes: np.ndarray | None
     unmapped: str | None
     resume: tuple[dict, dict] | None
+    scale_reason: str = ""
 
 
 def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | None = None,
@@ -156,10 +157,11 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 cmc: bool = True, alt: bool = True, cls: bool = True, ddcf: bool = True,
                 altitude_m: float | None = None, dataset: str | None = None, video: bool = False,
                 report: bool = True, geo_options: GeoOptions | None = None, overwrite: bool = False,
-                resume: bool = False, progress: Callable[[int, float], None] | None = None,
+                resume: bool = False, progress: Callable[[OnlineProgress], None] | None = None,
                 log: Callable[[str], None] | None = None, stop: Callable[[], bool] | None = None,
                 lag_s: float | None = None, live: LiveRequest | None = None,
-                models: tuple[Localiser, CropClassifier | None] | None = None) -> Run:
+                models: tuple[Localiser, CropClassifier | None] | None = None, scale: float | str = "auto",
+                precision: str = "auto") -> Run:
     """Track and count the people of a drone video, online; with ``telemetry``, also put them on the map.
 
     Args:
@@ -189,19 +191,27 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         overwrite: replace the earlier run in ``out`` (the folder is emptied first).
         resume: continue the interrupted run in ``out`` from its checkpoint (the same source and
             options as the first time); the tracks are the same as those of an uninterrupted run.
-        progress: called after every frame with its number and the frames per second so far.
+        progress: called after every frame with where the run stands (frame, frames per second,
+            latency, skipped frames, queues: :class:`~crowdtrack.jobs._online.OnlineProgress`).
         log: called with what the user should know (the notes of the returned run, as they arise).
         stop: asked after every frame; True stops the run there, checkpointed for ``resume``.
         models: the localiser and crop classifier already loaded (``weights`` is then not read): a
             worker of ``crowdtrack batch`` loads them once for all its videos.
         live: serve the run live while it goes (``--serve``: :mod:`crowdtrack.jobs.live`); the
             server is bound and the alerts' inputs read before the first frame.
+        scale: the localiser's input scale: ``"auto"`` shrinks the frames where the telemetry's
+            highest altitude and the camera say people stay at least
+            :data:`~crowdtrack.localise.scale.MIN_PERSON_PX` wide (1 without them), ``"native"`` never,
+            or a number in (0, 1].
+        precision: the localiser's arithmetic: ``"auto"`` (bf16 where the CPU computes it natively,
+            else fp32), ``"fp32"`` or ``"bf16"``.
 
     Raises:
         CrowdtrackError: for a bad input or option, before any frame is processed.
         RunInterruptedError: when ``stop`` ended the run (after its checkpoint was written).
     """
     from crowdtrack.io.weights import load_classifier, load_localiser
+    from crowdtrack.localise.precision import choose_precision, with_precision
 
     notes: list[str] = []
 
@@ -222,13 +232,16 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         raise ConfigError("--resume", "continues the run in --out; --overwrite would replace it: give one of them")
     if not resume:
         check_output_folder(out, "--out", fresh=True, overwrite=overwrite)
-    inputs = _read_inputs(str(source), out, telemetry, geo, settings, resume)
-    if inputs.unmapped:
-        note(f"{inputs.unmapped}: the tracks will not be put on the map")
+    check_scale(scale)
+    arithmetic, arithmetic_why = choose_precision(precision)
+    settings = replace(settings, precision=arithmetic)
+    inputs, settings = _read_inputs(str(source), out, telemetry, geo, settings, resume, scale)
+    _note_inputs(inputs, settings, arithmetic_why, note)
     plan = _plan_live(live, str(source), inputs, telemetry, geo, note)
     localiser, classifier = models or (load_localiser(localiser_path), load_classifier(classifier_path)
                                        if settings.tracker.classify else None)
     classifier = classifier if settings.tracker.classify else None
+    localiser = with_precision(localiser, settings.precision)
     if inputs.resume is None and resume:  # a finished run: only the map may be missing
         summary = _finished_summary(out)
         note(f"the run in {out} is finished ({summary['frames']} frames); nothing to resume")
@@ -240,7 +253,8 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
         ended_well = False
         try:
             summary = _track(str(source), out, inputs, settings, localiser, classifier, progress, stop, note,
-                             session.monitor.on_frame if session is not None else None)
+                             session.monitor.on_frame if session is not None else None,
+                             {"precision_reason": arithmetic_why})
             summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
             ended_well = True
         finally:
@@ -248,6 +262,76 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
                 session.close(ended_well)
     summary = _map_if_mapped(str(source), out, telemetry, summary, geo, inputs, note)
     return Run(out, summary, tuple(notes))
+
+
+def _note_inputs(inputs: _Inputs, settings: Settings, precision_why: str, note: Callable[[str], None]) -> None:
+    """Tell the user what was chosen for them, or cannot be done, before the first frame."""
+    if settings.input_scale < 1.0:
+        note(f"the localiser sees the frames at {settings.input_scale:g} x their size ({inputs.scale_reason}; "
+             "--scale native keeps them whole)")
+    if settings.precision != "fp32":
+        note(f"the localiser computes in {settings.precision} ({precision_why})")
+    if inputs.unmapped:
+        note(f"{inputs.unmapped}: the tracks will not be put on the map")
+
+
+def check_scale(scale: float | str) -> None:
+    """Refuse a ``--scale`` that is neither auto, native nor a number in (0, 1]."""
+    if scale in ("auto", "native"):
+        return
+    try:
+        value = float(scale)
+    except (TypeError, ValueError):
+        raise ConfigError("--scale", f"must be auto, native or a number in (0, 1], got {scale!r}") from None
+    check_range(value, "--scale", 0.0, 1.0, low_open=True)
+
+
+def choose_scale(scale: float | str, source: str, frames: FrameSource, altitudes: np.ndarray | None,
+                 telemetry: Path | None, geo: GeoRequest, altitude_m: float | None) -> tuple[float, str]:
+    """The localiser's input scale for ``--scale`` and why (see :mod:`crowdtrack.localise.scale`)."""
+    from crowdtrack.localise.scale import MIN_PERSON_PX, input_scale, smallest_person_px
+
+    if scale == "native":
+        return 1.0, "--scale native"
+    if scale != "auto":
+        return float(scale), "--scale"
+    highest = float(np.max(altitudes)) if altitudes is not None and len(altitudes) else altitude_m
+    if highest is None:
+        return 1.0, "no altitude (telemetry or --altitude)"
+    camera = _camera_intrinsics(source, frames, geo)
+    if camera is None:
+        return 1.0, "no camera file or field of view"
+    pitch = _most_tilted_pitch(telemetry, geo)
+    vfov = 2.0 * float(np.degrees(np.arctan(camera.height / 2.0 / camera.fy)))
+    person = smallest_person_px(camera.fx, highest, pitch, vfov)
+    return input_scale(person, MIN_PERSON_PX), f"people at least {person:.1f} px wide at {highest:.0f} m"
+
+
+def _camera_intrinsics(source: str, frames: FrameSource, geo: GeoRequest) -> object | None:
+    """The camera's intrinsics from ``--camera``, a camera.json beside the source or ``--hfov`` (None: unknown,
+    or a camera file of another frame size, which the map step refuses in its own words)."""
+    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera
+
+    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
+    width, height = frames.size or (None, None)
+    if camera is None and (geo.options.hfov_deg is None or width is None):
+        return None
+    try:
+        return camera_for(camera, VideoFacts(frames.frame_count, frames.fps, width, height), geo.options.hfov_deg).intr
+    except (InputError, ConfigError):
+        return None
+
+
+def _most_tilted_pitch(telemetry: Path | None, geo: GeoRequest) -> float:
+    """The gimbal pitch farthest from straight down over the flight (-90 without one)."""
+    if geo.options.pitch_deg is not None:
+        return float(geo.options.pitch_deg)
+    if telemetry is None:
+        return -90.0
+    from crowdtrack.io.telemetry import read_telemetry
+
+    pitch = read_telemetry(telemetry, geo.options.telemetry_format).pitch_deg
+    return float(np.max(pitch)) if pitch is not None and len(pitch) else -90.0
 
 
 def _plan_live(live: LiveRequest | None, source: str, inputs: _Inputs, telemetry: Path | None, geo: GeoRequest,
@@ -287,11 +371,12 @@ def _live_session(plan: object | None, out: Path, note: Callable[[str], None], s
 
 
 def _track(source: str, out: Path, inputs: _Inputs, settings: Settings, localiser: Localiser,
-           classifier: CropClassifier | None, progress: Callable[[int, float], None] | None,
+           classifier: CropClassifier | None, progress: Callable[[OnlineProgress], None] | None,
            stop: Callable[[], bool] | None, note: Callable[[str], None],
-           on_frame: FrameObserver | None = None) -> dict:
+           on_frame: FrameObserver | None = None, reasons: dict[str, str] | None = None) -> dict:
     """The online run itself; a video that decoded short of its frames (or damaged) is noted."""
-    about = {"source_path": source, "source_bytes": _source_bytes(source)}
+    about = {"source_path": source, "source_bytes": _source_bytes(source), "input_scale_reason": inputs.scale_reason,
+             **(reasons or {})}
     summary = run(inputs.frames, out, settings, localiser, classifier, inputs.altitudes, progress,
                   resume=inputs.resume, stop=stop, about=about, on_frame=on_frame)
     if summary["interrupted"]:
@@ -306,9 +391,10 @@ def _track(source: str, out: Path, inputs: _Inputs, settings: Settings, localise
 
 
 def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest, settings: Settings,
-                 resume: bool) -> _Inputs:
+                 resume: bool, scale: float | str = "auto") -> tuple[_Inputs, Settings]:
     """Open the source (after the checkpoint's frame, when resuming), read the telemetry's altitudes and
-    check everything the map needs, so that no problem is found after the tracking."""
+    check everything the map needs, so that no problem is found after the tracking; choose the
+    localiser's input scale (the settings returned have it)."""
     from crowdtrack.io.source import is_stream, open_source
     from crowdtrack.jobs.georeference import telemetry_altitudes
 
@@ -320,7 +406,11 @@ def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest
     unmapped = why_not_mapped(source, telemetry, geo) if telemetry is not None else None
     if telemetry is not None and not unmapped and not is_stream(source):
         check_map_inputs(source, telemetry, geo, frames)
-    return _Inputs(frames, altitudes, unmapped, state)
+    chosen, why = choose_scale(scale, source, frames, altitudes, telemetry, geo, settings.altitude_m)
+    settings = replace(settings, input_scale=chosen)
+    if state is not None:
+        _check_resumed_settings(out, state[0], settings)
+    return _Inputs(frames, altitudes, unmapped, state, why), settings
 
 
 def _checkpoint(out: Path, source: str, settings: Settings) -> tuple[dict, dict] | None:
@@ -350,13 +440,17 @@ def _checkpoint(out: Path, source: str, settings: Settings) -> tuple[dict, dict]
             source).name:
         raise InputError(out, f"the run there tracked {about.get('source_path')!r}, not {source!r} (or the file has "
                               "changed since); resume it with its own source")
+    return state, arrays
+
+
+def _check_resumed_settings(out: Path, state: dict, settings: Settings) -> None:
+    """Refuse to resume a run that was started with other settings."""
     now = json.loads(json.dumps(settings.to_dict()))
     then = {k: v for k, v in state.get("settings", {}).items() if k in now}
     if now != then:
         differ = sorted(k for k in now if now[k] != then.get(k))
         raise InputError(out, f"the run there was started with other settings ({', '.join(differ)}); resume it "
                               "with the options it was started with")
-    return state, arrays
 
 
 def _finished_summary(out: Path) -> dict:

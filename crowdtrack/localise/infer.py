@@ -4,7 +4,7 @@
 train localiser``) or the authors' DOT Lightning checkpoints (``checkpoint.py``). A call takes one BGR
 uint8 frame (OpenCV's order, as videos decode) and returns ``(points (N, 3) x, y, confidence in
 frame pixels, features (16, H/2, W/2) float32)``. Frames are padded to the network's multiple of
-32 and the outputs cropped back; frames larger than ``tile`` (4K) are run in overlapping tiles
+32 and the outputs cropped back; frames of more pixels than a ``tile`` square (4K) are run in overlapping tiles
 whose centres are stitched, so memory stays bounded (a 3840 x 2160 frame is two 2304 x 2176
 tiles) and the detections are the whole frame's.
 """
@@ -67,7 +67,7 @@ class Localiser:
         """(N, 3) people (x, y, confidence) in frame pixels, and the (16, H/2, W/2) feature map."""
         _check_frame(frame_bgr)
         h, w = frame_bgr.shape[:2]
-        if max(h, w) > self.tile:
+        if self.tiled(h, w):
             logit, feats = self._tiled(frame_bgr)
             return self._finish(logit[None], feats[None], h, w)[0]
         return self.batch([frame_bgr])[0]
@@ -86,7 +86,7 @@ class Localiser:
         h, w = frames[0].shape[:2]
         if any(f.shape != frames[0].shape for f in frames):
             raise InputError("frames", f"a batch holds frames of one size; got {sorted({f.shape for f in frames})}")
-        if max(h, w) > self.tile:
+        if self.tiled(h, w):
             return [self(f) for f in frames]
         ph, pw = -h % self.multiple, -w % self.multiple
         stack = np.stack(frames)
@@ -102,6 +102,11 @@ class Localiser:
                       self.threshold)
         crop = (slice(None), slice(None, -(-h // down)), slice(None, -(-w // down)))
         return [(p[(p[:, 0] < w) & (p[:, 1] < h)], f[crop]) for p, f in zip(found, feats, strict=True)]
+
+    def tiled(self, h: int, w: int) -> bool:
+        """Whether an h x w frame is run in tiles: when it holds more pixels than one tile (memory goes
+        with the area; a 2400 x 1350 frame, a 4K frame shrunk for the localiser, runs whole)."""
+        return h * w > self.tile * self.tile or max(h, w) > 2 * self.tile
 
     @property
     def down_scale(self) -> int:
@@ -122,6 +127,7 @@ class Localiser:
             else:
                 x = torch.stack([normalise(np.ascontiguousarray(b[..., ::-1])) for b in bgr]) \
                     .contiguous(memory_format=torch.channels_last)
+                x = x.to(next(self.model.parameters()).dtype)  # a bf16 model (crowdtrack.localise.precision)
             logits, feats = self.model(x)
         # the features stay in the network's channels-last memory: a strided (16, h, w) view, no copy
         return logits[0][:, 0].float().numpy(), feats.float().numpy()
@@ -137,15 +143,16 @@ class Localiser:
         padded = np.pad(bgr, ((0, H - h), (0, W - w), (0, 0)), mode="reflect")
         logit = np.zeros((H // 2, W // 2), np.float32)
         feats = np.zeros((16, H // 2, W // 2), np.float32)
-        for y0 in range(0, max(H - 2 * overlap, 1), step):  # a loop over a few tiles
-            for x0 in range(0, max(W - 2 * overlap, 1), step):
-                ty, tx = min(y0, max(H - size, 0)), min(x0, max(W - size, 0))
-                tile_logit, tile_feats = (a[0] for a in self._run(padded[None, ty:ty + size, tx:tx + size]))
-                keep_y0 = 0 if y0 == 0 else overlap
-                keep_x0 = 0 if x0 == 0 else overlap
-                ys, xs = slice((ty + keep_y0) // 2, (ty + size) // 2), slice((tx + keep_x0) // 2, (tx + size) // 2)
-                logit[ys, xs] = tile_logit[keep_y0 // 2:, keep_x0 // 2:]
-                feats[:, ys, xs] = tile_feats[:, keep_y0 // 2:, keep_x0 // 2:]
+        corners = [(y0, x0, min(y0, max(H - size, 0)), min(x0, max(W - size, 0)))
+                   for y0 in range(0, max(H - 2 * overlap, 1), step) for x0 in range(0, max(W - 2 * overlap, 1), step)]
+        # the tiles, all of one size, go through the network as one batch
+        tile_logits, tile_feats = self._run(np.stack([padded[ty:ty + size, tx:tx + size] for _, _, ty, tx in corners]))
+        for k, (y0, x0, ty, tx) in enumerate(corners):  # a loop over a few tiles
+            keep_y0 = 0 if y0 == 0 else overlap
+            keep_x0 = 0 if x0 == 0 else overlap
+            ys, xs = slice((ty + keep_y0) // 2, (ty + size) // 2), slice((tx + keep_x0) // 2, (tx + size) // 2)
+            logit[ys, xs] = tile_logits[k, keep_y0 // 2:, keep_x0 // 2:]
+            feats[:, ys, xs] = tile_feats[k, :, keep_y0 // 2:, keep_x0 // 2:]
         return logit, feats
 
 

@@ -51,6 +51,9 @@ _N_INT = 8
 _MIN_FLOW_TRACKS = 10
 #: Detections a frame needs to update the running confidence quartile, and the update's rate per frame.
 _MIN_SCORE_SAMPLE, _SCORE_SCALE_RATE = 8, 0.1
+#: The most skipped frames one step predicts over (a source that stalled for longer leaves its tracks
+#: where this many frames of motion take them: a walker does not keep a heading for seconds).
+MAX_PREDICTED_GAP = 50
 
 
 class _RowMaps(NamedTuple):
@@ -140,14 +143,18 @@ class Tracker:
         """
         if self.last_index is not None and frame.index <= self.last_index:
             raise ValueError(f"frame {frame.index} after frame {self.last_index}: frames must increase")
+        # frames skipped since the last step (a live source that fell behind): the motion model takes
+        # the larger step, one prediction per frame of it
+        skipped = frame.index - self.last_index - 1 if self.last_index is not None else 0
         self.last_index = frame.index
         if self.config.scores.reference > 0:
             self._follow_score_scale(frame.scores)
         if len(self._f):
             if frame.warp is not None:
                 self._f[:, _MEAN], self._f[:, _COV] = kalman.warp(self.mean, self.cov, frame.warp)
-            self._f = self._f @ self._maps.predict
-            self._f += self._maps.predict_offset
+            for _ in range(1 + min(skipped, MAX_PREDICTED_GAP)):  # a loop over skipped frames, not people
+                self._f = self._f @ self._maps.predict
+                self._f += self._maps.predict_offset
         track_det = self._associate(frame)
         measured, update_det = frame, track_det
         if self.filters is not None:  # track_det gains the real detections the filters took

@@ -433,3 +433,21 @@ def test_the_senior_of_two_duplicates_keeps_the_person() -> None:
     assert last() == ([], [])
     ids, xy = last(duplicate_radius=0.5)
     assert ids == [1] and abs(xy[0][0] - 54.0) < 1e-9
+
+
+def test_skipped_frames_are_predicted_over() -> None:
+    """A live source that skips frames: the tracker steps on every third frame of fast walkers
+    (6 px/frame, 18 px between the frames it sees, beyond a 10 px gate), and the motion model takes
+    the larger step, so each keeps one id; without the multi-frame prediction they would be lost
+    at every step."""
+    config = with_overrides(preset("crowdtrack"), {"confirmation.min_hits": 3, "gate.radius_px": 10.0})
+    start = np.array([[100.0, 100.0], [300.0, 200.0], [500.0, 400.0]])
+    velocity = np.array([[6.0, 0.0], [0.0, 6.0], [-4.0, 4.5]])
+    frames = [1, 2, *range(4, 61, 3)]  # two consecutive frames to learn the velocity, then every third
+    tracker = Tracker(config)
+    ids = []
+    for f in frames:
+        out = tracker.step(FrameContext.of(f, start + (f - 1) * velocity))
+        ids.append(sorted(out.id.tolist()))
+    assert ids[-1] == [1, 2, 3] and tracker.next_id == 4  # three people, three ids, no new one since
+    assert not out.coasting.any()
