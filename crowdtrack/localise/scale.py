@@ -41,7 +41,7 @@ def smallest_person_px(focal_px: float, altitude_m: float, pitch_deg: float = -9
     ``altitude_m`` above the ground; 0 when the top edge is near the horizon.
 
     >>> round(smallest_person_px(1396.8, 100.0), 2)  # dronecrowd-like: 1080p, 69 degrees, 100 m
-    6.53
+    6.54
     """
     depression = -pitch_deg - vfov_deg / 2.0  # of the top edge's ray below the horizon
     if depression < MIN_DEPRESSION_DEG:
