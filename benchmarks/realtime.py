@@ -19,7 +19,8 @@ are 25 fps at 1080p and 8 fps at 4K on two cores.
 ``--network-only`` also times the localiser's network alone on a 1920 x 1088 input, in the forms
 this CPU offers: the shipped fp32 inference model, int8 (PyTorch's x86 backend, FX graph mode,
 calibrated on the clip's frames) and bf16 (weights and input), so the floor the arithmetic sets
-is visible beside the end-to-end numbers.
+is visible beside the end-to-end numbers; with ONNX Runtime, OpenVINO (and NNCF) installed, also
+those runtimes on the same network exported to ONNX, and OpenCV's DNN module.
 """
 
 from __future__ import annotations
@@ -226,6 +227,57 @@ def network_only(frames: list[np.ndarray]) -> dict[str, float]:
         half = copy.deepcopy(plain).to(torch.bfloat16)
         xb = x.to(torch.bfloat16)
         out["bf16"] = best_of(lambda: half(xb), 1)
+    out.update(other_runtimes(plain, x, frames, best_of))
+    return out
+
+
+def other_runtimes(plain: torch.nn.Module, x: torch.Tensor, frames: list[np.ndarray],
+                   best_of: object) -> dict[str, float]:
+    """The same network exported to ONNX and run by the runtimes that are installed (ONNX Runtime,
+    OpenVINO, with NNCF also OpenVINO int8, and OpenCV's DNN module): none of them is a dependency
+    of crowdtrack; what is missing is left out."""
+    import importlib.util
+
+    out: dict[str, float] = {}
+    xn = x.numpy()
+    with tempfile.TemporaryDirectory() as tmp:
+        onnx = Path(tmp) / "dot-lite.onnx"
+        torch.onnx.export(plain, (x,), str(onnx), input_names=["x"], output_names=["logit", "feats"],
+                          opset_version=17, dynamo=False)
+        threads = torch.get_num_threads()
+        if importlib.util.find_spec("onnxruntime"):
+            import onnxruntime as ort
+
+            options = ort.SessionOptions()
+            options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
+            session = ort.InferenceSession(str(onnx), options, providers=["CPUExecutionProvider"])
+            out["fp32, ONNX Runtime"] = best_of(lambda: session.run(None, {"x": xn}))  # type: ignore[operator]
+        if importlib.util.find_spec("openvino"):
+            import openvino as ov
+
+            core = ov.Core()
+            model = core.read_model(str(onnx))
+            forms = {"fp32, OpenVINO": model}
+            if importlib.util.find_spec("nncf"):
+                import nncf
+
+                calibration = [(f[..., ::-1].transpose(2, 0, 1)[None] / np.float32(255.0)).astype(np.float32)
+                               for f in frames]
+                forms["int8, OpenVINO + NNCF (accuracy not checked)"] = nncf.quantize(
+                    model, nncf.Dataset(calibration), subset_size=len(calibration))
+            for name, form in forms.items():
+                request = core.compile_model(form, "CPU", {"INFERENCE_NUM_THREADS": threads,
+                                                           "PERFORMANCE_HINT": "LATENCY"}).create_infer_request()
+                out[name] = best_of(lambda r=request: r.infer({0: xn}))  # type: ignore[operator]
+        import cv2
+
+        net = cv2.dnn.readNetFromONNX(str(onnx))
+
+        def opencv() -> None:
+            net.setInput(xn)
+            net.forward(["logit", "feats"])
+
+        out["fp32, OpenCV DNN"] = best_of(opencv, 3)  # type: ignore[operator]
     return out
 
 
@@ -255,7 +307,8 @@ def main() -> None:
                 shown = summary["pipeline"]["latency_ms"]["shown"]
                 print(f"1080p stream at {args.stream:g} fps over UDP: {summary['frames_sent']} frames sent, "
                       f"{summary['frames_processed']} tracked, {summary['dropped_frames']} skipped (stride "
-                      f"{summary['skip_stride']} at the end), {summary['fps']:.2f} fps tracked; latency p50 "
+                      f"{summary['skip_stride']} at the end), {summary['fps']:.2f} fps over the run, "
+                      f"{summary['pipeline']['fps_while_tracking']:.2f} while tracking; latency p50 "
                       f"{shown['p50']:.0f} ms, p95 {shown['p95']:.0f} ms; resident memory "
                       f"{min(mem):.0f}-{max(mem):.0f} MB, second half {min(half):.0f}-{max(half):.0f} MB")
             for scale in args.scales.split(","):

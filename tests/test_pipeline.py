@@ -179,11 +179,14 @@ class _FastCamera:
     def __init__(self) -> None:
         self.sent = 0
 
-    def read(self) -> tuple[bool, np.ndarray | None]:
+    def grab(self) -> bool:
         time.sleep(0.001)
         if self.sent == 50:
-            return False, None
+            return False
         self.sent += 1
+        return True
+
+    def retrieve(self) -> tuple[bool, np.ndarray]:
         return True, np.full((2, 2, 3), self.sent % 256, np.uint8)
 
     def release(self) -> None:

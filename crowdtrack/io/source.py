@@ -205,7 +205,9 @@ class _LatestFrame:
 
     def _read(self) -> None:
         while True:
-            ok, frame = self._capture.read()
+            # every frame is decoded (a stream's frames build on each other), but only a kept one is
+            # converted and copied out (retrieve)
+            ok = self._capture.grab()
             with self._ready:
                 if not ok:
                     self._ended = True
@@ -214,6 +216,11 @@ class _LatestFrame:
                 self._arrived += 1
                 if self._kept and self._arrived - self._kept < self._source.stride:
                     self._source.dropped += 1  # skipped: not this frame's turn
+                    continue
+            ok, frame = self._capture.retrieve()
+            with self._ready:
+                if not ok:  # a frame that decoded to nothing: skipped like the others
+                    self._source.dropped += 1
                     continue
                 if self._frame is not None:
                     self._source.dropped += 1  # kept but not taken in time: the newer one wins

@@ -178,6 +178,7 @@ class _Online:
         self.latency = {"shown": Latency(), "written": Latency()}
         self.captured: deque[float] = deque()  # when each frame still waiting for the lag was decoded
         self.depth_sum = [0, 0]  # summed queue depths in front of the localiser and the tracker
+        self.tracking_s: list[float] = []  # when this run tracked its first and its last frame
         # the localiser: for a file, two workers on their own frames when there are two cores or more,
         # each with half of PyTorch's threads (two one-thread localisers outrun one two-thread localiser
         # by about a sixth, but each frame takes twice as long); for a live source, one worker with
@@ -239,6 +240,7 @@ class _Online:
         self.processed += 1
         self.counts.extend(len(s) for s in settled)
         self.latency["shown"].add(t3 - item.decoded)
+        self.tracking_s = [self.tracking_s[0] if self.tracking_s else t3, t3]
         self.captured.append(item.decoded)
         for _ in settled:
             self.latency["written"].add(t3 - self.captured.popleft())
@@ -253,7 +255,9 @@ class _Online:
         """How the stages shared the work: per-frame working ms, queue depths, latency."""
         frames = max(self.processed - self.processed_before, 1)
         busy = self.chain.clock.busy_s if self.chain is not None else {}
-        return {"stage_ms": {k: 1e3 * busy.get(k, 0.0) / frames for k in ("decode", "localise")}
+        span = self.tracking_s[1] - self.tracking_s[0] if self.tracking_s else 0.0
+        return {"fps_while_tracking": (frames - 1) / span if span > 0 else None,
+                "stage_ms": {k: 1e3 * busy.get(k, 0.0) / frames for k in ("decode", "localise")}
                 | {k: 1e3 * (self.seconds[k] - self.seconds_before[k]) / frames for k in ("cmc", "track", "write")},
                 "queue_depth": {"localise": self.depth_sum[0] / frames, "track": self.depth_sum[1] / frames},
                 "latency_ms": {k: v.to_dict() for k, v in self.latency.items()},

@@ -18,13 +18,18 @@ class _Camera:
         self.sent = 0
         self.start = time.monotonic()
         self.released = False
+        self.retrieved = 0  # frames converted and copied out (the kept ones)
 
-    def read(self) -> tuple[bool, np.ndarray | None]:
+    def grab(self) -> bool:
         if self.sent >= self.frames:
-            return False, None
+            return False
         due = self.start + self.sent * self.interval
         time.sleep(max(0.0, due - time.monotonic()))
         self.sent += 1
+        return True
+
+    def retrieve(self) -> tuple[bool, np.ndarray]:
+        self.retrieved += 1
         return True, np.full((4, 4, 3), self.sent % 256, np.uint8)
 
     def release(self) -> None:
@@ -54,6 +59,7 @@ def test_a_slow_consumer_gets_every_kth_frame_numbered_by_arrival() -> None:
     assert np.median(settled) == source.stride >= 3
     assert np.mean(np.abs(settled - np.median(settled)) <= 1) >= 0.8
     assert len(got) >= 150 / (source.stride + 1) - 2
+    assert camera.retrieved <= len(got) + 3  # the skipped frames were never copied out
 
 
 def test_a_fast_consumer_gets_every_frame() -> None:
