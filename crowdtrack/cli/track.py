@@ -61,7 +61,7 @@ def track_command(
     scale: Annotated[str, typer.Option(help="The localiser's input scale: auto shrinks the frames where the "
                                             "telemetry's highest altitude and the camera say people stay at "
                                             "least 12 px wide (faster; 1 without them), native never, or a "
-                                            "number in (0, 1].")] = "auto",
+                                            "number from 0.0625 to 1.")] = "auto",
     precision: Annotated[str, typer.Option(help="The localiser's arithmetic: auto (bf16 where the CPU computes it "
                                                 "natively: AMX or AVX-512 BF16; else fp32), fp32 or bf16.")
                          ] = "auto",

@@ -276,14 +276,18 @@ def _note_inputs(inputs: _Inputs, settings: Settings, precision_why: str, note: 
 
 
 def check_scale(scale: float | str) -> None:
-    """Refuse a ``--scale`` that is neither auto, native nor a number in (0, 1]."""
+    """Refuse a ``--scale`` that is neither auto, native nor a number from 1/16 to 1 (a frame shrunk
+    further leaves the network too few pixels to find anyone in)."""
+    from crowdtrack.localise.scale import SCALE_STEP
+
     if scale in ("auto", "native"):
         return
     try:
         value = float(scale)
     except (TypeError, ValueError):
-        raise ConfigError("--scale", f"must be auto, native or a number in (0, 1], got {scale!r}") from None
-    check_range(value, "--scale", 0.0, 1.0, low_open=True)
+        raise ConfigError("--scale", f"must be auto, native or a number from {SCALE_STEP:g} to 1, got {scale!r}"
+                          ) from None
+    check_range(value, "--scale", SCALE_STEP, 1.0)
 
 
 def choose_scale(scale: float | str, source: str, frames: FrameSource, altitudes: np.ndarray | None,
