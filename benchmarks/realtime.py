@@ -308,7 +308,8 @@ def main() -> None:
                 print(f"1080p stream at {args.stream:g} fps over UDP: {summary['frames_sent']} frames sent, "
                       f"{summary['frames_processed']} tracked, {summary['dropped_frames']} skipped (stride "
                       f"{summary['skip_stride']} at the end), {summary['fps']:.2f} fps over the run, "
-                      f"{summary['pipeline']['fps_while_tracking']:.2f} while tracking; latency p50 "
+                      f"{summary['pipeline']['fps_while_tracking']:.2f} while tracking; reading behind the camera "
+                      f"by up to {summary['source_behind_s']['max']:.1f} s; latency p50 "
                       f"{shown['p50']:.0f} ms, p95 {shown['p95']:.0f} ms; resident memory "
                       f"{min(mem):.0f}-{max(mem):.0f} MB, second half {min(half):.0f}-{max(half):.0f} MB")
             for scale in args.scales.split(","):

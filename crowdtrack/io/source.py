@@ -52,6 +52,9 @@ class FrameSource:
         first: the number of the first frame the source yields (1, or later for a resumed run).
         size: (width, height) of the frames when known before they are read (a file, a folder).
         stride: a live source's current skip: every ``stride``-th frame is kept (1: none skipped).
+        behind_s: how far a live source's reading has fallen behind the camera's clock, s: the time
+            since its first frame less the frames read over ``fps`` (what skipping after decoding
+            cannot recover: the decoder itself is too slow), now and at most so far.
     """
 
     name: str
@@ -63,6 +66,7 @@ class FrameSource:
     first: int = 1
     size: tuple[int, int] | None = None
     stride: int = 1
+    behind_s: list[float] = field(default_factory=lambda: [0.0, 0.0])
     _frames: Iterator[np.ndarray] = field(default=iter(()), repr=False)
     _numbered: Iterator[tuple[int, np.ndarray]] | None = field(default=None, repr=False)
 
@@ -199,6 +203,7 @@ class _LatestFrame:
         self._arrived = 0  # frames the camera has sent
         self._kept = 0  # number of the last frame kept
         self._pace_s: float | None = None  # seconds between the consumer's takes (running mean)
+        self._first_s = 0.0  # when the first frame was read
         self._ready = threading.Condition()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -214,6 +219,7 @@ class _LatestFrame:
                     self._ready.notify()
                     return
                 self._arrived += 1
+                self._clock(time.monotonic())
                 if self._kept and self._arrived - self._kept < self._source.stride:
                     self._source.dropped += 1  # skipped: not this frame's turn
                     continue
@@ -227,6 +233,13 @@ class _LatestFrame:
                 self._kept = self._arrived
                 self._frame = (self._arrived, frame)
                 self._ready.notify()
+
+    def _clock(self, now: float) -> None:
+        """How far the reading is behind the camera (see ``FrameSource.behind_s``)."""
+        if self._arrived == 1:
+            self._first_s = now
+        behind = max(0.0, (now - self._first_s) - (self._arrived - 1) / self._source.fps)
+        self._source.behind_s = [behind, max(behind, self._source.behind_s[1])]
 
     def _follow_pace(self, busy_s: float) -> None:
         """Set the stride from the consumer's pace: the seconds it spent away between two takes (time it

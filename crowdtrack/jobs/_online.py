@@ -287,7 +287,9 @@ class _Online:
             "fps": self.processed / wall if wall > 0 else 0.0,
             "ms_per_frame": {k: 1e3 * v / max(self.processed, 1) for k, v in self.stage_seconds().items()},
             "pipeline": self.pipeline(),
-            "dropped_frames": self.source.dropped, "skip_stride": self.source.stride, "cmc_failures": self.cmc_failures,
+            "dropped_frames": self.source.dropped, "skip_stride": self.source.stride,
+            "source_behind_s": {"now": self.source.behind_s[0], "max": self.source.behind_s[1]} if self.source.live
+            else None, "cmc_failures": self.cmc_failures,
             "decoding": report.to_dict() if report is not None else None, "checkpoints": dict(self.checkpoints),
             "settings": {**self.settings.to_dict(), "telemetry": self.altitudes is not None,
                          "classifier": self.classifier.source if self.classifier is not None else None},

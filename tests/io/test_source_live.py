@@ -67,3 +67,17 @@ def test_a_fast_consumer_gets_every_frame() -> None:
     source = FrameSource("stream", 100.0, 0, live=True)
     got = _consume(source, camera, busy_s=0.0)
     assert got == list(range(1, 61)) and source.dropped == 0 and source.stride == 1
+    assert source.behind_s[1] < 0.05  # read as fast as the camera sent
+
+
+def test_a_reader_slower_than_the_camera_is_seen_to_fall_behind() -> None:
+    class _SlowDecoder(_Camera):
+        def grab(self) -> bool:  # the camera sends 100 fps, but each frame takes 20 ms to decode
+            time.sleep(0.02)
+            return super().grab()
+
+    camera = _SlowDecoder(frames=40, fps=100.0)
+    source = FrameSource("stream", 100.0, 0, live=True)
+    _consume(source, camera, busy_s=0.0)
+    # 40 frames read in about 0.8 s that the camera sent in 0.4 s
+    assert 0.25 < source.behind_s[0] <= source.behind_s[1] < 1.5
