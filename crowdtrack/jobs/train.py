@@ -72,7 +72,7 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
     """
     from crowdtrack.io.outputs import write_json
     from crowdtrack.io.weights import SHIPPED_LOCALISER
-    from crowdtrack.localise.infer import dot_lite_config
+    from crowdtrack.localise.dot_lite import dot_lite_config
 
     out = Path(out)
     check_owned_outputs(out, "--out", CHECKPOINTS, overwrite=overwrite or resume is not None, beside=CHECKPOINTS)

@@ -14,12 +14,16 @@ development machine's CPU); ``fold_input_normalisation`` then lets the network t
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from crowdtrack.errors import InputError
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,3 +187,19 @@ class _RawStem(_Conv2dReLU):
         padded[:, :p], padded[:, -p:], padded[:, :, :p], padded[:, :, -p:] = self.fill, self.fill, self.fill, self.fill
         padded[:, p:-p, p:-p] = x.permute(0, 2, 3, 1)
         return super().forward(padded.permute(0, 3, 1, 2))
+
+
+def dot_lite_config(state: Mapping[str, Any], source: str) -> DotLiteConfig:
+    """The network layout a DOT-lite checkpoint records.
+
+    Raises:
+        InputError: naming ``source`` when the state is not a DOT-lite checkpoint's.
+    """
+    if not (isinstance(state, Mapping) and state.get("architecture") == "dot-lite" and "model" in state
+            and isinstance(state.get("model_config"), Mapping)):
+        raise InputError(source, "not a DOT-lite checkpoint (no architecture 'dot-lite' with its model and "
+                                 "model_config)")
+    try:
+        return DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["model_config"].items()})
+    except (TypeError, ValueError) as err:
+        raise InputError(source, f"a DOT-lite checkpoint with an unknown layout ({err})") from None

@@ -19,7 +19,12 @@ import torch
 from torch import nn
 
 from crowdtrack.errors import ConfigError, InputError, check_range
-from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, fold_input_normalisation, fuse_for_inference
+from crowdtrack.localise.dot_lite import (
+    DotLite,
+    dot_lite_config,
+    fold_input_normalisation,
+    fuse_for_inference,
+)
 from crowdtrack.localise.postprocess import PEAK_THRESHOLD, peaks
 from crowdtrack.localise.train import RGB_MEAN, RGB_STD, normalise
 
@@ -161,18 +166,3 @@ def _check_frame(frame: object) -> None:
         got = f"{frame.dtype} {frame.shape}" if isinstance(frame, np.ndarray) else type(frame)
         raise InputError("frame", f"expected an (H, W, 3) uint8 BGR image, got {got}")
 
-
-def dot_lite_config(state: Mapping[str, Any], source: str) -> DotLiteConfig:
-    """The network layout a DOT-lite checkpoint records.
-
-    Raises:
-        InputError: naming ``source`` when the state is not a DOT-lite checkpoint's.
-    """
-    if not (isinstance(state, Mapping) and state.get("architecture") == "dot-lite" and "model" in state
-            and isinstance(state.get("model_config"), Mapping)):
-        raise InputError(source, "not a DOT-lite checkpoint (no architecture 'dot-lite' with its model and "
-                                 "model_config)")
-    try:
-        return DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["model_config"].items()})
-    except (TypeError, ValueError) as err:
-        raise InputError(source, f"a DOT-lite checkpoint with an unknown layout ({err})") from None

@@ -25,7 +25,7 @@ import torch
 
 from crowdtrack.errors import ConfigError, require
 from crowdtrack.localise.augment import wide_crop
-from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig
+from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig, dot_lite_config
 from crowdtrack.localise.losses import dot_loss
 from crowdtrack.localise.postprocess import heatmap_target, peaks
 from crowdtrack.metrics.localisation import localisation_ap
@@ -188,11 +188,14 @@ def train(data: LabelledFrames, val: LabelledFrames, cfg: TrainConfig = TrainCon
             ``("best", state)`` when the epoch's L-mAP is the best so far (the model alone); writing
             them is the caller's job.
         resume: a ``"last"`` state to continue from, exactly.
-        init: a DOT-lite checkpoint's state to start from (fine-tuning) instead of random weights.
+        init: a DOT-lite checkpoint's state to start from (fine-tuning) instead of random weights;
+            the network has its layout (``model_config``), whatever its widths.
     """
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
     torch.manual_seed(cfg.seed)
-    model = DotLite(DotLiteConfig()).to(device)
+    start_from = resume if resume is not None else init  # its layout, which need not be the default's
+    model = DotLite(dot_lite_config(start_from, "the starting weights") if start_from is not None
+                    else DotLiteConfig()).to(device)
     if init is not None:
         model.load_state_dict(init["model"])
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

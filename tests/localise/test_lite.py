@@ -276,3 +276,22 @@ def test_fine_tuning_starts_from_the_shipped_weights_and_reports_before_and_afte
     with pytest.raises(InputError, match="not a DOT-lite checkpoint"):
         torch.save({"epoch": 1}, tmp_path / "other.pt")
         train_localiser(tmp_path / "data", None, tmp_path / "x", cfg, init=tmp_path / "other.pt", log=lambda _: None)
+
+
+def test_fine_tuning_keeps_the_starting_weights_layout(tmp_path: Path) -> None:
+    """Weights of other widths than the default (a thinner network a user trained) are fine-tuned as
+    they are, and the result records their layout."""
+    from dataclasses import asdict
+
+    from crowdtrack.localise.dot_lite import DotLite, DotLiteConfig
+
+    config, base = load_preset("tiny")
+    simulate_clip(replace(config, frames=10), 8, tmp_path / "data", base, images=True)
+    thin = DotLiteConfig(8, (12, 16, 24, 32), (24, 16, 12, 16))
+    torch.save({"architecture": "dot-lite", "model_config": asdict(thin), "model": DotLite(thin).state_dict()},
+               tmp_path / "thin.pt")
+    cfg = TrainConfig(epochs=1, steps_per_epoch=2, batch=2, crop=96, seed=1, lr=5e-4)
+    train_localiser(tmp_path / "data", None, tmp_path / "tuned", cfg, init=tmp_path / "thin.pt", log=lambda _: None)
+    tuned = torch.load(tmp_path / "tuned" / "best.pt", weights_only=True)
+    assert tuned["model_config"]["stem"] == 8 and list(tuned["model_config"]["encoder"]) == [12, 16, 24, 32]
+    assert load_localiser(tmp_path / "tuned" / "best.pt") is not None
