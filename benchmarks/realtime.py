@@ -52,13 +52,14 @@ def cpu_times() -> tuple[int, int]:
     return sum(fields), fields[7] if len(fields) > 7 else 0
 
 
-def track(clip: Path, name: str, out: Path, scale: str = "auto") -> dict:
+def track(clip: Path, name: str, out: Path, scale: str = "auto", weights: str | None = None) -> dict:
     """Run ``crowdtrack track`` on the clip's video; return its summary, with the tracks' HOTA added."""
     from crowdtrack.io.mot import read_mot
     from crowdtrack.metrics.evaluate import evaluate_sequence
 
     command = [sys.executable, "-c", "from crowdtrack.cli.app import app; app()", "track", str(clip / f"{name}.mp4"),
-               "--telemetry", str(clip / "telemetry.csv"), "--out", str(out), "--no-report", "--scale", scale]
+               "--telemetry", str(clip / "telemetry.csv"), "--out", str(out), "--no-report", "--scale", scale,
+               *(["--weights", weights] if weights else [])]
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
     summary = json.loads((out / "summary.json").read_text())
     gt = read_mot(clip / "gt" / "gt.txt")
@@ -290,6 +291,7 @@ def main() -> None:
     parser.add_argument("--stream", type=float, default=0.0, metavar="FPS",
                         help="also follow the 1080p clip sent as a live UDP stream at this rate")
     parser.add_argument("--stream-seconds", type=float, default=30.0)
+    parser.add_argument("--weights", help="crowdtrack track --weights (default: the shipped localiser)")
     args = parser.parse_args()
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, "
           f"CPU capability {torch.backends.cpu.get_cpu_capability()}")
@@ -314,7 +316,7 @@ def main() -> None:
                       f"{min(mem):.0f}-{max(mem):.0f} MB, second half {min(half):.0f}-{max(half):.0f} MB")
             for scale in args.scales.split(","):
                 load0, (total0, steal0) = os.getloadavg()[0], cpu_times()
-                summary = track(clip, config.name, Path(tmp) / f"{key}-{scale}-run", scale)
+                summary = track(clip, config.name, Path(tmp) / f"{key}-{scale}-run", scale, args.weights)
                 total1, steal1 = cpu_times()
                 report(f"{key} --scale {scale}", summary, (load0, os.getloadavg()[0]),
                        100 * (steal1 - steal0) / max(total1 - total0, 1))

@@ -16,7 +16,8 @@ def localise_command(
     video: Annotated[Path, typer.Argument(help="A video file (e.g. a crowdtrack sim <seq>.mp4).")],
     out: Annotated[Path, typer.Option(help="Folder for <video stem>.txt (MOT detection rows).")],
     weights: Annotated[Path | None, typer.Option(help="A checkpoint: ours (crowdtrack train localiser) or the "
-                                                      "authors' (default: the shipped DOT-lite).")] = None,
+                                                      "authors', or 'fast': the thinner shipped DOT-lite (default: "
+                                                      "the shipped DOT-lite).")] = None,
     features: Annotated[bool, typer.Option(help="Also write the 16-channel feature maps (float16 .npz).")] = False,
     threshold: Annotated[float, typer.Option(help="Peak probability threshold in [0, 1) (the paper: 0.2).")] = 0.2,
     batch: Annotated[int, typer.Option(min=1, max=1024, help="Frames per network pass (more helps on a GPU, little "

@@ -29,8 +29,9 @@ def track_command(
                                                     "telemetry (100 m, 60 m).")] = None,
     altitude: Annotated[float | None, typer.Option(help="Altitude of every frame, m, without telemetry.")] = None,
     weights: Annotated[Path | None, typer.Option(help="A localiser checkpoint, or a folder with dot-lite.pt (or "
-                                                      "best.pt) and/or cls.pt (crop classifier); default: the "
-                                                      "shipped weights.")] = None,
+                                                      "best.pt) and/or cls.pt (crop classifier), or 'fast': the "
+                                                      "thinner shipped localiser (about twice as fast, a little "
+                                                      "less accurate); default: the shipped weights.")] = None,
     tracker: Annotated[str, typer.Option(help="Tracker preset: crowdtrack, paper, paper-alt, reference.")
                        ] = "crowdtrack",
     no_cmc: Annotated[bool, typer.Option("--no-cmc", help="No camera motion compensation.")] = False,

@@ -35,6 +35,22 @@ from crowdtrack.errors import InputError
 SHIPPED_LOCALISER = Path(__file__).parents[1] / "localise" / "weights" / "dot-lite.pt"
 #: The shipped crop-classifier weights (``training/make_classifier.sh``).
 SHIPPED_CLASSIFIER = Path(__file__).parents[1] / "track" / "weights" / "cls-sim.pt"
+#: A thinner DOT-lite (half the widths, about 2.3 times faster; ``training/train_fast.sh``), for real
+#: time where some accuracy may go: ``--weights fast``.
+FAST_LOCALISER = Path(__file__).parents[1] / "localise" / "weights" / "dot-lite-fast.pt"
+#: Localiser weights a user names rather than gives as a file.
+NAMED_LOCALISERS = {"shipped": SHIPPED_LOCALISER, "fast": FAST_LOCALISER}
+
+
+def named_localiser(path: str | Path | None) -> Path | None:
+    """The shipped file a name of :data:`NAMED_LOCALISERS` stands for (anything else as given).
+
+    >>> named_localiser("fast").name, named_localiser(None)
+    ('dot-lite-fast.pt', None)
+    """
+    if path is not None and str(path) in NAMED_LOCALISERS and not Path(path).exists():
+        return NAMED_LOCALISERS[str(path)]
+    return Path(path) if path is not None else None
 
 #: What a file that is not a torch file, or is damaged, raises in ``torch.load``.
 _UNREADABLE = (pickle.UnpicklingError, zipfile.BadZipFile, EOFError, RuntimeError, ValueError, KeyError,
@@ -121,8 +137,8 @@ def load_authors_dot(path: str | Path, down_scale_without_pd: int = 2) -> Any:
 
 def load_localiser(path: str | Path | None = None, **options: Any) -> Any:
     """A ready :class:`~crowdtrack.localise.infer.Localiser` from one of our DOT-lite checkpoints, an
-    authors' DOT checkpoint, or (None) the shipped DOT-lite weights; ``options`` go to the
-    Localiser (``threshold``, ``tile``).
+    authors' DOT checkpoint, or (None, ``"shipped"``) the shipped DOT-lite weights (``"fast"``: the
+    thinner shipped ones); ``options`` go to the Localiser (``threshold``, ``tile``).
 
     Raises:
         InputError: a missing or unreadable file, or weights of another architecture.
@@ -130,7 +146,7 @@ def load_localiser(path: str | Path | None = None, **options: Any) -> Any:
     from crowdtrack.localise.checkpoint import authors_model
     from crowdtrack.localise.infer import Localiser
 
-    path = Path(path) if path is not None else SHIPPED_LOCALISER
+    path = named_localiser(path) or SHIPPED_LOCALISER
     _existing(path, "localiser weights")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)

@@ -479,14 +479,19 @@ def _source_bytes(source: str) -> int | None:
 def weight_files(weights: Path | None) -> tuple[Path | None, Path | None]:
     """The localiser's and the classifier's weights files of ``--weights`` (None: the shipped one).
 
-    ``weights`` is a localiser checkpoint, or a folder with ``dot-lite.pt`` (or ``best.pt``, as
-    ``crowdtrack train localiser`` names it) and/or ``cls.pt``.
+    ``weights`` is a localiser checkpoint, a folder with ``dot-lite.pt`` (or ``best.pt``, as
+    ``crowdtrack train localiser`` names it) and/or ``cls.pt``, or the name of shipped localiser
+    weights (``shipped``, ``fast``).
 
     Raises:
         InputError: when ``weights`` is neither.
     """
+    from crowdtrack.io.weights import NAMED_LOCALISERS, named_localiser
+
     if weights is None:
         return None, None
+    if str(weights) in NAMED_LOCALISERS and not weights.exists():
+        return named_localiser(weights), None
     if weights.is_file():
         return weights, None
     if not weights.is_dir():

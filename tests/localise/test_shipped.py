@@ -67,3 +67,21 @@ if __name__ == "__main__":  # writes the stored detections (after training new s
     points, _ = load_localiser()(rendered_frame_bgr())
     np.savetxt(STORED, points, fmt="%.17g", header="x y confidence of the shipped DOT-lite on tiny seed 7 frame 5")
     print(f"wrote {len(points)} detections to {STORED}")
+
+
+def test_the_fast_weights_are_thinner_and_find_the_people_the_shipped_ones_find() -> None:
+    """``--weights fast``: half the widths of the shipped DOT-lite, the same outputs, and on the stored
+    tiny frame most of the shipped weights' confident people within a mask pixel or two."""
+    from crowdtrack.io.weights import FAST_LOCALISER, named_localiser
+    from crowdtrack.jobs.track_video import weight_files
+
+    assert named_localiser("fast") == FAST_LOCALISER and weight_files(Path("fast")) == (FAST_LOCALISER, None)
+    fast, shipped = load_localiser("fast"), load_localiser("shipped")
+    assert sum(p.numel() for p in fast.model.parameters()) < 0.35 * sum(p.numel() for p in shipped.model.parameters())
+    frame = rendered_frame_bgr()
+    (f_points, f_feats), (s_points, s_feats) = fast(frame), shipped(frame)
+    assert f_feats.shape == s_feats.shape
+    confident = s_points[s_points[:, 2] > 0.5]
+    assert len(confident) >= 5
+    gap = np.hypot(*(confident[:, None, :2] - f_points[None, :, :2]).transpose(2, 0, 1)).min(axis=1)
+    assert np.mean(gap <= 3.0) >= 0.8
