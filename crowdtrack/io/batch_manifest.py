@@ -228,7 +228,7 @@ def _row(path: Path, line: int | None, values: dict[str, object], defaults: Sour
         if key in values:
             given = Path(str(values[key])).expanduser()
             paths[key] = given if given.is_absolute() else path.parent / given
-            if not paths[key].exists():
+            if not paths[key].exists() and not (key == "weights" and _named_weights(values[key])):
                 raise fail(f"{key} {paths[key]} does not exist")
     source = paths["source"]
     options = _options(path, line, values, defaults, where)
@@ -263,8 +263,16 @@ def _options(path: Path, line: int | None, values: Mapping[str, object], default
         changes["report"] = _flag(path, line, prefix, values["report"])
     if "weights" in values and values["weights"] is not None:
         weights = Path(str(values["weights"])).expanduser()
-        changes["weights"] = weights if weights.is_absolute() else path.parent / weights
+        beside = weights if weights.is_absolute() else path.parent / weights
+        changes["weights"] = weights if _named_weights(values["weights"]) and not beside.exists() else beside
     return replace(defaults, **changes)
+
+
+def _named_weights(value: object) -> bool:
+    """Whether ``value`` names shipped weights (``fast``) rather than a file."""
+    from crowdtrack.io.weights import NAMED_LOCALISERS
+
+    return str(value) in NAMED_LOCALISERS
 
 
 def _number(path: Path, line: int | None, prefix: str, key: str, value: object) -> float:

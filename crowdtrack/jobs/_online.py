@@ -43,6 +43,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import torch
@@ -433,25 +434,26 @@ def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: C
     settings, out_dir = online.settings, online.out_dir
     last_checkpoint = time.monotonic()
     decoded = (_InFlight(index, rgb) for index, rgb in frames)
-    chain = online.chain = Chain(decoded, [Stage("localise", online.localise,  # type: ignore[arg-type]
-                                                 workers=online.localise_workers)],
+    localise = cast(Callable[[object], object], online.localise)
+    chain = online.chain = Chain(decoded, [Stage("localise", localise, workers=online.localise_workers)],
                                  depth=LIVE_QUEUE_DEPTH if online.source.live else QUEUE_DEPTH)
     started, first = time.perf_counter(), online.processed
     try:
         with TrackFileWriter(out_dir / "tracks.txt", keep_bytes=online.tracks_bytes) as tracks_file:
-            for item in chain:
+            for taken in chain:
+                item = cast(_InFlight, taken)
                 depths = chain.depths()
                 online.depth_sum[0] += depths[0]
                 online.depth_sum[1] += depths[1]
-                shown, settled = online.frame(item)  # type: ignore[arg-type]
+                shown, settled = online.frame(item)
                 t1 = time.perf_counter()
                 for points in settled:
                     online.tracks_bytes = tracks_file.write(points)
                 if settings.video:
-                    online.draw(item.rgb, shown)  # type: ignore[attr-defined]
+                    online.draw(item.rgb, shown)
                 online.seconds["write"] += time.perf_counter() - t1
                 if on_frame is not None:
-                    on_frame(item.index, shown, settled, item.rgb)  # type: ignore[attr-defined]
+                    on_frame(item.index, shown, settled, item.rgb)
                 if stop is not None and stop():
                     online.interrupted = True
                     online.checkpoint()
@@ -461,8 +463,8 @@ def _loop(online: _Online, frames: Iterator[tuple[int, np.ndarray]], progress: C
                     last_checkpoint = time.monotonic()
                 if progress is not None:
                     now = time.perf_counter()
-                    progress(OnlineProgress(item.index, (online.processed - first) / (now - started),  # type: ignore[attr-defined]
-                                            1e3 * (now - item.decoded), online.source.dropped, tuple(depths)))  # type: ignore[attr-defined]
+                    progress(OnlineProgress(item.index, (online.processed - first) / (now - started),
+                                            1e3 * (now - item.decoded), online.source.dropped, tuple(depths)))
             rest = online.lagged.flush()  # the source has ended: the frames still waiting are settled
             online.counts.extend(len(s) for s in rest)
             for points in rest:

@@ -126,3 +126,12 @@ def test_resume_keeps_only_the_sources_done_with_the_same_inputs_and_options(fol
     assert plan_batch(folder, out, resume=True).complete == {"a", "clip"}
     # the same batch with another option: nothing of it is complete
     assert plan_batch(folder, out, resume=True, defaults=SourceOptions(lag_s=0.0)).complete == frozenset()
+
+
+def test_shipped_weights_are_named_in_a_manifest_unless_a_file_of_that_name_lies_beside_it(folder: Path) -> None:
+    manifest = _touch(folder / "list.csv", "source,weights\na.mp4,fast\nb.MOV,mine.pt\n")
+    _touch(folder / "mine.pt")
+    fast, mine = read_manifest(manifest)
+    assert fast.options.weights == Path("fast") and mine.options.weights == folder / "mine.pt"
+    _touch(folder / "fast")
+    assert read_manifest(manifest)[0].options.weights == folder / "fast"
