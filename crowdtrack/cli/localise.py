@@ -44,8 +44,8 @@ def train_localiser_command(
     data: TrainingData,
     out: Annotated[Path, typer.Option(help="Folder for the checkpoints (last.pt each epoch, best.pt, train.json).")],
     val: HeldOut = None,
-    init: Annotated[str | None, typer.Option(help="Fine-tune from these weights: 'shipped' or a DOT-lite best.pt "
-                                                  "(default: train from random weights).")] = None,
+    init: Annotated[str | None, typer.Option(help="Fine-tune from these weights: 'shipped', 'fast' or a DOT-lite "
+                                                  "best.pt (default: train from random weights).")] = None,
     config: Annotated[str, typer.Option(help="Architecture: dot-lite.")] = "dot-lite",
     epochs: Annotated[int | None, typer.Option(min=1, help="Epochs (default 10; 4 with --init).")] = None,
     steps: Annotated[int | None, typer.Option(min=1, help="Optimiser steps per epoch (default 100; 50 with "

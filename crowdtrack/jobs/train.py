@@ -60,7 +60,8 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
 
     Args:
         init: fine-tune from these weights instead of training from random ones: ``"shipped"`` (the
-            shipped DOT-lite) or a DOT-lite checkpoint (``best.pt``).
+            shipped DOT-lite), ``"fast"`` (the thinner shipped one) or a DOT-lite checkpoint
+            (``best.pt``, of any widths).
 
     A folder that holds an earlier training's checkpoints is refused unless ``overwrite`` (they are
     removed first) or ``resume`` continues from one of them.
@@ -71,7 +72,7 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
             that is not a DOT-lite checkpoint.
     """
     from crowdtrack.io.outputs import write_json
-    from crowdtrack.io.weights import SHIPPED_LOCALISER
+    from crowdtrack.io.weights import SHIPPED_LOCALISER, named_localiser
     from crowdtrack.localise.dot_lite import dot_lite_config
 
     out = Path(out)
@@ -79,7 +80,7 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
     state = _resume_state(resume) if resume is not None else None
     start = None
     if init is not None and state is None:
-        path = SHIPPED_LOCALISER if str(init) == "shipped" else Path(init)
+        path = named_localiser(init) or SHIPPED_LOCALISER  # "shipped", "fast" or a file
         start = read_weights(path, "localiser weights")
         dot_lite_config(start, str(path))  # refuses anything but a DOT-lite checkpoint
     train_frames, val_frames = training_split(data, val, log)
