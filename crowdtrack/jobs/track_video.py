@@ -32,6 +32,8 @@ from crowdtrack.track.lag import DEFAULT_LAG_S, default_lag_s
 from crowdtrack.types import MotTable
 
 if TYPE_CHECKING:
+    from crowdtrack.geo.camera import Intrinsics
+    from crowdtrack.io.camera_file import CameraFile
     from crowdtrack.jobs._online import FrameObserver, OnlineProgress
     from crowdtrack.jobs.live import LiveRequest
     from crowdtrack.localise.infer import Localiser
@@ -311,19 +313,33 @@ def choose_scale(scale: float | str, source: str, frames: FrameSource, altitudes
     return input_scale(person, MIN_PERSON_PX), f"people at least {person:.1f} px wide at {highest:.0f} m"
 
 
-def _camera_intrinsics(source: str, frames: FrameSource, geo: GeoRequest) -> object | None:
+def _camera_intrinsics(source: str, frames: FrameSource, geo: GeoRequest) -> Intrinsics | None:
     """The camera's intrinsics from ``--camera``, a camera.json beside the source or ``--hfov`` (None: unknown,
     or a camera file of another frame size, which the map step refuses in its own words)."""
-    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera
-
-    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
-    width, height = frames.size or (None, None)
-    if camera is None and (geo.options.hfov_deg is None or width is None):
-        return None
     try:
-        return camera_for(camera, VideoFacts(frames.frame_count, frames.fps, width, height), geo.options.hfov_deg).intr
+        return source_camera(source, geo, frames).intr
     except (InputError, ConfigError):
         return None
+
+
+def camera_path(source: str, geo: GeoRequest) -> Path | None:
+    """The camera file of a run: ``--camera``, else (without ``--hfov``) a camera.json in or beside the source."""
+    from crowdtrack.jobs.georeference import find_camera
+
+    return geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
+
+
+def source_camera(source: str, geo: GeoRequest, frames: FrameSource) -> CameraFile:
+    """The source's camera (:func:`camera_path` or ``--hfov``) for its frame size.
+
+    Raises:
+        InputError, ConfigError: as :func:`crowdtrack.jobs.georeference.camera_for` does.
+    """
+    from crowdtrack.jobs.georeference import VideoFacts, camera_for
+
+    width, height = frames.size or (None, None)
+    return camera_for(camera_path(source, geo), VideoFacts(frames.frame_count, frames.fps, width, height),
+                      geo.options.hfov_deg)
 
 
 def _most_tilted_pitch(telemetry: Path | None, geo: GeoRequest) -> float:
@@ -520,11 +536,8 @@ def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: Fram
     the video's length) and refuse what it would refuse, before the first frame."""
     from crowdtrack.io.telemetry import align, read_telemetry
     from crowdtrack.io.zones import read_lines_and_zones
-    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera
 
-    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
-    width, height = frames.size or (None, None)
-    camera_for(camera, VideoFacts(frames.frame_count, frames.fps, width, height), geo.options.hfov_deg)
+    source_camera(source, geo, frames)
     if geo.lines is not None:
         read_lines_and_zones(geo.lines)
     if frames.frame_count > 0:
@@ -552,9 +565,9 @@ def _map_tracks(source: str, out: Path, telemetry: Path, summary: dict, geo: Geo
                 note: Callable[[str], None]) -> dict:
     """Map the new tracks (``crowdtrack geo``'s files and report in ``out``) with the camera of
     ``--camera``, a ``camera.json`` in or beside the source, or ``--hfov``."""
-    from crowdtrack.jobs.georeference import VideoFacts, find_camera, georeference
+    from crowdtrack.jobs.georeference import VideoFacts, georeference
 
-    camera = geo.camera or (find_camera(source) if geo.options.hfov_deg is None else None)
+    camera = camera_path(source, geo)
     w, h = summary["frame_size"] or (None, None)
     claimed = (summary.get("decoding") or {}).get("frames_claimed") or 0
     if summary["frames"] and _is_stream(source):  # a stream's length was not known: the telemetry's is its flight's
