@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import os
 import subprocess
 import sys
@@ -40,8 +41,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from crowdtrack.sim.clip import simulate_clip
-from crowdtrack.sim.config import load_preset
+sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' UDP helpers
+from long_run import rss_mb  # noqa: E402
+
+from crowdtrack.sim.clip import simulate_clip  # noqa: E402
+from crowdtrack.sim.config import load_preset  # noqa: E402
+from tests.helpers.udp import udp_port_taken  # noqa: E402
 
 CLIPS = {"1080p": "dronecrowd-like", "4k": "upcount-like"}
 
@@ -68,26 +74,6 @@ def track(clip: Path, name: str, out: Path, scale: str = "auto", weights: str | 
     return summary
 
 
-def _udp_bound(port: int) -> bool:
-    """Whether something (the tracker's stream reader) listens on the UDP ``port`` of localhost."""
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError:
-            return True
-    return False
-
-
-def _rss_mb(pid: int) -> float | None:
-    try:
-        fields = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines())
-    except (OSError, ValueError):
-        return None
-    return int(fields["VmRSS"].split()[0]) / 1024 if "VmRSS" in fields else None
-
-
 def send_stream(frames: list[np.ndarray], port: int, fps: float, sent: list[int], failed: list[BaseException]) -> None:
     """Send ``frames`` as MPEG-TS (H.264) over UDP to localhost at ``fps``, once the port is listened on;
     ``sent[0]`` counts the frames sent, ``failed`` gets the error that stopped it."""
@@ -95,7 +81,7 @@ def send_stream(frames: list[np.ndarray], port: int, fps: float, sent: list[int]
 
     try:
         deadline = time.monotonic() + 60
-        while not _udp_bound(port) and time.monotonic() < deadline:
+        while not udp_port_taken(port) and time.monotonic() < deadline:
             time.sleep(0.05)
         h, w = frames[0].shape[:2]
         with av.open(f"udp://127.0.0.1:{port}?pkt_size=1316", mode="w", format="mpegts") as link:
@@ -141,8 +127,8 @@ def stream(clip: Path, name: str, out: Path, fps: float, seconds: float, port: i
     sender = threading.Thread(target=send_stream, args=(frames, port, fps, sent, failed), daemon=True)
     sender.start()
     while tracker.poll() is None:
-        rss = _rss_mb(tracker.pid)
-        if rss is not None:
+        rss = rss_mb(tracker.pid)
+        if not math.isnan(rss):
             memory.append(rss)
         time.sleep(0.5)
     sender.join(timeout=5)

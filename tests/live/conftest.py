@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from crowdtrack.geo.georef import metres_per_degree
+from tests.helpers.udp import udp_port_taken
 from tests.helpers.webhook import Webhook
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -131,26 +132,6 @@ class Tracking:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             return self.proc.wait(5)
-
-
-def free_udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def udp_port_taken(port: int) -> bool:
-    """Whether something (the tracker's stream reader) listens on the UDP port."""
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return True
-    return False
 
 
 class StreamSender:

@@ -31,13 +31,13 @@ import pytest
 pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
+from tests.helpers.udp import free_udp_port  # noqa: E402
 from tests.live.conftest import (  # noqa: E402
     FRAMES,
     StreamSender,
     Tracking,
     assert_near_truth,
     distances_m,
-    free_udp_port,
     ground_truth,
     lines_file,
 )
