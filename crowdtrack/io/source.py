@@ -203,7 +203,8 @@ class _LatestFrame:
         self._arrived = 0  # frames the camera has sent
         self._kept = 0  # number of the last frame kept
         self._pace_s: float | None = None  # seconds between the consumer's takes (running mean)
-        self._first_s = 0.0  # when the first frame was read
+        self._first_s, self._first_index = 0.0, 1  # when the clock started, and at which frame
+        self._last_s = 0.0  # when the last frame was read
         self._ready = threading.Condition()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -235,10 +236,14 @@ class _LatestFrame:
                 self._ready.notify()
 
     def _clock(self, now: float) -> None:
-        """How far the reading is behind the camera (see ``FrameSource.behind_s``)."""
-        if self._arrived == 1:
-            self._first_s = now
-        behind = max(0.0, (now - self._first_s) - (self._arrived - 1) / self._source.fps)
+        """How far the reading is behind the camera (see ``FrameSource.behind_s``). A silence of
+        :data:`SILENCE_S` or more between two frames is the camera's (a stalled link, or the last
+        frame, which FFmpeg hands over only when the stream has timed out), not the reader's: the
+        clock starts again after it."""
+        if self._arrived == 1 or now - self._last_s >= SILENCE_S:
+            self._first_s, self._first_index = now, self._arrived
+        self._last_s = now
+        behind = max(0.0, (now - self._first_s) - (self._arrived - self._first_index) / self._source.fps)
         self._source.behind_s = [behind, max(behind, self._source.behind_s[1])]
 
     def _follow_pace(self, busy_s: float) -> None:
@@ -269,6 +274,8 @@ class _LatestFrame:
             self._capture.release()
 
 
+#: A gap between two frames this long is a silence of the camera's, not a slow reader, s.
+SILENCE_S = 1.0
 #: A live source keeps at most one frame in this many (a consumer slower than that loses the stream).
 MAX_STRIDE = 250
 #: How fast the stride follows the consumer's pace (share of each new take), and the margin that keeps

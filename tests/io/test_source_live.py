@@ -81,3 +81,16 @@ def test_a_reader_slower_than_the_camera_is_seen_to_fall_behind() -> None:
     _consume(source, camera, busy_s=0.0)
     # 40 frames read in about 0.8 s that the camera sent in 0.4 s
     assert 0.25 < source.behind_s[0] <= source.behind_s[1] < 1.5
+
+
+def test_a_silence_of_the_camera_is_not_counted_as_falling_behind() -> None:
+    class _Pausing(_Camera):
+        def grab(self) -> bool:  # 1.2 s of silence after frame 20 (a stalled link, or the stream's end)
+            if self.sent == 20:
+                time.sleep(1.2)
+                self.start += 1.2
+            return super().grab()
+
+    source = FrameSource("stream", 100.0, 0, live=True)
+    assert len(_consume(source, _Pausing(frames=40, fps=100.0), busy_s=0.0)) == 40
+    assert source.behind_s[1] < 0.1
