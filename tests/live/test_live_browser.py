@@ -50,6 +50,13 @@ def test_two_pages_follow_a_run_live_with_positions_and_alerts(browser: object, 
     truth = ground_truth(clip)
     try:
         pages = [Visit(browser, run.url), Visit(browser, run.url)]
+        # a third viewer that leaves at once, while the run is young: the others must go on updating
+        # (closed later, after the checks below, the run may already have ended: a 40-frame clip is
+        # done in a couple of seconds)
+        leaving = Visit(browser, run.url)
+        leaving.page.wait_for_function("window.__live.updates >= 1", timeout=60000)
+        leaving.close()
+        updates = pages[1].eval("window.__live.updates")
         checked = 0
         for _ in range(40):  # positions at several frames while the run goes on
             for visit in pages:
@@ -67,7 +74,6 @@ def test_two_pages_follow_a_run_live_with_positions_and_alerts(browser: object, 
             assert visit.eval("window.__live.beeps") >= 1
             assert visit.eval("window.__live.images") >= 1  # the frame's picture, sent beside the states
         pages[0].close()
-        updates = pages[1].eval("window.__live.updates")
         pages[1].page.wait_for_function("window.__live.state.finished === true", timeout=90000)
         last = pages[1].eval("window.__live.state")
         assert pages[1].eval("window.__live.updates") > updates and last["frame"] == FRAMES
