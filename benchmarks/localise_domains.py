@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/localise_domains.py [--weights W] [--frames 10] [--domains tilt-65-dark,...] [--json OUT]
+    python benchmarks/localise_domains.py [--weights W] [--threshold 0.2] [--frames 10] [--domains tilt-65-dark,...] [--json OUT]
 
 Each domain is a ``crowdtrack sim`` configuration beyond the spread the shipped weights were trained
 on in one or more ways (a tilted camera, light, ground, noise, blur, compression, altitude), rendered
@@ -93,12 +93,14 @@ def score_clip(localiser: object, folder: Path, name: str, key_base: int) -> lis
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", type=Path, default=None)
+    parser.add_argument("--threshold", type=float, default=0.2,
+                        help="the localiser's peak threshold (its default, the paper's, is 0.2)")
     parser.add_argument("--frames", type=int, default=10)
     parser.add_argument("--domains", default=",".join(DOMAINS))
     parser.add_argument("--seed-offset", type=int, default=0, help="added to every domain's seed")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    localiser = load_localiser(args.weights)
+    localiser = load_localiser(args.weights, threshold=args.threshold)
     results = {}
     print("| domain | L-mAP | L-AP@10 | GT points |\n|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:

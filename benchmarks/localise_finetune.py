@@ -3,7 +3,8 @@
 Usage::
 
     python benchmarks/localise_finetune.py [--domain tilt-65-dark] [--frames 10] [--steps 50] [--epochs 4]
-                                           [--init shipped] [--json OUT]
+                                           [--init shipped] [--augment wide|classic] [--threshold 0.2]
+                                           [--json OUT]
 
 One held-out domain of ``localise_domains.py`` stands for a user's footage: ``--frames`` frames of
 one flight (the domain's seed + 100, a flight no evaluation uses) are the "annotated" frames (the
@@ -34,9 +35,10 @@ from crowdtrack.metrics.localisation import localisation_ap  # noqa: E402
 from crowdtrack.sim.clip import simulate_clip  # noqa: E402
 
 
-def score(weights: Path | None, clips: list[tuple[Path, int]], name: str) -> tuple[float, float]:
-    """(L-mAP, L-AP@10) of ``weights`` (None: shipped) over ``clips``."""
-    localiser = load_localiser(weights)
+def score(weights: Path | None, clips: list[tuple[Path, int]], name: str, threshold: float
+          ) -> tuple[float, float]:
+    """(L-mAP, L-AP@10) of ``weights`` (None: shipped) over ``clips``, peaks above ``threshold``."""
+    localiser = load_localiser(weights, threshold=threshold)
     parts: list[list[np.ndarray]] = [[], [], [], [], []]
     for folder, seed in clips:
         for k, p in enumerate(score_clip(localiser, folder, name, seed * 10000)):
@@ -52,6 +54,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="optimiser steps per epoch (default: the CLI's)")
     parser.add_argument("--epochs", type=int, default=None, help="epochs (default: the CLI's)")
     parser.add_argument("--init", default="shipped")
+    parser.add_argument("--threshold", type=float, default=0.2,
+                        help="peak threshold the weights are scored at (the localiser's default, the paper's 0.2)")
+    parser.add_argument("--augment", default=None, help="the CLI's --augment (default: the CLI's)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     name, (_, seed) = args.domain, DOMAINS[args.domain]
@@ -64,14 +69,15 @@ def main() -> None:
                    "--data", str(data), "--out", str(root / "tuned"), "--init", args.init]
         command += ["--steps", str(args.steps)] * (args.steps is not None)
         command += ["--epochs", str(args.epochs)] * (args.epochs is not None)
+        command += ["--augment", str(args.augment)] * (args.augment is not None)
         t0 = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         seconds = time.perf_counter() - t0
         start = None if args.init == "shipped" else Path(args.init)
-        before = score(start, evaluation, name)
-        after = score(root / "tuned" / "best.pt", evaluation, name)
+        before = score(start, evaluation, name, args.threshold)
+        after = score(root / "tuned" / "best.pt", evaluation, name, args.threshold)
     keys = ("L-mAP", "L-AP@10")
-    result = {"domain": name, "frames": args.frames, "train_s": seconds,
+    result = {"domain": name, "frames": args.frames, "train_s": seconds, "threshold": args.threshold,
               "before": dict(zip(keys, before, strict=True)), "after": dict(zip(keys, after, strict=True))}
     print(f"| domain | annotated frames | fine-tuning | L-mAP before -> after | L-AP@10 before -> after |\n"
           f"|---|---|---|---|---|\n| {name} | {args.frames} | {seconds / 60:.1f} min "
