@@ -39,7 +39,8 @@ FACTORS: list[tuple[str, dict]] = [
     ("clothes of any colour (no dark clothes)", {"look": {"dark_clothes": 0.0}}),
     ("no shadows", {"look": {"shadow_strength": 0.0}}),
     ("camera straight down", {"flight": {"gimbal_pitch_deg": -90.0}}),
-    ("clean sensor (no noise, blur, drift)", {"imaging": {"noise_std": 0.0, "motion_blur": 0.0, "exposure_drift": 0.0}}),
+    ("clean sensor (no noise, blur, drift)",
+     {"imaging": {"noise_std": 0.0, "motion_blur": 0.0, "exposure_drift": 0.0}}),
     ("light ground", {"scene": {"dark_ground": 0.0}}),
 ]
 

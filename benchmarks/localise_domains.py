@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/localise_domains.py [--weights W] [--threshold 0.2] [--frames 10] [--domains tilt-65-dark,...] [--json OUT]
+    python benchmarks/localise_domains.py [--weights W] [--threshold 0.2] [--frames 10]
+                                          [--domains tilt-65-dark,...] [--json OUT]
 
 Each domain is a ``crowdtrack sim`` configuration beyond the spread the shipped weights were trained
 on in one or more ways (a tilted camera, light, ground, noise, blur, compression, altitude), rendered
