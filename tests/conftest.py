@@ -5,6 +5,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from tests.helpers.browser import browser  # noqa: F401  (the Chromium fixture of every page test)
+
 # Property tests draw the same examples on every run (the suite is deterministic); no example
 # database is kept between runs.
 settings.register_profile("deterministic", derandomize=True, database=None)

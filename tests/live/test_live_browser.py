@@ -19,6 +19,7 @@ import pytest
 pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
+from tests.helpers.browser import Visit  # noqa: E402
 from tests.live.conftest import (  # noqa: E402
     FRAMES,
     MEDIAN_ERROR_M,
@@ -28,10 +29,6 @@ from tests.live.conftest import (  # noqa: E402
     ground_truth,
     lines_file,
 )
-from tests.viz import test_report_browser as report_browser  # noqa: E402
-
-Visit = report_browser.Visit
-browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
 
 
 def _snapshot(visit: Visit) -> tuple[int, np.ndarray]:

@@ -31,6 +31,7 @@ import pytest
 pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
+from tests.helpers.browser import Visit  # noqa: E402
 from tests.helpers.udp import free_udp_port  # noqa: E402
 from tests.live.conftest import (  # noqa: E402
     FRAMES,
@@ -41,10 +42,7 @@ from tests.live.conftest import (  # noqa: E402
     ground_truth,
     lines_file,
 )
-from tests.viz import test_report_browser as report_browser  # noqa: E402
 
-Visit = report_browser.Visit
-browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
 TOKEN = "test-token-5f3a9c"
 #: Less probing before the stream opens (FFmpeg's default reads seconds of it), set for OpenCV's FFmpeg.
 CAPTURE_OPTIONS = {"OPENCV_FFMPEG_CAPTURE_OPTIONS": "analyzeduration;300000|probesize;50000"}

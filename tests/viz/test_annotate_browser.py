@@ -19,9 +19,7 @@ from scipy.spatial import cKDTree
 from crowdtrack.io.mot import read_mot
 from crowdtrack.io.training_data import read_labelled_frames
 from crowdtrack.jobs.annotate import AnnotationSession, annotate
-from tests.viz import test_report_browser as report_browser
-
-browser = report_browser.browser  # the report's Chromium fixture: Debian's /usr/bin/chromium, headless
+from tests.helpers.browser import Visit
 
 #: How close a saved point must be to where the test clicked, image px (the brief's 1 px).
 CLICK_TOLERANCE_PX = 1.0
@@ -40,7 +38,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "tiny" / "tiny.mp4"
 
 
-class Page(report_browser.Visit):
+class Page(Visit):
     """The annotation page with its errors and any request leaving the machine recorded."""
 
     READY = "window.__annotateReady === true"
