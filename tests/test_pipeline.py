@@ -104,11 +104,11 @@ def test_bad_sources_and_telemetry_get_one_clear_error(clip: Path, tmp_path: Pat
 
 
 def test_a_frame_folder_is_read_in_frame_order(tmp_path: Path) -> None:
-    for n in (10, 2, 1):
+    for n in (10, 2, 1, 3, 4, 5, 6, 7, 8, 9):  # img_10 sorts by its number, not before img_2 by its name
         cv2.imwrite(str(tmp_path / f"img_{n}.png"), np.full((4, 6, 3), n, np.uint8))
     source = open_source(tmp_path)
-    assert source.frame_count == 3
-    assert [(i, int(rgb[0, 0, 0])) for i, rgb in source] == [(1, 1), (2, 2), (3, 10)]
+    assert source.frame_count == 10
+    assert [(i, int(rgb[0, 0, 0])) for i, rgb in source] == [(n, n) for n in range(1, 11)]
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".mov"])

@@ -8,8 +8,11 @@ the boxes as written (``x + w`` exactly as TrackEval does it), and files with ot
 (the authors' GOG files use 20 x 21).
 
 The reader refuses what TrackEval would misread or crash on, with the file and line: a missing
-file, too few columns, a value that is not a number, NaN or infinity, a frame below 1 or beyond
-the sequence length, a non-integer frame or id, and the same id twice in one frame. It also
+file, too few columns, a value in any of MOT's ten columns (the optional ones too: TrackEval converts them)
+that is not a plain ASCII number (Python's ``float`` would take ``1_000`` and other scripts' digits),
+NaN or infinity, a frame below 1 or beyond the sequence length, a non-integer frame or id, a negative
+box width or height (the point is the box's centre: it would move), and the same id twice in one
+frame. It also
 refuses numbers no real file holds, which would overflow later arithmetic: frames beyond
 :data:`MAX_FRAME` and coordinates beyond :data:`MAX_COORDINATE` px.
 
@@ -54,6 +57,16 @@ _BOX_COLUMNS = ("x", "y", "w", "h")
 
 _SPLIT_WHITESPACE = re.compile(r"\s+")
 
+#: A number as the fast parsers (pyarrow, numpy) read it: ASCII digits, sign, point and exponent, or
+#: NaN and infinity (refused later with their own message). ``float`` alone also takes ``1_000``,
+#: Arabic-Indic or full-width digits; the line-by-line parser checks this first, so that all three
+#: parsers agree.
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)",
+                     re.IGNORECASE | re.ASCII)
+
+#: The names of MOT's columns, for messages about one of them.
+_COLUMN_NAMES = ("frame", "id", "x", "y", "w", "h", "conf", "class", "visibility", "unused")
+
 
 @dataclass(frozen=True, slots=True)
 class _Parsed:
@@ -93,12 +106,25 @@ def read_mot(
     path = Path(path)
     if not path.is_file():
         raise InputError(path, f"{what} file not found")
-    data = path.read_bytes()
-    values = parse_clean(data, MIN_COLUMNS)
+    return parse_mot(path.read_bytes(), path, num_frames=num_frames, unique_ids=unique_ids)
+
+
+def parse_mot(data: bytes, path: str | Path, *, first_line: int = 1, num_frames: int | None = None,
+              unique_ids: bool = True) -> MotTable:
+    """:func:`read_mot` on bytes already read: a whole file, or the lines appended to one since the last
+    read (``first_line``: the line number of the first, so that errors name the file's own line).
+
+    Raises:
+        InputError: naming ``path`` and the line of the first problem found.
+    """
+    path = Path(path)
+    values = parse_clean(data, MIN_COLUMNS, numeric=len(_COLUMN_NAMES))
     if values is not None:
         parsed = _Parsed(values, np.arange(1, len(values) + 1))
     else:
         parsed = _parse_text(_decode(data, path), path)
+    if first_line != 1:
+        parsed = _Parsed(parsed.values, parsed.line_of_row + (first_line - 1))
     return _validate(parsed, path, num_frames=num_frames, unique_ids=unique_ids)
 
 
@@ -132,13 +158,18 @@ def _load(lines: io.StringIO | list[str], comma: bool) -> np.ndarray | None:
     """numpy's C reader on clean input (the same columns on every line, all numbers), else None.
 
     None sends the file to the line-by-line parser, which names the first bad line. The reader
-    skips empty lines, so a row count below the line count sends it there too.
+    skips empty lines, so a row count below the line count sends it there too. Every column is
+    read (text beyond MOT's ten sends such files there too), the first :data:`MIN_COLUMNS`
+    returned; NaN or infinity in class, visibility or unused also goes to the line-by-line parser,
+    which refuses it.
     """
     try:
-        return np.loadtxt(lines, delimiter="," if comma else None, usecols=range(MIN_COLUMNS), ndmin=2,
-                          dtype=np.float64, comments=None)
+        values = np.loadtxt(lines, delimiter="," if comma else None, ndmin=2, dtype=np.float64, comments=None)
     except (ValueError, IndexError):
         return None
+    if values.shape[1] < MIN_COLUMNS or not np.isfinite(values[:, MIN_COLUMNS:len(_COLUMN_NAMES)]).all():
+        return None
+    return np.ascontiguousarray(values[:, :MIN_COLUMNS])
 
 
 def _split(line: str, comma: bool) -> list[str]:
@@ -160,12 +191,19 @@ def _parse_slow(numbered: list[tuple[int, str]], comma: bool, path: Path) -> _Pa
                 "(frame,id,x,y,w,h,conf[,class,visibility,unused])",
                 line=lineno,
             )
-        for c in range(MIN_COLUMNS):
-            try:
-                rows[r, c] = float(fields[c])
-            except ValueError:
-                raise InputError(path, f"column {c + 1} is not a number: {fields[c]!r}", line=lineno) from None
+        for c, field in enumerate(fields[:len(_COLUMN_NAMES)]):  # columns MOT does not name may hold anything
+            if not _NUMBER.fullmatch(field):
+                raise InputError(path, f"column {c + 1}{_named(c)} is not a number: {field[:40]!r}", line=lineno)
+            if c < MIN_COLUMNS:
+                rows[r, c] = float(field)
+            elif not np.isfinite(float(field)):
+                raise InputError(path, f"column {c + 1}{_named(c)} is NaN or infinite", line=lineno)
     return _Parsed(rows, np.fromiter((n for n, _ in numbered), dtype=np.int64, count=len(numbered)))
+
+
+def _named(column: int) -> str:
+    """`` (visibility)`` for column index 8: the name of an optional column, for messages about it."""
+    return f" ({_COLUMN_NAMES[column]})" if MIN_COLUMNS <= column < len(_COLUMN_NAMES) else ""
 
 
 def _refuse(bad: np.ndarray, parsed: _Parsed, path: Path, problem: str) -> None:
@@ -199,6 +237,13 @@ def _check_boxes(box: np.ndarray, parsed: _Parsed, path: Path) -> None:
         col = int(np.flatnonzero(far[row])[0])
         _refuse(bad, parsed, path, f"{_BOX_COLUMNS[col]} = {box[row, col]:g} px is beyond {MAX_COORDINATE:,.0f} px "
                                    "in magnitude (MAX_COORDINATE): no image is that large")
+    negative = box[:, 2:4] < 0
+    bad = negative.any(axis=1)
+    if bad.any():  # a zero-size box is a point, and is kept
+        row = int(np.flatnonzero(bad)[0])
+        col = 2 + int(np.flatnonzero(negative[row])[0])
+        _refuse(bad, parsed, path, f"{_BOX_COLUMNS[col]} = {box[row, col]:g}: a box's width and height cannot be "
+                                   "negative (the point read is the box's centre, which it would move)")
 
 
 def _validate(parsed: _Parsed, path: Path, *, num_frames: int | None, unique_ids: bool) -> MotTable:
@@ -236,7 +281,7 @@ def _integer_columns(v: np.ndarray, num_frames: int | None, track_ids: bool) -> 
     top = MAX_FRAME if num_frames is None else min(num_frames, MAX_FRAME)
     id_lo, id_hi = (0, MAX_ID - 1) if track_ids else (1 - MAX_DETECTION_ID, MAX_DETECTION_ID - 1)
     in_range = (1 <= lo[0] and hi[0] <= top and id_lo <= lo[1] and hi[1] <= id_hi
-                and lo[2:6].min() >= -MAX_COORDINATE and hi[2:6].max() <= MAX_COORDINATE
+                and lo[2:6].min() >= -MAX_COORDINATE and hi[2:6].max() <= MAX_COORDINATE and lo[4:6].min() >= 0
                 and np.isfinite(lo[6]) and np.isfinite(hi[6]))
     if not in_range:
         return None

@@ -16,6 +16,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from crowdtrack.config import read_text
 from crowdtrack.errors import MAX_FRAMES, InputError
 from crowdtrack.io.mot import read_mot
@@ -25,6 +27,10 @@ from crowdtrack.types import MotTable
 MAX_IMAGE_SIDE = 100_000
 #: The highest frame rate a seqinfo.ini may give.
 MAX_FRAME_RATE = 10_000.0
+#: How far outside the image seqinfo.ini declares a ground-truth point may lie, as a share of the image's
+#: side: an annotated person is in the image, give or take a box's half at its edge; a point half an
+#: image beyond it means the declared size is not the images' (or the file is another sequence's).
+OUTSIDE_IMAGE_SHARE = 0.5
 #: The keys as the datasets write them (configparser lowers them).
 _KEYS = {"seqlength": "seqLength", "imwidth": "imWidth", "imheight": "imHeight", "framerate": "frameRate"}
 
@@ -165,16 +171,43 @@ def read_gt_sequence(gt_dir: str | Path, name: str) -> GroundTruthSequence:
     """Read ``GT_DIR/<name>/seqinfo.ini`` and ``gt/gt.txt``."""
     root = Path(gt_dir) / name
     info = read_seqinfo(root / "seqinfo.ini", name=name)
-    table = read_mot(root / "gt" / "gt.txt", num_frames=info.length, what="ground-truth")
+    table = read_mot(root / "gt" / "gt.txt", what="ground-truth")
+    check_against_seqinfo(info, table, root / "seqinfo.ini", root / "gt" / "gt.txt")
     return GroundTruthSequence(info, table)
+
+
+def check_against_seqinfo(info: SequenceInfo, table: MotTable, seqinfo: Path, gt: Path) -> None:
+    """Refuse a seqinfo.ini its ground truth contradicts: frames beyond ``seqLength`` (which TrackEval
+    refuses too), or points far outside the ``imWidth`` x ``imHeight`` image it declares (the size
+    decides which tracks leave the image). A ``seqLength`` beyond the last annotated frame is fine:
+    the frames after it have nobody in them.
+
+    Raises:
+        InputError: naming ``seqinfo``, the value and what in ``gt`` contradicts it.
+    """
+    if len(table) and int(table.frame[-1]) > info.length:
+        raise InputError(seqinfo, f"seqLength = {info.length}, but {gt} has rows up to frame {int(table.frame[-1])}: "
+                                  "the ground truth is longer than the sequence it declares")
+    for axis, key, side in ((0, "imWidth", info.width), (1, "imHeight", info.height)):
+        if side is None or not len(table):
+            continue
+        at = table.xy[:, axis]
+        margin = OUTSIDE_IMAGE_SHARE * side
+        far = (at < -margin) | (at > side + margin)
+        if far.any():
+            k = int(np.flatnonzero(far)[0])
+            raise InputError(seqinfo, f"{key} = {side} px, but {gt} has a point at {'xy'[axis]} = {at[k]:g} px "
+                                      f"(frame {int(table.frame[k])}), far outside that image: is {key} the images' "
+                                      "size?")
 
 
 def prediction_files(pred_dir: str | Path, names: list[str], *, allow_missing: bool = False) -> dict[str, Path | None]:
     """Map each sequence to its prediction file, checking the folder matches the ground truth.
 
     Raises:
-        InputError: for a prediction file with no ground-truth sequence, or (unless
-            ``allow_missing``) a sequence with no prediction file.
+        InputError: for a prediction file with no ground-truth sequence, a name there that is not a
+            regular file (a dangling link, a FIFO, a device: not "missing" even with
+            ``allow_missing``), or (unless ``allow_missing``) a sequence with no prediction file.
     """
     pred_dir = Path(pred_dir)
     if not pred_dir.is_dir():
@@ -188,12 +221,29 @@ def prediction_files(pred_dir: str | Path, names: list[str], *, allow_missing: b
         p = pred_dir / f"{n}.txt"
         if p.is_file():
             files[n] = p
+        elif p.is_symlink() or p.exists():
+            # --allow-missing scores a sequence without a file as empty; a name that is there but is no
+            # file to read (a dangling link, a folder, a FIFO, a device) is a mistake, not a missing run
+            raise InputError(p, f"is {_kind(p)}, not a prediction file (a regular file, which may be empty)")
         elif allow_missing:
             files[n] = None
         else:
             raise InputError(p, "no prediction file for this ground-truth sequence "
                                 "(--allow-missing scores it as empty)")
     return files
+
+
+def _kind(path: Path) -> str:
+    """What a path that is not a regular file is, for a message."""
+    if not path.exists():
+        return "a link to nothing (dangling symlink)"
+    if path.is_dir():
+        return "a folder"
+    if path.is_fifo():
+        return "a named pipe (FIFO)"
+    if path.is_char_device() or path.is_block_device():
+        return "a device" + (f" ({path.resolve()})" if path.is_symlink() else "")
+    return "not a regular file"
 
 
 def sequence_plan(

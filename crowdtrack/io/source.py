@@ -132,10 +132,7 @@ def _folder(path: Path, start: int = 1) -> FrameSource:
         return _folder(path / "img1", start)
     if not files:
         raise InputError(path, f"no frames ({', '.join(IMAGE_SUFFIXES)}) in this folder")
-    numbered = [p for p in files if re.search(r"\d+", p.stem)]
-    if len(numbered) != len(files):
-        raise InputError(path, "frame images must carry their number in the name (000001.jpg, img_12.png, ...)")
-    files.sort(key=lambda p: (int(re.findall(r"\d+", p.stem)[-1]), p.name))
+    files = _in_frame_order(path, files)
     name = path.parent.name if path.name == "img1" else path.name
     size = _same_size(files)
 
@@ -150,6 +147,40 @@ def _folder(path: Path, start: int = 1) -> FrameSource:
             yield rgb
 
     return FrameSource(name, 25.0, len(files), first=start, size=size, _frames=frames())
+
+
+def _in_frame_order(folder: Path, files: list[Path]) -> list[Path]:
+    """The images of a folder sorted by the number in their names (the last run of digits), which must
+    run without a gap or a repeat from 1 (or from 0, as some extraction scripts write them).
+
+    A frame's number in the run is its place in this order; a missing or doubled image would shift
+    every frame after it against the ground truth and the telemetry, which are numbered by the
+    names, so such a folder is refused rather than renumbered.
+
+    Raises:
+        InputError: naming the folder and the first name without a number, the first missing number
+            or the first number two images carry.
+    """
+    numbers: dict[int, Path] = {}
+    for file in sorted(files, key=lambda p: p.name):
+        digits = re.findall(r"[0-9]+", file.stem)
+        if not digits:
+            raise InputError(folder, f"{file.name}: frame images must carry their number in the name "
+                                     "(000001.jpg, img_12.png, ...)")
+        number = int(digits[-1])
+        if number in numbers:
+            raise InputError(folder, f"frame number {number} appears twice ({numbers[number].name} and {file.name}): "
+                                     "every frame must have one image")
+        numbers[number] = file
+    first = min(numbers)
+    if first > 1:
+        raise InputError(folder, f"the frames start at number {first} ({numbers[first].name}): frames 1 to {first - 1} "
+                                 "are missing (frames are numbered from 1)")
+    missing = next((n for n in range(first, first + len(numbers)) if n not in numbers), None)
+    if missing is not None:
+        raise InputError(folder, f"frame number {missing} is missing (the images run from {first} to {max(numbers)}): "
+                                 "every frame must have its image, or the frames after the gap are misnumbered")
+    return [numbers[n] for n in sorted(numbers)]
 
 
 def _same_size(files: list[Path]) -> tuple[int, int]:

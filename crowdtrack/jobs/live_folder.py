@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdtrack.errors import InputError
+from crowdtrack.io.mot import parse_mot
 from crowdtrack.jobs.live import LiveMonitor, LivePlan, LiveSession
 from crowdtrack.types import TrackedPoints
 
@@ -33,27 +34,38 @@ class TrackTail:
         self.path = path
         self.offset = 0
         self.rest = b""
+        self.lines = 0  # complete lines read so far, to name a bad one by its line in the file
         self.rows: dict[int, list[tuple[int, float, float, float, bool]]] = {}
 
     def read(self) -> None:
-        """Take what was appended (a partial last line waits for its end)."""
+        """Take what was appended (a partial last line waits for its end).
+
+        Raises:
+            InputError: a complete line the MOT reader refuses (naming its line), or rows out of
+                frame order: the file is not one a run writes.
+        """
         if not self.path.is_file():
             return
         with open(self.path, "rb") as fh:
             if fh.seek(0, 2) < self.offset:  # the file was replaced (a run started again): from the start
-                self.offset, self.rest, self.rows = 0, b"", {}
+                self.offset, self.rest, self.rows, self.lines = 0, b"", {}, 0
             fh.seek(self.offset)
             data = fh.read()
         self.offset += len(data)
-        lines = (self.rest + data).split(b"\n")
-        self.rest = lines.pop()
-        for line in lines:
-            parts = line.split(b",")
-            if len(parts) < 9:
-                continue
-            frame, tid = int(parts[0]), int(parts[1])
-            x, y, w, h, conf = (float(v) for v in parts[2:7])
-            self.rows.setdefault(frame, []).append((tid, x + w / 2, y + h / 2, conf, parts[8].strip() == b"0"))
+        complete, end, self.rest = (self.rest + data).rpartition(b"\n")
+        if not end:  # no line complete yet
+            return
+        first = self.lines + 1
+        self.lines += complete.count(b"\n") + 1
+        table = parse_mot(complete + b"\n", self.path, first_line=first)
+        lines = [ln.replace(b",", b" ").split() for ln in complete.split(b"\n") if ln.strip()]
+        if [int(float(f[0])) for f in lines] != table.frame.tolist():  # read_mot put them in frame order
+            raise InputError(self.path, "rows are not in frame order: not a tracks file a run writes")
+        xy = table.xy
+        for k, fields in enumerate(lines):  # visibility 0: shown coasting at its prediction
+            coasting = len(fields) > 8 and float(fields[8]) == 0
+            self.rows.setdefault(int(table.frame[k]), []).append(
+                (int(table.id[k]), float(xy[k, 0]), float(xy[k, 1]), float(table.conf[k]), coasting))
 
     def take(self, frame: int) -> TrackedPoints:
         """Frame ``frame``'s tracks (forgotten here once taken)."""
@@ -64,18 +76,42 @@ class TrackTail:
 
 
 def read_summary(path: Path) -> dict | None:
-    """``summary.json`` as written so far (None while there is none; it is replaced whole, by a rename)."""
+    """``summary.json`` as written so far (None while there is none).
+
+    A run replaces it whole, by a rename, so one that is there but does not read as a JSON object
+    with a whole ``frames`` is never a run still starting: it is refused, not waited for.
+
+    Raises:
+        InputError: naming the file, when it is not such a summary.
+    """
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (FileNotFoundError, json.JSONDecodeError):
+        doc = json.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
         return None
-    return doc if isinstance(doc, dict) else None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(path, f"not a run's summary (it is written whole, so it is damaged): {_said(err)}") from None
+    if not isinstance(doc, dict):
+        raise InputError(path, f"not a run's summary: a JSON object is expected, got {type(doc).__name__}")
+    frames = doc.get("frames", 0)
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 0:
+        raise InputError(path, f"not a run's summary: 'frames' must be a whole number >= 0, got {frames!r:.40}")
+    return doc
+
+
+def _said(err: Exception) -> str:
+    """One line of what reading the summary failed on."""
+    if isinstance(err, json.JSONDecodeError):
+        return f"{err.msg} at line {err.lineno} column {err.colno}"
+    return " ".join(str(err).split())[:120]
 
 
 def check_run_folder(folder: Path) -> None:
-    """Refuse a folder that is not there (a run folder without its summary yet is waited for)."""
+    """Refuse a folder that is not there, a damaged summary.json or a tracks.txt whose complete lines
+    the MOT reader refuses (a run folder without its summary yet is waited for)."""
     if not folder.is_dir():
         raise InputError(folder, "no such run folder (the --out of a crowdtrack track run)")
+    read_summary(folder / "summary.json")
+    TrackTail(folder / "tracks.txt").read()
 
 
 def watch_folder(folder: Path, monitor: LiveMonitor, *, stop: Callable[[], bool] | None = None,

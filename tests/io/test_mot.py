@@ -151,8 +151,7 @@ EXPECTED_BOX = [[10.5, 20.0, 20.0, 20.0], [-3.0, 40.0, 20.0, 20.0]]
         pytest.param(f"{ROW1}\n{ROW2}\n".replace(",", "  ").encode(), False, id="several-spaces"),
         pytest.param(f"{ROW1}\n{ROW2}\n".replace(",", "\t").encode(), False, id="tab-separated"),
         pytest.param(b"1,7,10.5,20,20,20,0.5\n2,8,-3,40,20,20,1,-1,-1,-1\n", False, id="column-count-varies"),
-        pytest.param(f"{ROW1}\n{ROW2}\n".replace("10.5", "1_0.5").encode(), False, id="underscore-digits"),
-        pytest.param(f"{ROW1}\n{ROW2}\n".replace("-1,-1,-1", "\u00e9,-1,-1").encode(), False, id="utf8-text"),
+        pytest.param(f"{ROW1}\n{ROW2}\n".replace("-1,-1,-1", "-1,-1,-1,\u00e9").encode(), False, id="utf8-text"),
         pytest.param(f"{ROW1[:-9]}\x0c{ROW2}\n".encode(), False, id="form-feed-line-break"),
         pytest.param(f"{ROW1}\n{ROW2}\n".replace(",0.5,", ",\x1f0.5\x1f,").encode(), False, id="control-whitespace"),
     ],
@@ -236,9 +235,9 @@ def test_extreme_numbers_are_refused_at_reading(tmp_path: Path, row: str, messag
 
 
 def test_limits_themselves_are_accepted(tmp_path: Path) -> None:
-    p = _write(tmp_path, f"{mot.MAX_FRAME},1,-1000000,1e6,-20,20,1e300\n")  # a negative width was and is allowed
+    p = _write(tmp_path, f"{mot.MAX_FRAME},1,-1000000,1e6,0,20,1e300\n")  # a zero width is allowed (a negative is not)
     t = read_mot(p)
-    assert t.frame.tolist() == [mot.MAX_FRAME] and t.box.tolist() == [[-1e6, 1e6, -20.0, 20.0]]
+    assert t.frame.tolist() == [mot.MAX_FRAME] and t.box.tolist() == [[-1e6, 1e6, 0.0, 20.0]]
     assert t.conf.tolist() == [1e300]  # a confidence need only be finite
 
 

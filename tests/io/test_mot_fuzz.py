@@ -44,7 +44,9 @@ def tables(draw: st.DrawFn, detections: bool = False) -> MotTable:
         ids = st.one_of(st.integers(0, 20), st.integers(0, mot.MAX_ID - 1))
         keys = draw(st.lists(st.tuples(frames, ids), max_size=40, unique=True))
     n = len(keys)
-    box = np.array(draw(st.lists(st.tuples(*[coordinates] * 4), min_size=n, max_size=n)), dtype=np.float64)
+    sizes = st.floats(0, mot.MAX_COORDINATE)  # a box's width and height are never negative
+    box = np.array(draw(st.lists(st.tuples(coordinates, coordinates, sizes, sizes), min_size=n, max_size=n)),
+                   dtype=np.float64)
     conf = np.array(draw(st.lists(confidences, min_size=n, max_size=n)), dtype=np.float64)
     key = np.array(keys, dtype=np.int64).reshape(n, 2)
     return MotTable(key[:, 0].copy(), key[:, 1].copy(), box.reshape(n, 4), conf)
