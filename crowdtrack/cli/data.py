@@ -11,6 +11,10 @@ import typer
 
 from crowdtrack.cli._common import Seed
 
+#: ``perturb`` and ``detsim``'s --overwrite: the folder collects one file per sequence.
+Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace the <seq>.txt files an earlier run left in "
+                                                             "--out (other files there are kept).")]
+
 #: The built-in sample of real ground truth.
 SAMPLE = "sample"
 
@@ -63,6 +67,7 @@ def perturb_command(
     fragment_rate: Annotated[float, typer.Option(help="Per-point chance of a track break.")] = 0.002,
     swap_rate: Annotated[float, typer.Option(help="Per-point chance of an id swap with a neighbour.")] = 0.001,
     false_track_ratio: Annotated[float, typer.Option(help="False tracks per ground-truth track.")] = 0.1,
+    overwrite: Overwrite = False,
 ) -> None:
     """Derive tracker-like predictions from ground truth with a seeded error model."""
     from crowdtrack.jobs.derive import perturb_folder
@@ -70,7 +75,7 @@ def perturb_command(
 
     config = PerturbConfig(jitter_px=jitter_px, miss_rate=miss_rate, fragment_rate=fragment_rate,
                            swap_rate=swap_rate, false_track_ratio=false_track_ratio)
-    written = perturb_folder(gt, out, seed=seed, config=config)
+    written = perturb_folder(gt, out, seed=seed, config=config, overwrite=overwrite)
     typer.echo(f"wrote {len(written)} prediction files to {out}")
 
 
@@ -81,9 +86,10 @@ def detsim_command(
                                              "false positives fixed in the image; -crowding, -peaky: the crowding "
                                              "and density-map detector models).")] = "dronecrowd",
     seed: Seed = 0,
+    overwrite: Overwrite = False,
 ) -> None:
     """Simulate an imperfect point detector on real trajectories (the detection-noise model)."""
     from crowdtrack.jobs.derive import detsim_folder
 
-    written = detsim_folder(gt, out, preset=preset, seed=seed)
+    written = detsim_folder(gt, out, preset=preset, seed=seed, overwrite=overwrite)
     typer.echo(f"wrote {len(written)} detection files to {out}")

@@ -22,20 +22,22 @@ def localise_command(
     threshold: Annotated[float, typer.Option(help="Peak probability threshold in [0, 1) (the paper: 0.2).")] = 0.2,
     batch: Annotated[int, typer.Option(min=1, max=1024, help="Frames per network pass (more helps on a GPU, little "
                                                              "on a CPU).")] = 1,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the files an earlier run on this video "
+                                                                "left in --out (other files there are kept).")
+                         ] = False,
 ) -> None:
     """Find the people in every frame of a video: points with confidences (and the feature maps)."""
     from rich.progress import Progress
 
-    from crowdtrack.io.outputs import check_output_folder
     from crowdtrack.io.weights import load_localiser
-    from crowdtrack.jobs.localise_video import localise_video
+    from crowdtrack.jobs.localise_video import check_localise_outputs, localise_video
 
     check_range(threshold, "--threshold", 0.0, 1.0, high_open=True)
-    check_output_folder(out, "--out")
+    check_localise_outputs(video, out, features=features, overwrite=overwrite)
     localiser = load_localiser(weights, threshold=threshold)
     with Progress(transient=True) as bar:
         task = bar.add_task(f"localising {video.name}", total=None)
-        path = localise_video(localiser, video, out, features=features, batch=batch,
+        path = localise_video(localiser, video, out, features=features, batch=batch, overwrite=overwrite,
                               progress=lambda frame: bar.update(task, completed=frame), warn=warn)
     typer.echo(f"wrote {path}")
 
@@ -65,9 +67,11 @@ def train_localiser_command(
     them), from random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
     from rich.progress import Progress
 
-    from crowdtrack.jobs.train import train_localiser
+    from crowdtrack.jobs.train import check_apart, train_localiser
     from crowdtrack.localise.train import TrainConfig
 
+    if val is not None:
+        check_apart(data, val)
     if config != "dot-lite":
         raise ConfigError("--config", f"only dot-lite trains here so far, got {config!r}")
     tune = init is not None
@@ -103,17 +107,22 @@ def train_classifier_command(
     init: Annotated[str | None, typer.Option(help="Fine-tune from these weights: 'shipped' (the classifier "
                                                   "crowdtrack ships) or a classifier file, ours or the authors' "
                                                   "(default: train from random weights).")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an --out file that is not a classifier "
+                                                                "crowdtrack wrote (an earlier one is replaced "
+                                                                "anyway).")] = False,
 ) -> None:
     """Train the crop classifier that validates trajectories (people against spread-out background), from
     random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
-    from crowdtrack.io.outputs import check_output_file
-    from crowdtrack.jobs.train import train_crop_classifier
+    from crowdtrack.cli.evaluate import check_json
+    from crowdtrack.jobs.train import check_apart, train_crop_classifier
     from crowdtrack.track.classify_train import ClassifierTrainConfig
 
-    check_output_file(json_out, "--json")
+    if val is not None:
+        check_apart(data, val)
+    check_json(json_out, {"--data": data, "--val": val, "--out": out})
     cfg = ClassifierTrainConfig(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
                                 hard_negatives=hard_negatives)
-    report = train_crop_classifier(data, val, out, cfg, log=typer.echo, init=init)
+    report = train_crop_classifier(data, val, out, cfg, log=typer.echo, init=init, overwrite=overwrite)
     typer.echo(f"validation accuracy: background {report['background']:.3f}, person {report['person']:.3f}, "
                f"total {report['total']:.3f} ({report['crops']} crops); weights: {out}")
     if json_out is not None:

@@ -173,6 +173,7 @@ def track_dets_command(
     when it is done (every input is read first)."""
     from rich.progress import Progress
 
+    from crowdtrack.io.outputs import check_not_an_input
     from crowdtrack.io.sequences import list_gt_sequences, read_seqinfo
     from crowdtrack.jobs.track_detections import track_detections
     from crowdtrack.jobs.track_video import read_settings, tracker_config
@@ -180,6 +181,7 @@ def track_dets_command(
     from crowdtrack.track.config import with_overrides
     from crowdtrack.track.lag import default_lag_s, lag_frames
 
+    check_not_an_input(out, "--out", {"--gt": gt}, holds=True)  # --overwrite would empty it
     if method not in ("online", "gog"):
         raise ConfigError("--method", f"unknown method {method!r}; choose online or gog")
     if method == "gog" and settings:
@@ -228,11 +230,12 @@ def ablation_command(
                                                                       "(default: one per CPU).")] = None,
 ) -> None:
     """The paper's ablation (Baseline, +CMC, +ALT, +CLS, +DDCF, and GOG) on simulated sequences."""
-    from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, write_whole
+    from crowdtrack.cli.evaluate import check_json
+    from crowdtrack.io.outputs import check_owned_outputs, make_output_folder, write_whole
     from crowdtrack.jobs.ablation import ablation, markdown
 
     check_owned_outputs(out, "--out", ("ablation.md", "ablation.json"), overwrite=overwrite, beside=())
-    check_output_file(json_out, "--json")
+    check_json(json_out, {"--data": data})
     from crowdtrack.track.lag import lag_frames
 
     lag_frames(lag, 25.0)  # refuses a bad --lag before any work

@@ -88,6 +88,70 @@ def check_output_file(path: str | Path | None, option: str) -> None:
     _check_creatable(path, option, "file")
 
 
+#: The largest existing ``--json`` file read to check that it is a JSON document before it is replaced: a
+#: result crowdtrack writes is a few megabytes at most (T-AP grids of thousands of sequences), so
+#: anything bigger is someone's other file.
+MAX_JSON_CHECK_BYTES = 256 * 1024 * 1024
+
+
+def check_json_output(path: str | Path | None, option: str) -> None:
+    """Refuse a JSON output file that cannot be written, or that exists and is not a JSON document (None:
+    no such output).
+
+    An earlier result (any JSON document) or an empty file is replaced; anything else is a user's
+    other file (a prediction file, a clip's sim.yaml) given by mistake, and replacing it would lose it.
+    """
+    check_output_file(path, option)
+    if path is None or not Path(path).is_file() or Path(path).stat().st_size == 0:
+        return
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_JSON_CHECK_BYTES:
+            raise ValueError("too big")
+        json.loads(path.read_bytes().decode("utf-8-sig"))
+    except (ValueError, OSError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise InputError(path, f"exists and is not a JSON document (an earlier result); name a new file ({option})"
+                         ) from None
+
+
+def check_not_an_input(path: str | Path | None, option: str, inputs: dict[str, str | Path | None], *,
+                       holds: bool = False) -> None:
+    """Refuse an output (file or folder) that is one of the ``inputs`` (option name -> path; None: not
+    given) or lies inside an input folder; with ``holds``, also an output folder that holds an input.
+
+    Paths are compared resolved (symlinks, ``..``), so that no spelling of an input slips through:
+    writing there would replace the user's data or mix results into it (and a folder that holds an
+    input is what ``--overwrite`` would empty).
+    """
+    if path is None:
+        return
+    out = Path(path).resolve()
+    for name, given in inputs.items():
+        if given is None:
+            continue
+        source = Path(given).resolve()
+        if out == source:
+            raise InputError(path, f"is {name} ({given}); name another path for {option}")
+        if source in out.parents:
+            raise InputError(path, f"lies inside {name} ({given}); name a path outside it for {option}")
+        if holds and out in source.parents:
+            raise InputError(path, f"holds {name} ({given}); name a path apart from it for {option}")
+
+
+def check_targets(folder: str | Path, names: Iterable[str], option: str, *, overwrite: bool) -> None:
+    """Refuse an output folder that already holds one of the files a command would write there (``names``)
+    unless ``overwrite``: a folder that collects files (one per sequence or video) may hold others, but a
+    file of the same name may be the user's and is replaced only when asked."""
+    folder = Path(folder)
+    existing = [folder / n for n in names if (folder / n).exists() or (folder / n).is_symlink()]
+    if existing and not overwrite:
+        raise InputError(folder, f"already holds {_listing(existing)}, which this run would replace; name a new or "
+                                 f"empty folder, or give --overwrite to replace them ({option})")
+    for entry in existing:
+        if entry.is_dir() and not entry.is_symlink():
+            raise InputError(entry, f"is a folder where a result file goes; name another folder ({option})")
+
+
 def check_output_folder(path: str | Path, option: str, *, fresh: bool = False, overwrite: bool = False,
                         keep: Iterable[str] = ()) -> None:
     """Refuse an output folder that cannot be written; with ``fresh``, also one that already holds

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from crowdtrack.errors import ConfigError, InputError, check_seed
 from crowdtrack.io.outputs import check_output_folder
-from crowdtrack.sim.config import MAX_FRAMES
+from crowdtrack.sim.config import MAX_FRAMES, check_name
 
 
 def simulate(preset: str = "tiny", out: str | Path = ".", *, seed: int = 0, frames: int | None = None,
@@ -35,6 +35,8 @@ def simulate(preset: str = "tiny", out: str | Path = ".", *, seed: int = 0, fram
     check_seed(seed)
     if frames is not None and not 1 <= frames <= MAX_FRAMES:
         raise ConfigError("--frames", f"must be between 1 and {MAX_FRAMES:,}, got {frames}")
+    if name is not None:
+        check_name(name, "--name")
     out = Path(out)
     check_output_folder(out, "--out")
     config, base = load_preset(preset)

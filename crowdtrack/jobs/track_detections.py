@@ -22,7 +22,7 @@ import numpy as np
 from crowdtrack.datasets import dronecrowd_altitude
 from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError
 from crowdtrack.io.mot import read_mot, write_mot
-from crowdtrack.io.outputs import check_output_folder, make_output_folder, write_json
+from crowdtrack.io.outputs import check_not_an_input, check_output_folder, make_output_folder, write_json
 from crowdtrack.io.telemetry import check_altitudes
 from crowdtrack.io.track_file import TrackFileWriter
 from crowdtrack.offline.gog import GOGConfig, gog_tracks
@@ -137,6 +137,10 @@ def track_detections(det_dir: str | Path, out_dir: str | Path, config: TrackerCo
         InputError, ConfigError: for any bad file or setting, before anything is written.
     """
     det_dir, out_dir = Path(det_dir), Path(out_dir)
+    folder = None if altitude is None or altitude == "dronecrowd" or _is_number(altitude) else altitude
+    # Even with --overwrite (which empties --out) or --resume (which writes <seq>.txt there): the inputs must
+    # survive the run.
+    check_not_an_input(out_dir, "--out", {"--dets": det_dir, "--altitude": folder}, holds=True)
     if resume and overwrite:
         raise ConfigError("--resume", "continues the run in --out; --overwrite would replace it: give one of them")
     files = sorted(p for p in det_dir.glob("*.txt") if p.is_file()) if det_dir.is_dir() else []
@@ -175,11 +179,36 @@ def _read_sequence(path: Path, config: TrackerConfig | GOGConfig, altitude: str 
         what = f"a sequence length of {n}" if given is not None else f"frame {n}"
         raise InputError(path, f"{what} is beyond the {MAX_FRAMES:,} frames a sequence may have")
     size = frame_size.get(name) if isinstance(frame_size, dict) else frame_size
+    if size is not None:
+        _check_inside_frame(path, det, size)
     if size is None and isinstance(config, TrackerConfig) and _uses_frame_size(config):
         raise ConfigError("--frame-size", f"the image size of {name} is unknown, and this tracker drops tracks that "
                                           "leave the image: give --frame-size WIDTHxHEIGHT (or --gt with imWidth and "
                                           "imHeight in seqinfo.ini), or --set lifecycle.drop_outside=false")
     return _Sequence(name, det, n, sequence_altitude(name, altitude, n), size)
+
+
+#: How far beyond the image a detection may lie, in image sizes. A detector finds people inside the frame,
+#: so a point two frame widths or heights outside cannot come from images of that size (--frame-size, or
+#: --gt's seqinfo.ini): it catches a size that is wrong altogether (10x10 for a 320x180 clip). Detections
+#: at twice the size (a 4K original of Full HD video) still pass: the tracker is then told a wrong border,
+#: which it survives, and no coordinate comes near what readers refuse.
+OUTSIDE_MARGIN = 2.0
+
+
+def _check_inside_frame(path: Path, det: MotTable, size: tuple[int, int]) -> None:
+    """Refuse detections that lie far outside the ``size`` (width, height) image."""
+    if not len(det):
+        return
+    width, height = size
+    xy = det.xy
+    outside = ((xy[:, 0] < -OUTSIDE_MARGIN * width) | (xy[:, 0] > (1 + OUTSIDE_MARGIN) * width)
+               | (xy[:, 1] < -OUTSIDE_MARGIN * height) | (xy[:, 1] > (1 + OUTSIDE_MARGIN) * height))
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise InputError(path, f"{int(outside.sum())} detections lie far outside the {width}x{height} image (frame "
+                               f"{int(det.frame[i])}: {xy[i, 0]:.0f}, {xy[i, 1]:.0f}); give the frame size of the "
+                               "images they come from (--frame-size, or --gt's seqinfo.ini)")
 
 
 def _uses_frame_size(config: object) -> bool:

@@ -13,7 +13,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from crowdtrack.errors import InputError
-from crowdtrack.io.outputs import check_output_file, check_owned_outputs, make_output_folder, remove_owned
+from crowdtrack.io.outputs import (
+    check_not_an_input,
+    check_output_file,
+    check_owned_outputs,
+    make_output_folder,
+    remove_owned,
+)
 from crowdtrack.io.training_data import read_labelled_frames
 from crowdtrack.io.weights import read_weights, save_classifier, save_weights
 from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
@@ -36,6 +42,29 @@ def training_split(data: Path, val: Path | None, log: Callable[[str], None]) -> 
     held_out = read_labelled_frames(data, only_last=True)
     log(f"validating on the held-out sequence {held_out.names[0].split('/')[0]}")
     return read_labelled_frames(data, skip_last=True), held_out
+
+
+def check_apart(data: Path, val: Path) -> None:
+    """Refuse a validation folder that is the training folder, lies inside it or holds it, or shares a
+    sequence with it (by resolved path: a link to the same frames): a score on frames the network
+    trained on says nothing of how it does on others.
+
+    The training commands call it before any work; the jobs themselves take any ``val`` (a test
+    may validate on the training frames on purpose, to see that training fits them)."""
+    data_root, val_root = Path(data).resolve(), Path(val).resolve()
+    if data_root == val_root or data_root in val_root.parents or val_root in data_root.parents:
+        raise InputError(val, f"is {'' if data_root == val_root else 'inside or around '}the training folder "
+                              f"--data ({data}); validate on other sequences (--val), or leave --val out to hold "
+                              "out the last sequence of --data")
+    shared = sorted(set(_sequences(data_root)) & set(_sequences(val_root)))
+    if shared:
+        raise InputError(val, f"shares the sequence {shared[0]} with --data ({data}); validate on other sequences")
+
+
+def _sequences(root: Path) -> list[Path]:
+    """The resolved sequence folders of a training folder (``<seq>/img1``, as :func:`read_labelled_frames`
+    finds them)."""
+    return [p.parent.resolve() for p in root.glob("*/img1") if p.is_dir()] if root.is_dir() else []
 
 
 def _frames(frames: LabelledFrames, keep: range) -> LabelledFrames:
@@ -109,7 +138,8 @@ def _resume_state(path: Path) -> dict:
 
 def train_crop_classifier(data: Path, val: Path | None, out: Path,
                           config: ClassifierTrainConfig = ClassifierTrainConfig(), *,
-                          log: Callable[[str], None] = print, init: str | Path | None = None) -> dict[str, float]:
+                          log: Callable[[str], None] = print, init: str | Path | None = None,
+                          overwrite: bool = False) -> dict[str, float]:
     """Train the crop classifier on ``data``, write its weights to ``out`` and return the validation
     accuracy (with ``init``, also before training).
 
@@ -118,16 +148,34 @@ def train_crop_classifier(data: Path, val: Path | None, out: Path,
             classifier shipped with crowdtrack) or a classifier file (ours, or the authors' BGR ones).
 
     Raises:
-        InputError: bad training folders, an ``out`` that cannot be written (checked first), or an
-            ``init`` that is not a crop classifier.
+        InputError: bad training folders, an ``out`` that cannot be written, lies inside ``data`` or
+            ``val``, or is a file other than a crowdtrack classifier without ``overwrite`` (all checked
+            first), or an ``init`` that is not a crop classifier.
     """
     from crowdtrack.io.weights import load_classifier
 
     out = Path(out)
     check_output_file(out, "--out")
+    check_not_an_input(out, "--out", {"--data": data, "--val": val})
+    if out.is_file() and not overwrite and not _is_our_classifier(out):
+        raise InputError(out, "exists and is not a crop classifier crowdtrack wrote; name a new file, or give "
+                              "--overwrite to replace it (--out)")
     start = load_classifier(None if str(init) == "shipped" else Path(init)) if init is not None else None
     train_frames, val_frames = training_split(data, val, lambda _: None)
     classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log, init=start)
     make_output_folder(out.parent)
     save_classifier(classifier, out)
     return report
+
+
+def _is_our_classifier(path: Path) -> bool:
+    """Whether ``path`` holds a crop classifier checkpoint of crowdtrack's (an earlier training's, which a new
+    one may replace without asking)."""
+    from crowdtrack.track.classify import classifier_from_state
+
+    try:
+        blob = read_weights(path, "classifier weights")
+        classifier_from_state(blob, str(path))
+    except InputError:
+        return False
+    return isinstance(blob, dict) and "state_dict" in blob and "channels" in blob

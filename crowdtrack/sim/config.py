@@ -7,6 +7,7 @@ default, an unknown key is an error. ``crowdtrack sim --preset FILE`` takes a us
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -96,9 +97,22 @@ class SimConfig:
         require(self, ("fps",), lambda v: 0 < v <= 1000, "in (0, 1000]")
         require(self, ("ground_m_per_px",), lambda v: 0 <= v <= 100, "in [0, 100] m")
         require(self, ("video_crf",), lambda v: 0 <= v <= 51, "in [0, 51]")
-        if not self.name or "/" in self.name or "\x00" in self.name or self.name.startswith(".") or len(
-                self.name.encode()) > 200:
-            raise ConfigError("name", f"must be a plain folder name, got {self.name!r}")
+        check_name(self.name, "name")
+
+
+#: A sequence name: it names a folder, a video and the ``<seq>.txt`` files every reader looks up, and is a
+#: field of seqinfo.ini and a line of a seqmap, so it keeps to characters that survive all of them (no
+#: separators, spaces, newlines or shell specials; not hidden; short enough for any file system).
+SEQUENCE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}")
+
+
+def check_name(name: str, field: str) -> str:
+    """Refuse a sequence name outside :data:`SEQUENCE_NAME` (naming ``field``, the option or setting): a
+    name such as ``a\\nb`` would write a clip that no reader can find again."""
+    if not isinstance(name, str) or not SEQUENCE_NAME.fullmatch(name):
+        raise ConfigError(field, f"must be 1 to 100 letters, digits, '.', '_' or '-', not starting with '.' or "
+                                 f"'-', got {name!r}")
+    return name
 
 
 def load_preset(name_or_path: str) -> tuple[SimConfig, Path | None]:
