@@ -24,6 +24,9 @@ import pymap3d
 from crowdtrack.errors import InputError
 from crowdtrack.geo.camera import HEAD_HEIGHT_M, Intrinsics, Pose, PosePath, ground_reach, image_border
 
+#: Mean Earth radius, m (plausibility distances need no better).
+EARTH_RADIUS_M = 6_371_000.0
+
 
 @dataclass(frozen=True, slots=True)
 class FramePoses:
@@ -232,6 +235,25 @@ def metres_per_degree(lat_deg: float) -> tuple[float, float]:
     r_n = a / math.sqrt(1 - e2 * s * s)
     r_m = a * (1 - e2) / (1 - e2 * s * s) ** 1.5
     return math.radians(1.0) * r_n * math.cos(math.radians(lat_deg)), math.radians(1.0) * r_m
+
+
+def great_circle_m(lat1: np.ndarray | float, lon1: np.ndarray | float, lat2: np.ndarray | float,
+                   lon2: np.ndarray | float) -> np.ndarray:
+    """Distance on the sphere between WGS84 points, m (haversine, element-wise): for plausibility checks
+    (a jump between telemetry rows, a map origin far from the flight), where 0.5 % does not matter.
+
+    >>> round(float(great_circle_m(52.4, 16.9, 52.4, 17.9)) / 1000, 1)
+    67.8
+    """
+    p1, p2 = np.radians(np.asarray(lat1, dtype=float)), np.radians(np.asarray(lat2, dtype=float))
+    dlon = np.radians(np.asarray(lon2, dtype=float) - np.asarray(lon1, dtype=float))
+    a = np.sin((p2 - p1) / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(dlon / 2) ** 2
+    return 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
+
+
+def nearest_m(lat: float, lon: float, path_lat: np.ndarray, path_lon: np.ndarray) -> float:
+    """Distance from a point to the nearest of the points of a path (the drone's positions), m."""
+    return float(np.min(great_circle_m(lat, lon, path_lat, path_lon)))
 
 
 def poses_from_telemetry(telemetry: object, intr: Intrinsics, fps: float,

@@ -204,6 +204,9 @@ def _geojson_item(path: Path, kind: str, name: str, coords: object) -> CountingL
     if kind == "zone" and len(pairs) > 1 and pairs[0] == pairs[-1]:
         pairs = pairs[:-1]  # GeoJSON rings repeat their first position
     for lat, lon in pairs:
+        if abs(lat) > 90.0 and abs(lon) <= 90.0:
+            raise InputError(path, f"{kind} {name!r}: [{lon}, {lat}] out of range (latitude {lat}): it looks like "
+                                   "[lat, lon], but GeoJSON positions are [lon, lat]")
         if abs(lat) > 90.0 or abs(lon) > 180.0:
             raise InputError(path, f"{kind} {name!r}: [{lon}, {lat}] out of range; GeoJSON positions are "
                                    "[lon, lat] with lon in [-180, 180] and lat in [-90, 90]")

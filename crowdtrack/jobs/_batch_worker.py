@@ -43,9 +43,10 @@ def track_kwargs(source: BatchSource) -> dict[str, Any]:
     """The keyword arguments of :func:`track_video` for a source: what ``crowdtrack track`` gets from
     the same options."""
     o = source.options
+    bare = source.telemetry is None  # the batch's --altitude / --preset are for the sources without telemetry
     return {"telemetry": source.telemetry, "camera": source.camera, "weights": o.weights, "tracker": o.tracker,
-            "overrides": list(o.overrides), "altitude_m": o.altitude_m, "dataset": o.dataset, "report": o.report,
-            "lag_s": o.lag_s}
+            "overrides": list(o.overrides), "altitude_m": o.altitude_m if bare else None,
+            "dataset": o.dataset if bare else None, "report": o.report, "lag_s": o.lag_s}
 
 
 class BatchWorker:

@@ -27,9 +27,10 @@ from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError, check_frames,
 from crowdtrack.geo.analysis import Analytics
 from crowdtrack.geo.camera import Intrinsics
 from crowdtrack.geo.geojson import finite, rounded
-from crowdtrack.geo.georef import Georeferenced, footprints, ground_tracks, lon_lat, poses_from_telemetry
+from crowdtrack.geo.georef import Georeferenced, footprints, ground_tracks, lon_lat, nearest_m, poses_from_telemetry
 from crowdtrack.io.camera_file import CameraFile, read_camera
 from crowdtrack.io.outputs import write_json
+from crowdtrack.io.telemetry.model import MAX_HEADING_DEG
 from crowdtrack.io.zones import LinesAndZones
 
 
@@ -76,7 +77,8 @@ class GeoOptions:
         if self.head_height_m is not None and not 0 <= self.head_height_m < 10:
             raise ConfigError("--head-height", f"must be in [0, 10) m, got {self.head_height_m}")
         check_range(self.offset_s, "--telemetry-offset")
-        check_range(self.heading_deg, "--heading")
+        check_range(self.heading_deg, "--heading", -MAX_HEADING_DEG, MAX_HEADING_DEG)  # ten turns: a typo beyond
+        check_tile_url(self.tile_url)
         check_range(self.pitch_deg, "--pitch", -180.0, 0.0, low_open=True, high_open=True)  # below the horizon
         check_range(self.roll_deg, "--roll", -90.0, 90.0, low_open=True, high_open=True)
         check_range(self.hfov_deg, "--hfov", 0.0, 180.0, low_open=True, high_open=True)
@@ -94,14 +96,47 @@ class GeoOptions:
                                                      f"and west < east, got {given}")
 
 
+#: The placeholders a map tile URL template must hold (the Leaflet/OpenStreetMap ``{z}/{x}/{y}`` form).
+TILE_PLACEHOLDERS = ("{z}", "{x}", "{y}")
+
+
+def check_tile_url(url: str | None, option: str = "--tile-url") -> str | None:
+    """Refuse a tile URL template that the report's map could not fetch tiles with (None: not given): it
+    must be http(s) and hold ``{z}``, ``{x}`` and ``{y}``, else the page shows an empty map.
+
+    >>> check_tile_url("https://tile.openstreetmap.org/{z}/{x}/{y}.png")
+    'https://tile.openstreetmap.org/{z}/{x}/{y}.png'
+    >>> check_tile_url("not a url {z}")
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.ConfigError: --tile-url: must be an http:// or https:// URL template with {z}, {x} and {y} \
+(like https://tile.openstreetmap.org/{z}/{x}/{y}.png), got 'not a url {z}'
+    """
+    if url is None:
+        return None
+    ok = url.lower().startswith(("http://", "https://")) and not any(c.isspace() for c in url) and all(
+        p in url for p in TILE_PLACEHOLDERS)
+    if not ok:
+        raise ConfigError(option, "must be an http:// or https:// URL template with {z}, {x} and {y} (like "
+                                  f"https://tile.openstreetmap.org/{{z}}/{{x}}/{{y}}.png), got {url!r}")
+    return url
+
+
 @dataclass(frozen=True, slots=True)
 class VideoFacts:
-    """What the geo-referencing needs to know of the video: frames, rate and image size."""
+    """What the geo-referencing needs to know of the video: frames, rate and image size.
+
+    ``frames_from`` names where ``num_frames`` came from (an option, a ``summary.json``), for the error
+    when the tracks run past it; empty for a ``seqinfo.ini`` beside the telemetry, which describes the
+    telemetry's sequence rather than these tracks' video (tracks past it are refused by the telemetry's
+    own length check, naming the telemetry).
+    """
 
     num_frames: int
     fps: float
     width: int | None = None
     height: int | None = None
+    frames_from: str = "--frames"
 
 
 def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | None = None, fps: float | None = None,
@@ -116,22 +151,33 @@ def video_facts(tracks_path: Path, telemetry_path: Path, *, num_frames: int | No
 
     check_range(fps, "--fps", 0.0, 10_000.0, low_open=True)
     check_frames(num_frames, "--frames")
-    summary = _read_json(tracks_path.parent / "summary.json")
+    summary_path = tracks_path.parent / "summary.json"
+    summary = _read_json(summary_path, need_fps=fps is None, need_frames=num_frames is None)
     seqinfo = telemetry_path.parent / "seqinfo.ini"
     info = read_seqinfo(seqinfo) if seqinfo.is_file() else None
-    fps = fps or _number(summary.get("source_fps")) or (info.frame_rate if info else None)
+    fps = fps or summary.get("source_fps") or (info.frame_rate if info else None)
     if not fps:
         raise InputError(tracks_path, "the video's frame rate is unknown: give --fps (no summary.json or "
                                       "seqinfo.ini beside the files)")
     size = frame_size or summary.get("frame_size") or (
         (info.width, info.height) if info and info.width and info.height else None)
-    frames = num_frames or summary.get("frames") or (info.length if info else None)
-    return VideoFacts(int(frames or 0), float(fps), *(size if size else (None, None)))
+    frames, frames_from = next(((n, where) for n, where in ((num_frames, "--frames"),
+                                                            (summary.get("frames"), str(summary_path)),
+                                                            (info.length if info else None, "")) if n),
+                               (0, "--frames"))
+    return VideoFacts(int(frames), float(fps), *(size if size else (None, None)), frames_from=frames_from)
 
 
-def _read_json(path: Path) -> dict:
-    """A ``summary.json`` as a dict; an unreadable one is as good as none (it only fills defaults)."""
-    from crowdtrack.config import parse_json, read_text
+def _read_json(path: Path, *, need_fps: bool = True, need_frames: bool = True) -> dict:
+    """A ``summary.json`` as a dict; an unreadable one is as good as none (it only fills defaults), but a
+    ``frames`` or ``source_fps`` that is there and would be used must be a number that can be right.
+
+    Raises:
+        InputError: naming the file, a ``frames`` that is not a whole number from 0 (none complete yet)
+            to :data:`MAX_FRAMES`, or a ``source_fps`` that is not a positive number (of those the
+            options do not give).
+    """
+    from crowdtrack.config import parse_json, read_text, shown
 
     if not path.is_file():
         return {}
@@ -145,8 +191,13 @@ def _read_json(path: Path) -> dict:
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and 0 < v <= 100_000 for v in size)):
         doc.pop("frame_size", None)
     frames = doc.get("frames")
-    if not (isinstance(frames, int) and not isinstance(frames, bool) and 0 < frames <= MAX_FRAMES):
-        doc.pop("frames", None)
+    if need_frames and frames is not None and not (
+            isinstance(frames, int) and not isinstance(frames, bool) and 0 <= frames <= MAX_FRAMES):
+        raise InputError(path, f"frames must be a whole number from 0 to {MAX_FRAMES:,}, got {shown(frames)} (or "
+                               "give --frames)")
+    fps = doc.get("source_fps")
+    if need_fps and fps not in (None, 0) and _number(fps) is None:  # 0, None: a stream's rate not yet known
+        raise InputError(path, f"source_fps must be a positive number, got {shown(fps)} (or give --fps)")
     return doc
 
 
@@ -190,17 +241,27 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
             in some frame (naming the telemetry file and the frame).
     """
     from crowdtrack.io.mot import read_mot
-    from crowdtrack.io.telemetry import align, read_telemetry
+    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
 
     table = read_mot(tracks_path, what="tracks")
     cam = camera_for(camera_path, facts, options.hfov_deg)
     origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None and cam.origin_lon is not None else None
     tel = read_telemetry(telemetry_path, options.telemetry_format)
-    num_frames = max(facts.num_frames, int(table.frame.max()) if len(table) else 0)
+    last = int(table.frame.max()) if len(table) else 0
+    if facts.num_frames and facts.frames_from and last > facts.num_frames:
+        where = facts.frames_from
+        raise (ConfigError(where, f"the video has {facts.num_frames} frames, but the tracks in {tracks_path} run to "
+                                  f"frame {last}") if where.startswith("--") else
+               InputError(where, f"says {facts.num_frames} frames, but the tracks in {tracks_path} run to frame "
+                                 f"{last}: give --frames"))
+    num_frames = max(facts.num_frames, last)
     if num_frames == 0:
         raise InputError(tracks_path, "no frames: the tracks are empty and the frame count is unknown (--frames)")
     frames = align(tel, num_frames, facts.fps, offset_s=options.offset_s, heading_deg=options.heading_deg,
                    pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
+    check_flight_speed(tel, num_frames, facts.fps, options.offset_s)
+    if camera_path is not None:
+        check_origin(cam, camera_path, tel.lat, tel.lon)
     height = cam.head_height_m if options.head_height_m is None else options.head_height_m
     low = np.flatnonzero(frames.alt_m <= height)
     if len(low):
@@ -216,6 +277,43 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
         assumed = (*assumed, "start_utc_zone")  # DJI subtitles give the phone's local time, read as UTC
     rings = lon_lat(footprints(poses), poses.origin_lat, poses.origin_lon)
     return Georeferenced(ground, poses, start, assumed, tel.dialect, rings)
+
+
+#: Farther than any drone camera sees, m (at 500 m up and 10 degrees below the horizon the view reaches
+#: 3 km): a camera file's origin, or a counting line or zone, this far from every telemetry position
+#: describes another place (a copied camera.json, a [lat, lon] swap, a typo), not this flight.
+MAX_DISTANCE_FROM_FLIGHT_M = 50_000.0
+
+
+def check_origin(cam: CameraFile, camera_path: Path, lat: np.ndarray, lon: np.ndarray) -> None:
+    """Refuse a camera file whose ``origin`` (the ENU origin the map is drawn around) is farther than
+    :data:`MAX_DISTANCE_FROM_FLIGHT_M` from every position of the telemetry (``lat``, ``lon``)."""
+    if cam.origin_lat is None or cam.origin_lon is None:
+        return
+    far = nearest_m(cam.origin_lat, cam.origin_lon, lat, lon)
+    if far > MAX_DISTANCE_FROM_FLIGHT_M:
+        raise InputError(camera_path, f"origin ({cam.origin_lat:g}, {cam.origin_lon:g}) is {far / 1000:,.0f} km from "
+                                      f"the nearest telemetry position (the flight starts at {lat[0]:.5f}, "
+                                      f"{lon[0]:.5f}): this camera file is another flight's (remove its origin, or "
+                                      "give this flight's camera file)")
+
+
+def check_shapes_near(shapes: LinesAndZones, lines_path: Path, lat: np.ndarray, lon: np.ndarray) -> None:
+    """Refuse a counting line or zone none of whose points lies within :data:`MAX_DISTANCE_FROM_FLIGHT_M`
+    of the drone's positions (``lat``, ``lon``): it could never be seen, and it usually is a [lat, lon]
+    pair written as [lon, lat] (which this says when the swapped points would be near)."""
+    for kind, items in (("line", shapes.lines), ("zone", shapes.zones)):
+        for item in items:
+            points = (item.a, item.b) if kind == "line" else item.points  # type: ignore[attr-defined]
+            far = min(nearest_m(p_lat, p_lon, lat, lon) for p_lat, p_lon in points)
+            if far <= MAX_DISTANCE_FROM_FLIGHT_M:
+                continue
+            swapped = all(abs(p_lon) <= 90 for _, p_lon in points) and min(
+                nearest_m(p_lon, p_lat, lat, lon) for p_lat, p_lon in points) <= MAX_DISTANCE_FROM_FLIGHT_M
+            hint = (" Its coordinates look swapped: YAML takes [lat, lon] pairs, GeoJSON [lon, lat]." if swapped
+                    else " Is it another place's file?")
+            raise InputError(lines_path, f"{kind} {item.name!r} is {far / 1000:,.0f} km from the flight (more "
+                                         f"than {MAX_DISTANCE_FROM_FLIGHT_M / 1000:g} km).{hint}")
 
 
 def options_dict(options: GeoOptions) -> dict:
@@ -319,6 +417,9 @@ def georeference(tracks_path: str | Path, telemetry_path: str | Path, out_dir: s
         raster = raster_layer(options.raster, options.raster_bounds)
     t0 = time.perf_counter()
     geo = georeference_files(tracks_path, telemetry_path, camera, facts, options)
+    if shapes is not None and lines is not None:
+        lat, lon = geo.poses.lat_lon()
+        check_shapes_near(shapes, lines, lat, lon)
     t1 = time.perf_counter()
     stats = analyse(geo, options, shapes)
     t2 = time.perf_counter()
@@ -391,8 +492,9 @@ def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOpt
 
     crowdtrack's own CSV keeps :func:`~crowdtrack.io.telemetry.read_altitudes`' rules (one row per
     frame, more rows than frames allowed, a ``frame,alt_m`` file enough), which the ablation uses
-    too. Other formats are aligned by time; the heading does not matter here, so a file without one
-    is not refused for it. A live stream (``num_frames`` 0) gets as many frames as the log covers.
+    too. Other formats are aligned by time; the heading and the gimbal's angles do not matter here, so
+    a file without a heading, or with a pitch the map would refuse, is not refused for it. A live
+    stream (``num_frames`` 0) gets as many frames as the log covers.
     """
     from crowdtrack.io.telemetry import align, read_altitudes, read_telemetry, sniff_file
 
@@ -402,8 +504,11 @@ def telemetry_altitudes(path: Path, num_frames: int, fps: float, options: GeoOpt
     if num_frames <= 0:
         num_frames = telemetry_frames(tel, fps, options.offset_s)
     heading = options.heading_deg if options.heading_deg is not None or tel.heading_deg is not None else 0.0
-    return align(tel, num_frames, fps, offset_s=options.offset_s, heading_deg=heading,
-                 pitch_deg=options.pitch_deg, roll_deg=options.roll_deg).alt_m
+    # nor do the gimbal's angles: a file whose pitch cannot be mapped is refused by the map's check, not here
+    pitch = options.pitch_deg if options.pitch_deg is not None else -90.0
+    roll = options.roll_deg if options.roll_deg is not None else 0.0
+    return align(tel, num_frames, fps, offset_s=options.offset_s, heading_deg=heading, pitch_deg=pitch,
+                 roll_deg=roll).alt_m
 
 
 def telemetry_frames(tel: object, fps: float, offset_s: float = 0.0) -> int:
@@ -424,9 +529,17 @@ def telemetry_has_heading(path: Path, options: GeoOptions) -> bool:
 
 
 def find_camera(source: str) -> Path | None:
-    """``camera.json`` in or beside a video or frames folder (where ``crowdtrack sim`` puts it)."""
+    """``camera.json`` in or beside a video or frames folder (where ``crowdtrack sim`` puts it).
+
+    Raises:
+        InputError: a ``camera.json`` there that is a folder or a dangling link.
+    """
     path = Path(source)
     for candidate in (path / "camera.json", path.parent / "camera.json"):
         if candidate.is_file():
             return candidate
+        if candidate.is_dir() or candidate.is_symlink():  # not silently skipped: the user put it there
+            what = "a folder" if candidate.is_dir() else "a link to nothing"
+            raise InputError(candidate, f"is {what}, not a camera file: make it the camera's JSON, or remove it "
+                                        "(and give --camera or --hfov)")
     return None

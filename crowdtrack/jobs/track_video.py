@@ -118,12 +118,33 @@ def online_settings(tracker: str | TrackerConfig = "crowdtrack", overrides: Sequ
 
 
 def assumed_altitude(dataset: str | None, altitude_m: float | None, telemetry: Path | None) -> float | None:
-    """The altitude to assume: ``altitude_m`` if given, else the dataset's (``--preset``) without telemetry."""
+    """The altitude to assume: ``altitude_m`` if given, else the dataset's (``--preset``) without telemetry.
+
+    Lenient, for ``crowdtrack batch``, whose ``--altitude`` and ``--preset`` are for the sources without
+    telemetry; ``crowdtrack track`` first refuses the contradictions (:func:`check_altitude_options`).
+    """
     if dataset is not None and dataset_altitude(dataset) is None:
         raise ConfigError("--preset", f"unknown dataset {dataset!r}; choose dronecrowd or upcount")
     if altitude_m is None and telemetry is None and dataset is not None:
         return dataset_altitude(dataset)
     return altitude_m
+
+
+def check_altitude_options(dataset: str | None, altitude_m: float | None, telemetry: Path | None) -> None:
+    """Refuse two sources of one run's altitude: ``--altitude`` and ``--preset`` each give it for a video
+    without telemetry, so beside ``--telemetry`` (or each other) one of them would be silently ignored.
+
+    Raises:
+        ConfigError: naming the option that would not be used.
+    """
+    if altitude_m is not None and telemetry is not None:
+        raise ConfigError("--altitude", f"is the altitude without telemetry, and {telemetry} gives it: give one of "
+                                        "--altitude and --telemetry")
+    if dataset is not None and telemetry is not None:
+        raise ConfigError("--preset", f"assumes its dataset's altitude without telemetry, and {telemetry} gives it: "
+                                      "give one of --preset and --telemetry")
+    if dataset is not None and altitude_m is not None:
+        raise ConfigError("--preset", f"assumes {dataset}'s altitude, and --altitude gives another: give one of them")
 
 
 def tracker_config(name: str, option: str = "--tracker") -> TrackerConfig:
@@ -226,6 +247,7 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     telemetry = Path(telemetry) if telemetry is not None else None
     geo = GeoRequest(Path(camera) if camera is not None else None, geo_options or GeoOptions(),
                      Path(lines) if lines is not None else None, report)
+    check_altitude_options(dataset, altitude_m, telemetry)
     altitude_m = assumed_altitude(dataset, altitude_m, telemetry)
     settings = online_settings(tracker, overrides, cmc=cmc, alt=alt, cls=cls, ddcf=ddcf, altitude_m=altitude_m,
                                video=video, lag_s=lag_s)
@@ -533,17 +555,24 @@ def why_not_mapped(source: str, telemetry: Path, geo: GeoRequest) -> str | None:
 
 def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: FrameSource) -> None:
     """Read what the map step after tracking will read (the camera file, the lines, the telemetry against
-    the video's length) and refuse what it would refuse, before the first frame."""
-    from crowdtrack.io.telemetry import align, read_telemetry
+    the video's length, the camera's origin and the lines against the flight's positions) and refuse
+    what it would refuse, before the first frame."""
+    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
     from crowdtrack.io.zones import read_lines_and_zones
+    from crowdtrack.jobs.georeference import check_origin, check_shapes_near
 
-    source_camera(source, geo, frames)
-    if geo.lines is not None:
-        read_lines_and_zones(geo.lines)
+    cam = source_camera(source, geo, frames)
+    shapes = read_lines_and_zones(geo.lines) if geo.lines is not None else None
+    tel = read_telemetry(telemetry, geo.options.telemetry_format)
+    path = camera_path(source, geo)
+    if path is not None:
+        check_origin(cam, path, tel.lat, tel.lon)
+    if shapes is not None and geo.lines is not None:
+        check_shapes_near(shapes, geo.lines, tel.lat, tel.lon)
     if frames.frame_count > 0:
-        tel = read_telemetry(telemetry, geo.options.telemetry_format)
         align(tel, frames.frame_count, frames.fps, offset_s=geo.options.offset_s, heading_deg=geo.options.heading_deg,
               pitch_deg=geo.options.pitch_deg, roll_deg=geo.options.roll_deg)
+        check_flight_speed(tel, frames.frame_count, frames.fps, geo.options.offset_s)
 
 
 def _is_stream(source: str) -> bool:

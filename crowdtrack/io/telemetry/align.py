@@ -24,6 +24,7 @@ import pymap3d
 from scipy.signal import savgol_filter
 
 from crowdtrack.errors import MAX_FRAMES, ConfigError, InputError
+from crowdtrack.geo.georef import great_circle_m
 from crowdtrack.io.telemetry.model import ONE_ROW_PER_FRAME, FrameTelemetry, Telemetry, check_altitude_range
 
 #: Frames may lie this many sample intervals beyond the telemetry's ends (they get the end value).
@@ -40,6 +41,17 @@ EARTH_RADIUS_M = 6_371_000.0
 QUANTISED_ABOVE_DEG = 1.5e-6
 #: Default gimbal pitch and roll when the file has none: looking straight down, level.
 NADIR_PITCH_DEG, LEVEL_ROLL_DEG = -90.0, 0.0
+#: The open ranges of the file's pitch and roll, degrees, as of ``--pitch`` and ``--roll``: a camera at or
+#: above the horizon sees no ground to map people on (a flight log's rows before take-off, gimbal level,
+#: are not checked: only the samples the video uses are).
+PITCH_RANGE_DEG, ROLL_RANGE_DEG = (-180.0, 0.0), (-90.0, 90.0)
+#: Faster than any camera drone flies, m/s (DJI's fastest, the FPV, tops out at 39 m/s; sport mode of the
+#: others at 20-30): consecutive positions farther apart than this allows are a glitch, not a flight.
+MAX_SPEED_MPS = 150.0
+#: What one position may be off besides the flight, m: GPS error and re-acquisition jumps (a few tens of
+#: metres) plus, for coarse files, the quantisation step (added per file), so a 1e-4-degree SRT at 30 blocks a
+#: second, whose rows jump 11 m at a time, is not taken for 300 m/s.
+POSITION_SLACK_M = 50.0
 
 
 def align(tel: Telemetry, num_frames: int, fps: float, *, offset_s: float = 0.0, heading_deg: float | None = None,
@@ -84,7 +96,9 @@ def align(tel: Telemetry, num_frames: int, fps: float, *, offset_s: float = 0.0,
     frame = np.arange(1, num_frames + 1)
     video_t = (frame - 1) / fps
     query = video_t + offset_s
-    check_altitude_range(tel, _used_samples(t, query))
+    used = _used_samples(t, query)
+    check_altitude_range(tel, used)
+    _check_angle_ranges(tel, used, pitch_deg, roll_deg)
     lat, lon = _positions(tel, t, smooth_gps_s)
     angles, assumed = _angles(tel, t, query, {"heading_deg": heading_deg, "pitch_deg": pitch_deg,
                                               "roll_deg": roll_deg})
@@ -112,6 +126,50 @@ def _angles(tel: Telemetry, t: np.ndarray, query: np.ndarray, options: dict[str,
             angles[name] = _interp_angle(query, t, values)
     angles["heading_deg"] = _wrap(angles["heading_deg"], 0.0)
     return angles, assumed
+
+
+def _check_angle_ranges(tel: Telemetry, used: np.ndarray, pitch: float | None, roll: float | None) -> None:
+    """Refuse the first pitch or roll of the samples ``used`` outside :data:`PITCH_RANGE_DEG` /
+    :data:`ROLL_RANGE_DEG` (the file's values an option replaces are not read, so not checked)."""
+    for name, option, (low, high) in (("pitch_deg", pitch, PITCH_RANGE_DEG), ("roll_deg", roll, ROLL_RANGE_DEG)):
+        values = getattr(tel, name)
+        if values is None or option is not None:
+            continue
+        bad = np.flatnonzero(~((values[used] > low) & (values[used] < high)))
+        if len(bad):
+            i = used[bad[0]]
+            word = "gimbal pitch" if name == "pitch_deg" else "gimbal roll"
+            why = " (0 is the horizon, -90 straight down)" if name == "pitch_deg" else ""
+            raise InputError(tel.source, f"{word} {values[i]:g} degrees must be in ({low:g}, {high:g}){why}",
+                             line=int(tel.line[i]))
+
+
+def check_flight_speed(tel: Telemetry, num_frames: int, fps: float, offset_s: float = 0.0) -> None:
+    """Refuse consecutive positions, among the samples a video of ``num_frames`` at ``fps`` uses (as
+    :func:`align` reads them), that the drone could only have covered above :data:`MAX_SPEED_MPS`: one
+    bad row would put everyone on the map far away. Separate from :func:`align`, which interpolates
+    whatever it is given (its tests fly synthetic paths no drone could).
+
+    Raises:
+        InputError: naming the first row that jumps.
+    """
+    t = _sample_times(tel, num_frames, fps)
+    query = np.arange(num_frames) / fps + offset_s
+    used = _used_samples(t, query)
+    first, last = int(used.min()), int(used.max())
+    if last <= first:
+        return
+    lat, lon = tel.lat[first:last + 1], tel.lon[first:last + 1]
+    metres = great_circle_m(lat[:-1], lon[:-1], lat[1:], lon[1:])
+    step_m = 2 * math.radians(tel.lat_resolution_deg) * EARTH_RADIUS_M  # a step of both lat and lon
+    allowed = MAX_SPEED_MPS * np.diff(t[first:last + 1]) + POSITION_SLACK_M + step_m
+    bad = np.flatnonzero(metres > allowed)
+    if len(bad):
+        i = first + bad[0] + 1
+        dt = t[i] - t[i - 1]
+        raise InputError(tel.source, f"position jumps {metres[bad[0]]:.0f} m from the row before in {dt:.3g} s "
+                                     f"(faster than {MAX_SPEED_MPS:g} m/s, which no drone flies): a GPS glitch "
+                                     "or a corrupted row", line=int(tel.line[i]))
 
 
 def _check_options(num_frames: int, fps: float, offset_s: float, heading: float | None, pitch: float | None,

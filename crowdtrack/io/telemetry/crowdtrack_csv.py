@@ -14,7 +14,7 @@ import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry._text import csv_table, decimal_step, decode, read_bytes, to_floats
-from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
+from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range, wrap_heading
 
 REQUIRED = ("frame", "time_s", "lat", "lon", "alt_m")
 #: Optional columns and the :class:`Telemetry` field each fills.
@@ -41,7 +41,7 @@ def parse_crowdtrack_csv(text: str, source: Path) -> Telemetry:
     extra = {field: columns[name] for name, field in OPTIONAL.items() if name in columns}
     heading = extra.get("heading_deg")
     tel = Telemetry(source, "crowdtrack-csv", columns["time_s"] - columns["time_s"][0], columns["lat"],
-                    columns["lon"], columns["alt_m"], heading % 360.0 if heading is not None else None,
+                    columns["lon"], columns["alt_m"], wrap_heading(source, heading, lines),
                     extra.get("pitch_deg"), extra.get("roll_deg"), None, None, lines,
                     decimal_step([row[i] for row in rows for i in latlon]))
     check_altitude_range(tel)

@@ -43,7 +43,7 @@ import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry._text import codepoints, decimal_step, line_at, line_starts, to_floats
-from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range
+from crowdtrack.io.telemetry.model import Telemetry, check_altitude_range, wrap_heading
 
 #: The zone DJI's zone-less subtitle date-times are read in (see the module docstring).
 ASSUMED_ZONE: tzinfo = UTC
@@ -221,7 +221,7 @@ def parse_srt(text: str, source: Path, zone: tzinfo = ASSUMED_ZONE) -> Telemetry
     step = decimal_step([*lat_f.groups[:, lat_k], *lon_f.groups[:, lon_k]])
     if dialect == "dji-srt-bracket" and _seems_radians(lat, lon):
         lat, lon, step = np.degrees(lat), np.degrees(lon), math.degrees(step)
-    heading = angles[0] % 360.0 if angles[0] is not None else None
+    heading = wrap_heading(source, angles[0], b.line)
     fix = _with_fix(source, lat, lon, b.line)
     columns = [None if c is None else c[fix] for c in (alt, heading, angles[1], angles[2], focal)]
     tel = Telemetry(source, dialect, b.time_s[fix], lat[fix], lon[fix], *columns, _start_utc(b, zone), b.line[fix],
@@ -291,17 +291,36 @@ def _seems_radians(lat: np.ndarray, lon: np.ndarray) -> bool:
 
 
 def _start_utc(b: _Blocks, zone: tzinfo) -> datetime | None:
-    """UTC at video time 0, from the first block's date-time (in ``zone``: see the module)."""
-    match = _DATE.search(b.text, int(b.start[0]))
-    if match is None:
+    """UTC at video time 0, from the first block's date-time (in ``zone``: see the module).
+
+    Every block's date-time is checked, not only the first's: a file whose clock is garbled part-way
+    is damaged there, and its positions may be too. Each block is searched on its own (the date-time
+    is in its first lines, so this reads a tenth of the text a search of the whole would).
+
+    Raises:
+        InputError: the first date-time that is not one (month 13, hour 25, ...), naming its line.
+    """
+    ends = [*b.start[1:].tolist(), len(b.text)]
+    first: tuple[datetime, int] | None = None
+    for k, (begin, end) in enumerate(zip(b.start.tolist(), ends, strict=True)):
+        match = _DATE.search(b.text, begin, end)
+        if match is not None:
+            when = _date_time(b, match, zone)
+            first = first or (when, k)
+    if first is None:
         return None
-    k = int(np.searchsorted(b.start, match.start(), side="right") - 1)
+    when, k = first
+    return when.astimezone(UTC) - timedelta(seconds=float(b.time_s[k]))
+
+
+def _date_time(b: _Blocks, match: re.Match[str], zone: tzinfo) -> datetime:
+    """The date-time of one ``_DATE`` match, an impossible one refused naming its line."""
     year, month, day, hour, minute, second, frac, extra = match.groups()
     micro = int((frac or "0").ljust(6, "0")[:6])
     if frac is not None and len(frac) == 3 and extra is not None:
         micro += int(extra.ljust(3, "0"))  # "40,774,808": 40 s, 774 ms and 808 us
     try:
-        when = datetime(int(year), int(month), int(day), int(hour), int(minute), int(second), micro, tzinfo=zone)
+        return datetime(int(year), int(month), int(day), int(hour), int(minute), int(second), micro, tzinfo=zone)
     except ValueError:
-        raise InputError(b.source, f"{match.group(0)!r} is not a valid date-time", line=int(b.line[k])) from None
-    return when.astimezone(UTC) - timedelta(seconds=float(b.time_s[k]))
+        line = int(line_at(b.line_starts, [match.start()])[0])
+        raise InputError(b.source, f"{match.group(0)!r} is not a valid date-time", line=line) from None

@@ -31,7 +31,7 @@ import numpy as np
 
 from crowdtrack.errors import InputError
 from crowdtrack.io.telemetry._text import csv_table, decimal_step, to_floats
-from crowdtrack.io.telemetry.model import Telemetry
+from crowdtrack.io.telemetry.model import Telemetry, wrap_heading
 
 FEET_M = 0.3048
 _UNITS_M = {"feet": FEET_M, "foot": FEET_M, "ft": FEET_M, "meters": 1.0, "metres": 1.0, "meter": 1.0, "m": 1.0}
@@ -160,7 +160,7 @@ def _telemetry(table: _Table, layout: _Layout, ticks: np.ndarray, ticks_per_s: f
     lat_raw, lon_raw = table.strings(layout.latitude), table.strings(layout.longitude)
     return Telemetry(table.source, layout.dialect, (ticks - ticks[zero]) / ticks_per_s, table.numbers(layout.latitude),
                      table.numbers(layout.longitude), height * _UNITS_M[unit],
-                     heading % 360.0 if heading is not None else None, table.optional(layout.pitch),
+                     wrap_heading(table.source, heading, table.lines), table.optional(layout.pitch),
                      table.optional(layout.roll), None, start, table.lines, decimal_step(lat_raw + lon_raw))
 
 

@@ -30,6 +30,11 @@ MAX_ALTITUDE_M = 2000.0
 
 _OPTIONAL = ("heading_deg", "pitch_deg", "roll_deg", "focal_mm")
 
+#: The largest heading magnitude a file may give, degrees (ten turns): headings are read modulo 360, but
+#: logs write them in [0, 360) or [-180, 180), and an unwrapped yaw stays within a few turns; a value
+#: beyond this is a broken column (or a unit), not an angle.
+MAX_HEADING_DEG = 3600.0
+
 
 def _frozen_array(values: np.ndarray, dtype: type) -> np.ndarray:
     out = np.array(values, dtype=dtype)
@@ -117,6 +122,27 @@ class Telemetry:
 
     def __len__(self) -> int:
         return len(self.time_s)
+
+
+def wrap_heading(source: str | Path, heading: np.ndarray | None, line: np.ndarray) -> np.ndarray | None:
+    """A file's headings in [0, 360), the first one that is not finite or beyond :data:`MAX_HEADING_DEG`
+    refused naming its line (wrapped first, 1e300 would pass as some angle).
+
+    >>> wrap_heading("t.csv", np.array([-90.0, 370.0]), np.array([2, 3])).tolist()
+    [270.0, 10.0]
+    >>> wrap_heading("t.csv", np.array([10.0, 1e300]), np.array([2, 3]))
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.InputError: t.csv:3: heading 1e+300 degrees is not an angle (expected within +-3600)
+    """
+    if heading is None:
+        return None
+    heading = np.asarray(heading, dtype=np.float64)
+    bad = np.flatnonzero(~(np.abs(heading) <= MAX_HEADING_DEG))
+    if len(bad):
+        raise InputError(source, f"heading {heading[bad[0]]:g} degrees is not an angle (expected within "
+                                 f"+-{MAX_HEADING_DEG:g})", line=int(line[bad[0]]))
+    return heading % 360.0
 
 
 def check_altitude_range(tel: Telemetry, index: np.ndarray | None = None) -> None:
