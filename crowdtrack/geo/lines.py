@@ -90,12 +90,48 @@ class Zone:
             raise ConfigError("points", f"zone {self.name!r} needs at least 3 points, got {len(self.points)}")
         _check_positions(self.points)
         lat, lon = (v - v.mean() for v in np.asarray(self.points, dtype=float).T)  # centred: no cancellation
+        crossing = crossing_edges(np.column_stack([lon, lat]))
+        if crossing is not None:
+            raise ConfigError("points", f"zone {self.name!r}: its edges {crossing[0] + 1} and {crossing[1] + 1} cross "
+                                        "(a zone is one outline that does not cross itself: order its points "
+                                        "around it)")
         if abs(np.sum(lon * np.roll(lat, -1) - np.roll(lon, -1) * lat)) < 1e-14:  # about 1 cm²
             raise ConfigError("points", f"zone {self.name!r} has no area (its points lie on one line)")
 
     def enu(self, origin_lat: float, origin_lon: float) -> np.ndarray:
         """(K, 2) vertices in local ENU metres around the origin."""
         return _to_enu(self.points, origin_lat, origin_lon)
+
+
+def crossing_edges(ring: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of edges of the closed polygon ``ring`` (K, 2) that properly cross, or None.
+
+    Edge ``k`` runs from vertex ``k`` to vertex ``k + 1`` (the last back to the first); edges that
+    share a vertex are not compared. A crossing ring (a bow tie) is no outline: its signed area
+    cancels between its lobes and which side is "inside" depends on the rule used, so counts in it
+    would mean nothing. All pairs at once (K is a handful of vertices).
+
+    >>> crossing_edges(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])) is None
+    True
+    >>> crossing_edges(np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]))
+    (0, 2)
+    """
+    a, b = ring, np.roll(ring, -1, axis=0)
+
+    def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Sign of the turn p -> q -> r, for every (edge of p q, point r) pair."""
+        return np.sign((q[:, None, 0] - p[:, None, 0]) * (r[None, :, 1] - p[:, None, 1])
+                       - (q[:, None, 1] - p[:, None, 1]) * (r[None, :, 0] - p[:, None, 0]))
+
+    proper = (side(a, b, a) * side(a, b, b) < 0) & (side(a, b, a) * side(a, b, b) < 0).T
+    k = len(ring)
+    i, j = np.triu_indices(k, 2)
+    apart = ~((i == 0) & (j == k - 1))  # the first and last edges share vertex 0
+    hits = proper[i[apart], j[apart]]
+    if not hits.any():
+        return None
+    first = int(np.argmax(hits))
+    return int(i[apart][first]), int(j[apart][first])
 
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:

@@ -291,6 +291,17 @@ def test_zone_samples_lie_inside() -> None:
     assert len(s) == 64 and points_in_polygon(s, tri).all()
 
 
+def test_a_zone_whose_edges_cross_is_refused_naming_them() -> None:
+    # a bow tie: its two lobes' signed areas cancel, which read as "no area" before
+    with pytest.raises(ConfigError, match="edges 1 and 3 cross"):
+        Zone("bow", ((52.4064, 16.9252), (52.4066, 16.9254), (52.4064, 16.9254), (52.4066, 16.9252)))
+    # a lopsided bow tie has area, and was accepted
+    with pytest.raises(ConfigError, match="cross"):
+        Zone("bow", ((52.4064, 16.9252), (52.4070, 16.9254), (52.4064, 16.9254), (52.4066, 16.9252)))
+    Zone("square", ((52.4064, 16.9252), (52.4064, 16.9254), (52.4066, 16.9254), (52.4066, 16.9252)))
+    Zone("concave", ((0.0, 0.0), (0.0, 0.002), (0.001, 0.001), (0.002, 0.002), (0.002, 0.0)))
+
+
 def test_a_zone_without_area_and_bins_shorter_than_a_frame_are_refused() -> None:
     with pytest.raises(ConfigError, match="no area"):
         Zone("flat", ((52.4064, 16.9252), (52.4065, 16.9253), (52.4066, 16.9254)))
