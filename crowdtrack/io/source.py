@@ -314,7 +314,32 @@ MAX_STRIDE = 250
 _PACE_RATE, _PACE_MARGIN = 0.2, 1.05
 
 
+def check_stream_address(url: str) -> None:
+    """Refuse a stream URL whose port or host cannot be right, before FFmpeg waits its timeout on it.
+
+    >>> check_stream_address("udp://127.0.0.1:5600")
+    >>> check_stream_address("udp://127.0.0.1:99999")
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.InputError: udp://127.0.0.1:99999: port 99999 is not in 1 to 65535
+    """
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url)
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or out of range
+        raw = parts.netloc.rpartition(":")[2]
+        raise InputError(url, f"port {raw} is not in 1 to 65535" if raw.isdigit() else
+                              f"port {raw!r} is not a number") from None
+    if port == 0:
+        raise InputError(url, "port 0 is not in 1 to 65535")
+    if parts.scheme.lower() not in ("udp", "srt") and not parts.hostname:
+        raise InputError(url, "no host in the address (scheme://host[:port]/...)")
+
+
 def _stream(url: str, timeout_s: float) -> FrameSource:
+    check_stream_address(url)
     ms = max(1, round(timeout_s * 1000))
     native = NativeStderr()  # only around opening: later reads run on the reader thread
     try:

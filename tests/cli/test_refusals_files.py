@@ -202,3 +202,17 @@ def test_a_longer_seq_length_is_frames_with_nobody(world: Path, tmp_path: Path,
     ini.write_text(ini.read_text().replace("seqLength=5", "seqLength=50"))
     out = run_in_process(["eval", "--gt", str(gt), "--pred", str(world / "pred")], capfd)
     assert out.code == 0, out.stderr
+
+
+# ---- stream addresses ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("url", "says"), [("udp://127.0.0.1:99999", "port 99999 is not in 1 to 65535"),
+                                           ("udp://127.0.0.1:0", "port 0"),
+                                           ("rtsp://127.0.0.1:cam/live", "port 'cam' is not a number"),
+                                           ("rtsp:///live", "no host")])
+def test_a_stream_address_that_cannot_be_right_is_refused_at_once(url: str, says: str, tmp_path: Path,
+                                                                   capfd: pytest.CaptureFixture[str]) -> None:
+    # before, FFmpeg waited its whole timeout (about 10 s) on such an address, then failed
+    line = refused(["track", url, "--altitude", "30", "--out", str(tmp_path / "out")], capfd, url, tmp_path / "out")
+    assert says in line
