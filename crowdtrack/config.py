@@ -150,6 +150,33 @@ class _NoAliasLoader(yaml.SafeLoader):
                                               "here; write the values out", event.start_mark)
         return super().compose_node(parent, index)
 
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        """The mapping, a repeated key refused: PyYAML keeps the last value silently, so a setting
+        written twice (an edit that added a line without removing the old one) would be half ignored."""
+        _refuse_repeated_keys(self, node)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _refuse_repeated_keys(loader: yaml.SafeLoader, node: yaml.Node) -> None:
+    """Refuse a mapping node whose keys repeat, naming the key and the line of its first use (YAML merge
+    keys ``<<`` are skipped: their keys are meant to be overridden)."""
+    if not isinstance(node, yaml.MappingNode):
+        return
+    first: dict[object, int] = {}
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = loader.construct_object(key_node)
+        try:
+            repeated = key in first
+        except TypeError:  # an unhashable key: the constructor refuses it in its own words
+            continue
+        if repeated:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"the key {shown(key)} is repeated (first on line {first[key]}); keep one of its values",
+                key_node.start_mark)
+        first[key] = key_node.start_mark.line + 1
+
 
 def parse_yaml(text: str, path: str | Path) -> object:
     """``text`` as YAML (safe: plain values only, no aliases), a malformed file refused in one line."""

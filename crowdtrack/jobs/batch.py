@@ -113,8 +113,10 @@ def plan_batch(manifest: str | Path, out: str | Path, *, defaults: SourceOptions
 
 
 def _check_source(manifest: Path, source: BatchSource) -> None:
-    """Refuse a source's options as ``crowdtrack track`` would, naming the source."""
-    from crowdtrack.jobs.track_video import assumed_altitude, online_settings, weight_files
+    """Refuse a source's options, telemetry, camera file and ground truth as ``crowdtrack track`` and
+    the metrics at the end would, naming the source: found by a worker, they would only fail the
+    source (or, for the ground truth, leave it without metrics) after the whole batch ran."""
+    from crowdtrack.jobs.track_video import assumed_altitude, check_camera_file, online_settings, weight_files
     from crowdtrack.track.lag import lag_frames
 
     o = source.options
@@ -124,8 +126,40 @@ def _check_source(manifest: Path, source: BatchSource) -> None:
         if o.lag_s is not None:
             lag_frames(o.lag_s, 25.0)
         weight_files(o.weights)
+        _check_telemetry(source.telemetry)
+        check_camera_file(source.camera)
+        _check_gt(source.gt)
     except CrowdtrackError as err:
         raise InputError(manifest, f"source {source.name}: {' '.join(str(err).split())}") from None
+
+
+def _check_telemetry(telemetry: Path | None) -> None:
+    """Read a source's telemetry as ``crowdtrack track`` reads it for the altitudes (crowdtrack's CSV by
+    its own lenient rules, other formats whole); what needs the video (its length) is checked by the
+    worker."""
+    from crowdtrack.io.telemetry import read_altitudes, read_telemetry, sniff_file
+
+    if telemetry is None:
+        return
+    if sniff_file(telemetry) == "crowdtrack":
+        read_altitudes(telemetry)
+    else:
+        read_telemetry(telemetry)
+
+
+def _check_gt(gt: Path | None) -> None:
+    """Read a source's ground truth as the metrics will (``seqinfo.ini`` and ``gt/gt.txt`` in the folder),
+    so that a wrong folder is refused now rather than leaving the source without metrics at the end."""
+    from crowdtrack.io.sequences import read_gt_sequence
+
+    if gt is None:
+        return
+    if not gt.is_dir():
+        raise InputError(gt, "is not a folder; gt names a sequence folder (with seqinfo.ini and gt/gt.txt)")
+    if not (gt / "seqinfo.ini").exists() and (gt.parent / "seqinfo.ini").is_file() and (gt / "gt.txt").exists():
+        raise InputError(gt, "is the gt/ folder inside a sequence; gt names the sequence folder (with seqinfo.ini "
+                             f"and gt/gt.txt): give {gt.parent}")
+    read_gt_sequence(gt.parent, gt.name)
 
 
 def _complete(out: Path, source: BatchSource) -> bool:

@@ -259,6 +259,7 @@ def track_video(source: str | Path, out: str | Path, *, telemetry: str | Path | 
     check_scale(scale)
     arithmetic, arithmetic_why = choose_precision(precision)
     settings = replace(settings, precision=arithmetic)
+    check_camera_file(geo.camera)
     inputs, settings = _read_inputs(str(source), out, telemetry, geo, settings, resume, scale)
     _note_inputs(inputs, settings, arithmetic_why, note)
     plan = _plan_live(live, str(source), inputs, telemetry, geo, note)
@@ -312,6 +313,19 @@ def check_scale(scale: float | str) -> None:
         raise ConfigError("--scale", f"must be auto, native or a number from {SCALE_STEP:g} to 1, got {scale!r}"
                           ) from None
     check_range(value, "--scale", SCALE_STEP, 1.0)
+
+
+def check_camera_file(camera: Path | None) -> None:
+    """Read a given ``--camera`` whole, with or without telemetry: ``--scale auto`` and the map both use
+    it, and a missing or broken one must not be skipped quietly (the run would assume no camera).
+
+    Raises:
+        InputError: naming the file, as :func:`crowdtrack.io.camera_file.read_camera` does.
+    """
+    from crowdtrack.io.camera_file import read_camera
+
+    if camera is not None:
+        read_camera(camera)
 
 
 def choose_scale(scale: float | str, source: str, frames: FrameSource, altitudes: np.ndarray | None,
@@ -441,6 +455,7 @@ def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest
     from crowdtrack.jobs.georeference import telemetry_altitudes
 
     state = _checkpoint(out, source, settings) if resume else None
+    finished = _finished_summary(out) if resume and state is None else None
     start = max(int(state[0]["frame"]), 1) if state is not None else 1  # the checkpoint's frame is decoded again
     frames = open_source(source, start=start)
     altitudes = telemetry_altitudes(telemetry, frames.frame_count, frames.fps, geo.options) \
@@ -450,8 +465,8 @@ def _read_inputs(source: str, out: Path, telemetry: Path | None, geo: GeoRequest
         check_map_inputs(source, telemetry, geo, frames)
     chosen, why = choose_scale(scale, source, frames, altitudes, telemetry, geo, settings.altitude_m)
     settings = replace(settings, input_scale=chosen)
-    if state is not None:
-        _check_resumed_settings(out, state[0], settings)
+    if state is not None or finished is not None:  # a finished run too: only its map may be added
+        _check_resumed_settings(out, state[0] if state is not None else finished, settings)
     return _Inputs(frames, altitudes, unmapped, state, why), settings
 
 
@@ -472,17 +487,24 @@ def _checkpoint(out: Path, source: str, settings: Settings) -> tuple[dict, dict]
         if summary is None:
             raise InputError(out, "holds no run to resume (no checkpoint.npz or summary.json); start it without "
                                   "--resume")
+        _check_resumed_source(out, source, summary)  # the summary holds what the checkpoint's "about" held
         return None
     state, arrays = read_checkpoint(out / CHECKPOINT)
     if state.get("version") != CHECKPOINT_VERSION:
         raise InputError(out / CHECKPOINT, "written by another version of crowdtrack; start the run again with "
                                            "--overwrite")
     about = state.get("about", {})
-    if about.get("source_bytes") != _source_bytes(source) or Path(about.get("source_path", "")).name != Path(
-            source).name:
-        raise InputError(out, f"the run there tracked {about.get('source_path')!r}, not {source!r} (or the file has "
-                              "changed since); resume it with its own source")
+    _check_resumed_source(out, source, about if isinstance(about, dict) else {})
     return state, arrays
+
+
+def _check_resumed_source(out: Path, source: str, about: dict) -> None:
+    """Refuse to resume (or add the map to) a run of another source, or of a file changed since: its
+    tracks would be another video's, in this one's folder."""
+    then = about.get("source_path")
+    if about.get("source_bytes") != _source_bytes(source) or Path(str(then or "")).name != Path(source).name:
+        raise ConfigError("--resume", f"the run in {out} (--out) tracked {then!r}, not {source!r} (or the file has "
+                                      "changed since); resume it with its own source")
 
 
 def _check_resumed_settings(out: Path, state: dict, settings: Settings) -> None:
