@@ -78,14 +78,18 @@ def train_localiser_command(
     cfg = TrainConfig(epochs=epochs or (4 if tune else 10), steps_per_epoch=steps or (50 if tune else 100),
                       batch=batch, crop=crop, lr=lr if lr is not None else (5e-4 if tune else 2e-3), seed=seed,
                       augment=augment)
-    with Progress() as bar:
-        task = bar.add_task("training", total=cfg.epochs * cfg.steps_per_epoch)
+    bar = Progress()
+    task = bar.add_task("training", total=cfg.epochs * cfg.steps_per_epoch)
 
-        def progress(step: int, total: int, parts: dict[str, float]) -> None:
-            bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
+    def progress(step: int, total: int, parts: dict[str, float]) -> None:
+        bar.start()  # at the first step, so that a refused input never shows a bar at 0% (no-op after)
+        bar.update(task, completed=step, description=f"loss {parts['loss']:.3f}")
 
+    try:
         report = train_localiser(data, val, out, cfg, resume=resume, init=init, log=bar.console.print,
                                  progress=progress, overwrite=overwrite)
+    finally:
+        bar.stop()
     typer.echo(f"validation L-AP@10 {report['before_ap10']:.1f} before, {report['best_ap10']:.1f} after "
                f"(L-mAP {report['before_lmap']:.1f} -> {report['best_lmap']:.1f}); best checkpoint: {report['best']}")
 

@@ -18,6 +18,7 @@ import numpy as np
 from crowdtrack.errors import InputError
 from crowdtrack.io.images import image_size
 from crowdtrack.io.mot import read_mot
+from crowdtrack.io.sequences import read_seqinfo
 from crowdtrack.io.source import read_image
 from crowdtrack.io.telemetry import read_altitudes
 from crowdtrack.localise.train import LabelledFrames
@@ -31,9 +32,10 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
     the split training makes when no validation folder is given).
 
     Raises:
-        InputError: no sequences, an image not named by its frame number or not an image (each
-            is checked here, from its header, so that a bad one is not found hours into
-            training), an unreadable ``gt.txt`` or telemetry, or a split asked of a single sequence.
+        InputError: no sequences, an image not named by its frame number, not an image, or of
+            another size than its sequence's seqinfo.ini (or first image) gives (each is checked
+            here, from its header, so that a bad one is not found hours into training), an
+            unreadable ``gt.txt``, seqinfo.ini or telemetry, or a split asked of a single sequence.
     """
     root = Path(root)
     if not root.is_dir():
@@ -56,11 +58,11 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
         by_frame = {int(f): gt.xy[visible & (gt.frame == f)] for f in np.unique(gt.frame)}
         alt = read_altitudes(seq / "telemetry.csv") if (seq / "telemetry.csv").is_file() else None
         listed = read_mot(seq / "gt" / "clutter.txt") if (seq / "gt" / "clutter.txt").is_file() else None
+        expected = _declared_size(seq)
         for path in sorted(p for p in (seq / "img1").iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
             if not path.stem.isdigit():
                 raise InputError(path, "image names must be frame numbers like 000001.jpg (gt.txt's frame column)")
-            if image_size(path) is None:  # no PNG/JPEG header: decode it now, not when training samples it
-                read_rgb(path)
+            expected = _check_size(path, expected)
             frame = int(path.stem)
             names.append(f"{seq.name}/{path.name}")
             paths.append(path)
@@ -70,6 +72,38 @@ def read_labelled_frames(root: str | Path, *, skip_last: bool = False, only_last
     if not paths:
         raise InputError(root, "the <seq>/img1/ folders hold no .jpg, .jpeg or .png frames")
     return LabelledFrames(names, points, lambda i: read_rgb(paths[i]), altitudes, clutter)
+
+
+def _declared_size(seq: Path) -> tuple[tuple[int, int], str] | None:
+    """The (width, height) the sequence's seqinfo.ini declares, with where it came from (None: no
+    seqinfo.ini, or one without imWidth and imHeight)."""
+    if not (seq / "seqinfo.ini").is_file():
+        return None
+    info = read_seqinfo(seq / "seqinfo.ini", seq.name)
+    if info.width is None or info.height is None:
+        return None
+    return (info.width, info.height), f"{seq / 'seqinfo.ini'} declares"
+
+
+def _check_size(path: Path, expected: tuple[tuple[int, int], str] | None) -> tuple[tuple[int, int], str]:
+    """Refuse an image whose size is not its sequence's (seqinfo.ini's, else its first image's): gt.txt's
+    points are pixels of that size, so they would mark the wrong places on it. The size comes from
+    the header; an image without a PNG/JPEG header is decoded now, not when training samples it.
+
+    Returns:
+        the size the next images must have, and where it came from.
+    """
+    size = image_size(path)
+    if size is None:
+        height, width = read_rgb(path).shape[:2]
+        size = (width, height)
+    if expected is None:
+        return size, f"{path.name} is"
+    if size != expected[0]:
+        (w, h), source = expected
+        raise InputError(path, f"is {size[0]} x {size[1]} px but {source} {w} x {h}; every image of a sequence "
+                               "must have the size its gt.txt points are measured in")
+    return expected
 
 
 def read_rgb(path: str | Path) -> np.ndarray:

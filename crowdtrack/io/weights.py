@@ -22,6 +22,7 @@ import functools
 import io
 import pickle
 import types
+import warnings
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -66,7 +67,7 @@ def read_weights(path: str | Path, what: str = "weights") -> Any:
     """
     path = _existing(path, what)
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        return _torch_load(path, weights_only=True)
     except _UNREADABLE as err:
         raise InputError(path, f"not readable as {what}: {_reason(err)}") from None
 
@@ -80,7 +81,7 @@ def read_authors_checkpoint(path: str | Path) -> dict[str, Any]:
     """
     path = _existing(path, "checkpoint")
     try:
-        content = torch.load(path, map_location="cpu", weights_only=False, pickle_module=_STAND_IN_PICKLE)
+        content = _torch_load(path, weights_only=False, pickle_module=_STAND_IN_PICKLE)
     except _UNREADABLE as err:
         raise InputError(path, f"cannot read this checkpoint: {_reason(err)}") from None
     if not isinstance(content, dict):
@@ -130,9 +131,95 @@ def load_authors_dot(path: str | Path, down_scale_without_pd: int = 2) -> Any:
     Raises:
         InputError: a missing or unreadable file, no ``state_dict``, or weights of another architecture.
     """
+    return _authors_model(read_authors_checkpoint(path), path, down_scale_without_pd)
+
+
+def _authors_model(checkpoint: dict[str, Any], path: str | Path, down_scale_without_pd: int = 2) -> Any:
+    """The authors' DOT of a checkpoint read, refused when its loaded weights are not all finite."""
     from crowdtrack.localise.checkpoint import authors_model
 
-    return authors_model(read_authors_checkpoint(path), str(path), down_scale_without_pd)
+    model = authors_model(checkpoint, str(path), down_scale_without_pd)
+    check_finite(path, model.state_dict())
+    return model
+
+
+def read_dot_lite(path: str | Path, what: str = "localiser weights") -> dict[str, Any]:
+    """One of our DOT-lite checkpoints (``best.pt``, ``last.pt``), checked as :func:`check_dot_lite` does.
+
+    Raises:
+        InputError: an unreadable file, or not a DOT-lite checkpoint whose weights fit its layout.
+    """
+    state = read_weights(path, what)
+    check_dot_lite(state, path)
+    return state
+
+
+def check_dot_lite(state: Any, path: str | Path) -> None:
+    """Refuse a DOT-lite checkpoint whose ``model_config`` is no layout, whose ``model`` tensors do not
+    fit that layout (keys and shapes), or whose weights are not all finite.
+
+    Every command that loads DOT-lite weights (track, localise, annotate, batch, ``train --init``) comes
+    through here, so a damaged file is refused in one line before any work, never in torch's
+    many-line ``load_state_dict`` error halfway through, nor run as NaN weights that find no one.
+
+    Raises:
+        InputError: naming ``path`` and the first tensor at fault.
+    """
+    from crowdtrack.localise.dot_lite import DotLite, dot_lite_config
+
+    config = dot_lite_config(state, str(path))
+    tensors = state["model"]
+    if not isinstance(tensors, Mapping):
+        raise InputError(path, f"its 'model' is not a state dict of tensors but a {type(tensors).__name__}")
+    with torch.device("meta"):  # the layout's shapes without allocating its weights
+        expected = DotLite(config).state_dict()
+    check_layout(path, expected, tensors)
+    check_finite(path, tensors)
+
+
+def check_layout(path: str | Path, expected: Mapping[str, torch.Tensor], tensors: Mapping[str, Any]) -> None:
+    """Refuse ``tensors`` whose keys or shapes differ from the ``expected`` state dict's, naming the
+    first difference in the model's own order (and how many there are).
+
+    >>> check_layout("a.pt", {"w": torch.zeros(2, 3)}, {"w": torch.zeros(1)})
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.InputError: a.pt: the weights do not fit their model_config: w has shape [1], the layout ...
+    """
+    missing = [key for key in expected if key not in tensors]
+    unexpected = [key for key in tensors if key not in expected]
+    wrong = [key for key in expected if key in tensors and (not isinstance(tensors[key], torch.Tensor)
+                                                             or tensors[key].shape != expected[key].shape)]
+    problems = []
+    if missing:
+        problems.append(f"{len(missing)} missing tensors ({', '.join(map(str, missing[:3]))}"
+                        f"{', …' if len(missing) > 3 else ''})")
+    if unexpected:
+        problems.append(f"{len(unexpected)} unexpected tensors ({', '.join(map(str, unexpected[:3]))}"
+                        f"{', …' if len(unexpected) > 3 else ''})")
+    if wrong:
+        key, value = wrong[0], tensors[wrong[0]]
+        found = f"has shape {list(value.shape)}" if isinstance(value, torch.Tensor) else \
+            f"is a {type(value).__name__}, not a tensor"
+        more = f" ({len(wrong) - 1} more tensors of another shape)" if len(wrong) > 1 else ""
+        problems.append(f"{key} {found}, the layout wants {list(expected[key].shape)}{more}")
+    if problems:
+        raise InputError(path, "the weights do not fit their model_config: " + "; ".join(problems))
+
+
+def check_finite(path: str | Path, tensors: Mapping[str, Any]) -> None:
+    """Refuse weights holding a NaN or an infinity, naming the first tensor that does: such a network
+    runs without error and finds no one (a training that diverged writes them).
+
+    >>> check_finite("a.pt", {"ok": torch.zeros(2), "bad": torch.tensor([1.0, float("nan")])})
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.InputError: a.pt: bad holds non-finite values (NaN or infinity); these weights cannot find anyone
+    """
+    for key, value in tensors.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise InputError(path, f"{key} holds non-finite values (NaN or infinity); these weights cannot find "
+                                   "anyone")
 
 
 def load_localiser(path: str | Path | None = None, **options: Any) -> Any:
@@ -143,22 +230,22 @@ def load_localiser(path: str | Path | None = None, **options: Any) -> Any:
     Raises:
         InputError: a missing or unreadable file, or weights of another architecture.
     """
-    from crowdtrack.localise.checkpoint import authors_model
     from crowdtrack.localise.infer import Localiser
 
     path = named_localiser(path) or SHIPPED_LOCALISER
     _existing(path, "localiser weights")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = _torch_load(path, weights_only=True)
     except _UNREADABLE:
         state = None  # not ours: the authors' Lightning files need their stand-ins
     if isinstance(state, dict) and state.get("architecture") == "dot-lite":
+        check_dot_lite(state, path)
         return Localiser.from_state(state, str(path), **options)
     if isinstance(state, dict) and "state_dict" not in state:
         raise InputError(path, "neither a DOT-lite checkpoint (crowdtrack train localiser) nor an authors' DOT "
                                "checkpoint (no 'state_dict')")
     checkpoint = state if isinstance(state, dict) else read_authors_checkpoint(path)
-    return Localiser(authors_model(checkpoint, str(path)), **options)
+    return Localiser(_authors_model(checkpoint, path), **options)
 
 
 def load_classifier(path: str | Path | None = None) -> Any:
@@ -171,7 +258,9 @@ def load_classifier(path: str | Path | None = None) -> Any:
     from crowdtrack.track.classify import classifier_from_state
 
     path = Path(path) if path is not None else SHIPPED_CLASSIFIER
-    return classifier_from_state(read_weights(path, "classifier weights"), str(path))
+    classifier = classifier_from_state(read_weights(path, "classifier weights"), str(path))
+    check_finite(path, classifier.net.state_dict())
+    return classifier
 
 
 def save_classifier(classifier: Any, path: str | Path) -> None:
@@ -254,6 +343,15 @@ def placeholder_class(module: str, name: str) -> type[InertPlaceholder]:
     """
     return type(name, (InertPlaceholder,), {"__module__": module, "__qualname__": name,
                                             "qualified_name": f"{module}.{name}"})
+
+
+def _torch_load(path: Path, **options: Any) -> Any:
+    """``torch.load`` on the CPU with its warnings kept off the terminal: a file that is no torch file
+    (a bare pickle) makes it warn about the pickle protocol before it fails, and the one line the
+    caller raises says all there is to say. The warnings filter changes nothing of what may load."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return torch.load(path, map_location="cpu", **options)
 
 
 def _existing(path: str | Path, what: str) -> Path:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdtrack.errors import ConfigError
+from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.io.sequences import iter_sequence_pairs, read_sequence_pair, sequence_plan
 from crowdtrack.jobs._ray import Cluster, ray_map
 from crowdtrack.metrics.evaluate import EvalConfig, Results, SequenceResult, combine, evaluate_sequence
@@ -71,7 +71,11 @@ def _evaluate_task(task: tuple[Path, str, Path | None, EvalConfig]) -> SequenceR
 
 def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: str | Path | None = None,
                           allow_missing: bool = False) -> LocalisationResult:
-    """L-AP over a folder of per-sequence detection files (MOT rows; ids are ignored)."""
+    """L-AP over a folder of per-sequence detection files (MOT rows; ids are ignored).
+
+    Raises:
+        InputError: bad folders or files, or ground truth without a single point (AP is undefined).
+    """
     frames, gt_xy, d_frames, d_xy, d_conf = [], [], [], [], []
     offset = 0
     for gt, det in iter_sequence_pairs(gt_dir, det_dir, seqmap=seqmap, allow_missing=allow_missing, detections=True):
@@ -82,6 +86,9 @@ def evaluate_localisation(gt_dir: str | Path, det_dir: str | Path, *, seqmap: st
         d_xy.append(det.xy)
         d_conf.append(det.conf)
         offset += gt.info.length + 1  # frame keys unique across sequences
+    if not sum(len(xy) for xy in gt_xy):
+        raise InputError(gt_dir, f"no ground-truth points in any of its {len(gt_xy)} sequences (every gt.txt empty "
+                                 "or all rows of confidence 0): localisation AP needs people to find")
     cat = np.concatenate
     return localisation_ap(cat(frames), cat(gt_xy), cat(d_frames), cat(d_xy), cat(d_conf))
 

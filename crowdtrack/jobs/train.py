@@ -21,7 +21,7 @@ from crowdtrack.io.outputs import (
     remove_owned,
 )
 from crowdtrack.io.training_data import read_labelled_frames
-from crowdtrack.io.weights import read_weights, save_classifier, save_weights
+from crowdtrack.io.weights import check_dot_lite, read_dot_lite, read_weights, save_classifier, save_weights
 from crowdtrack.localise.train import LabelledFrames, TrainConfig, train
 from crowdtrack.track.classify_train import ClassifierTrainConfig, train_classifier
 
@@ -102,7 +102,6 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
     """
     from crowdtrack.io.outputs import write_json
     from crowdtrack.io.weights import SHIPPED_LOCALISER, named_localiser
-    from crowdtrack.localise.dot_lite import dot_lite_config
 
     out = Path(out)
     check_owned_outputs(out, "--out", CHECKPOINTS, overwrite=overwrite or resume is not None, beside=CHECKPOINTS)
@@ -110,9 +109,11 @@ def train_localiser(data: Path, val: Path | None, out: Path, config: TrainConfig
     start = None
     if init is not None and state is None:
         path = named_localiser(init) or SHIPPED_LOCALISER  # "shipped", "fast" or a file
-        start = read_weights(path, "localiser weights")
-        dot_lite_config(start, str(path))  # refuses anything but a DOT-lite checkpoint
+        start = read_dot_lite(path)  # refuses anything but a DOT-lite checkpoint whose weights fit its layout
     train_frames, val_frames = training_split(data, val, log)
+    check_has_people(train_frames, data, "training", "training on frames without people teaches nothing")
+    check_has_people(val_frames, val if val is not None else data, "validation",
+                     "the localisation AP that picks the best checkpoint cannot be scored without people")
     make_output_folder(out)
     if overwrite and resume is None:
         remove_owned(out, CHECKPOINTS)
@@ -133,7 +134,16 @@ def _resume_state(path: Path) -> dict:
     if not isinstance(state, dict) or state.get("architecture") != "dot-lite" or any(k not in state for k in needed):
         raise InputError(path, "not a last.pt of crowdtrack train localiser (it has no optimiser state to "
                                "resume from)")
+    check_dot_lite(state, path)
     return state
+
+
+def check_has_people(frames: LabelledFrames, folder: Path, role: str, why: str) -> None:
+    """Refuse training or validation frames with no person in any of them (every gt.txt empty, or
+    all its rows of confidence 0), before training starts rather than when scoring fails after it."""
+    if not any(len(points) for points in frames.points):
+        raise InputError(folder, f"the {role} frames ({len(frames)}) hold no people (no gt.txt rows of confidence "
+                                 f"> 0): {why}")
 
 
 def train_crop_classifier(data: Path, val: Path | None, out: Path,

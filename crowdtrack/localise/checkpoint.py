@@ -80,12 +80,17 @@ def _listing(keys: list[str]) -> str:
     return shown + (f", … ({len(keys) - KEYS_SHOWN} more)" if len(keys) > KEYS_SHOWN else "")
 
 
+def _shape(value: Any) -> str:
+    """A tensor's shape, or what the value is instead (a crafted file may hold anything under a key)."""
+    return str(tuple(value.shape)) if isinstance(value, torch.Tensor) else f"(a {type(value).__name__}, not a tensor)"
+
+
 def _check_layout(path: str, model: DotModel, state: Mapping[str, torch.Tensor]) -> None:
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
     resized = sorted(
-        f"{key} {tuple(state[key].shape)} != {tuple(expected[key].shape)}"
+        f"{key} {_shape(state[key])} != {tuple(expected[key].shape)}"
         for key in set(expected) & set(state)
         if not isinstance(state[key], torch.Tensor) or state[key].shape != expected[key].shape
     )

@@ -23,16 +23,48 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from crowdtrack.errors import InputError
+from crowdtrack.errors import ConfigError, InputError
+
+#: Stages of the encoder and of the decoder: four halvings of the half-resolution stem. The Localiser
+#: pads frames to the multiple of 32 that exactly four need, so a layout of another depth cannot run.
+STAGES = 4
+#: The widest layer a layout may ask for: the shipped DOT-lite's widest is 64 channels; 1024 would be
+#: a network of over a hundred million parameters, far from a CPU model, so a larger width is a
+#: damaged or foreign ``model_config``, not a real one (and one of 10⁹ would exhaust memory).
+MAX_WIDTH = 1024
 
 
 @dataclass(frozen=True, slots=True)
 class DotLiteConfig:
-    """Channel widths (about 0.25 M parameters, 5 GFLOP per 960 x 544 frame)."""
+    """Channel widths (about 0.25 M parameters, 5 GFLOP per 960 x 544 frame).
+
+    Checked on creation, since a checkpoint's ``model_config`` builds one: a negative or absurd width
+    would fail (or exhaust memory) deep inside torch.
+
+    >>> DotLiteConfig(stem=0)
+    Traceback (most recent call last):
+    ...
+    crowdtrack.errors.ConfigError: stem: must be a whole number from 1 to 1024, got 0
+    """
 
     stem: int = 16
     encoder: tuple[int, ...] = (24, 32, 48, 64)
     decoder: tuple[int, ...] = (48, 32, 24, 16)
+
+    def __post_init__(self) -> None:
+        _check_width("stem", self.stem)
+        for name in ("encoder", "decoder"):
+            widths = getattr(self, name)
+            if not isinstance(widths, tuple) or len(widths) != STAGES:
+                raise ConfigError(name, f"must be {STAGES} channel widths, got {widths!r}")
+            for k, width in enumerate(widths):
+                _check_width(f"{name}[{k}]", width)
+
+
+def _check_width(name: str, width: object) -> None:
+    """Refuse a channel width that is not a whole number in [1, :data:`MAX_WIDTH`]."""
+    if isinstance(width, bool) or not isinstance(width, int) or not 1 <= width <= MAX_WIDTH:
+        raise ConfigError(name, f"must be a whole number from 1 to {MAX_WIDTH}, got {width!r}")
 
 
 def _conv_bn_relu(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
@@ -201,5 +233,7 @@ def dot_lite_config(state: Mapping[str, Any], source: str) -> DotLiteConfig:
                                  "model_config)")
     try:
         return DotLiteConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in state["model_config"].items()})
+    except ConfigError as err:
+        raise InputError(source, f"a DOT-lite checkpoint whose model_config is not a layout: {err}") from None
     except (TypeError, ValueError) as err:
         raise InputError(source, f"a DOT-lite checkpoint with an unknown layout ({err})") from None
