@@ -152,7 +152,8 @@ def _build(path: Path, kind: str, name: str, pairs: list[tuple[float, float]]) -
             return CountingLine(name, pairs[0], pairs[1])
         return Zone(name, tuple(pairs))
     except ConfigError as err:
-        raise InputError(path, f"{kind} {name!r}: {err.problem}") from None
+        named = err.problem.startswith(f"{kind} {name!r}")  # the shape's own message names it already
+        raise InputError(path, err.problem if named else f"{kind} {name!r}: {err.problem}") from None
 
 
 def _finish(path: Path, lines: tuple[CountingLine, ...], zones: tuple[Zone, ...],

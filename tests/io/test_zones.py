@@ -99,6 +99,15 @@ def test_yaml_errors_name_the_file_and_the_problem(tmp_path: Path, text: str, me
     assert err.value.path == str(path)
 
 
+@pytest.mark.parametrize("points", ["[[52, 17], [52.001, 17.001], [52, 17.001], [52.001, 17]]",  # a bow tie
+                                    "[[52, 17], [52.001, 17.001], [52.002, 17.002]]"])  # on one line
+def test_a_zone_is_named_once_in_its_error(tmp_path: Path, points: str) -> None:
+    path = write(tmp_path, f"zones:\n  - name: stage\n    points: {points}\n")
+    with pytest.raises(InputError) as err:
+        read_lines_and_zones(path)
+    assert str(err.value).count("zone 'stage'") == 1, str(err.value)
+
+
 def test_invalid_yaml_names_its_line(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not valid YAML") as err:
         read_lines_and_zones(write(tmp_path, "lines:\n  - name: a\n    points: [[52, 17]\n"))
