@@ -10,6 +10,8 @@ from crowdtrack.errors import ConfigError, InputError
 from crowdtrack.io.batch_manifest import BatchSource, SourceOptions, read_manifest
 from crowdtrack.jobs.batch import plan_batch
 
+TELEMETRY = Path(__file__).resolve().parents[1] / "fixtures" / "telemetry"
+
 
 def _touch(path: Path, text: str = "x") -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -22,14 +24,14 @@ def folder(tmp_path: Path) -> Path:
     """Two loose videos (one with telemetry beside it), a sim clip and a MOT sequence."""
     root = tmp_path / "flights"
     _touch(root / "a.mp4")
-    _touch(root / "a.srt")
+    _touch(root / "a.srt", (TELEMETRY / "dji_mini2.srt").read_text())  # read before Ray starts: real files
     _touch(root / "b.MOV")
     _touch(root / "notes.txt")
     for name in ("clip", "seq"):
-        _touch(root / name / "gt" / "gt.txt")
-        _touch(root / name / "seqinfo.ini")
+        _touch(root / name / "gt" / "gt.txt", "1,1,10,10,20,20,1,-1,-1,-1\n")
+        _touch(root / name / "seqinfo.ini", "[Sequence]\nseqLength=1\n")
     _touch(root / "clip" / "clip.mp4")
-    _touch(root / "clip" / "telemetry.csv")
+    _touch(root / "clip" / "telemetry.csv", (TELEMETRY / "crowdtrack.csv").read_text())
     _touch(root / "seq" / "img1" / "000001.jpg")
     (root / "empty").mkdir()
     return root
