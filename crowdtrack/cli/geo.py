@@ -75,7 +75,7 @@ def geo_command(
     lines: Annotated[Path | None, typer.Option(help="Counting lines and zones in lat/lon (YAML or GeoJSON).")
                      ] = None,
     video: Annotated[Path | None, typer.Option(help="The video (or frames folder) to show beside the map.")] = None,
-    cell: Annotated[float, typer.Option(help="Density grid cell, m.")] = 2.0,
+    cell: Annotated[float, typer.Option(help="Density grid cell, m (0.05 to 10,000).")] = 2.0,
     bin_s: Annotated[float, typer.Option("--bin", help="Time bin of the counting lines, s.")] = 10.0,
     tile_url: Annotated[str | None, typer.Option(help="Map tile URL template for the report (default: none, "
                                                       "an offline metre grid).")] = None,

@@ -33,6 +33,9 @@ from crowdtrack.io.outputs import write_json
 from crowdtrack.io.telemetry.model import MAX_HEADING_DEG
 from crowdtrack.io.zones import LinesAndZones
 
+#: The finest density grid, m: a tenth of a person's width, finer than any position the map knows.
+MIN_CELL_M = 0.05
+
 
 @dataclass(frozen=True, slots=True)
 class GeoOptions:
@@ -83,7 +86,7 @@ class GeoOptions:
         check_range(self.roll_deg, "--roll", -90.0, 90.0, low_open=True, high_open=True)
         check_range(self.hfov_deg, "--hfov", 0.0, 180.0, low_open=True, high_open=True)
         check_range(self.footprint_every_s, "footprint_every_s", 0.0, 1e6, low_open=True)
-        check_range(self.cell_m, "--cell", 0.0, 1e4, low_open=True)
+        check_range(self.cell_m, "--cell", MIN_CELL_M, 1e4)
         check_range(self.bin_s, "--bin", 0.0, 1e7, low_open=True)
         if self.min_frames < 1:
             raise ConfigError("min_frames", f"must be >= 1, got {self.min_frames}")

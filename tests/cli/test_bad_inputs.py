@@ -1062,6 +1062,7 @@ case("geo-roll-100", "roll", lambda w, t: geo(w, t, "--roll", "100"))
 case("geo-pitch-zero", "pitch", lambda w, t: geo(w, t, "--pitch", "0"))
 case("geo-heading-1e400", "heading", lambda w, t: geo(w, t, "--heading", "1e400"))
 case("geo-cell-inf", "cell", lambda w, t: geo(w, t, "--cell", "inf"))
+case("geo-cell-tiny", "cell", lambda w, t: geo(w, t, "--cell", "1e-300"))  # overflowed the grid: a traceback
 case("geo-bin-1e300", "bin", lambda w, t: geo(w, t, "--bin", "1e300"))
 case("geo-fps-huge", "fps", lambda w, t: geo(w, t, "--fps", "1e9"))
 case("geo-telemetry-offset-inf", "telemetry-offset", lambda w, t: geo(w, t, "--telemetry-offset", "inf"))
