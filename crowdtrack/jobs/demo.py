@@ -41,6 +41,11 @@ def demo(out: str | Path = "demo-run", *, frames: int = 100, seed: int = 1,
     check_seed(seed)
     out = Path(out)
     check_output_folder(out, "--out")
+    tracks = out / "tracks"
+    if tracks.is_dir() and any(tracks.iterdir()) and not (tracks / "summary.json").is_file():
+        # an earlier demo's run has its summary.json; anything else there is someone's, kept
+        raise InputError(tracks, "holds files that are not an earlier demo's tracking run (no summary.json); name "
+                                 "another --out for the demo")
     config, base = load_preset("demo")
     config = replace(config, frames=frames)
     earlier = out / config.name

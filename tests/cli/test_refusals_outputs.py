@@ -227,3 +227,15 @@ def test_track_dets_refuses_a_frame_size_its_detections_lie_far_outside(world: W
     assert not (tmp_path / "t23").exists()
     ok = run_in_process([*argv[:-1], "320x180", "--gt", str(world.gt)], capfd)
     assert ok.code == 0, ok.stderr
+
+
+# ---- demo: its tracks folder -----------------------------------------------------------------------------------
+
+
+def test_demo_keeps_a_users_files_where_its_tracks_go(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    theirs = mine(tmp_path / "x" / "tracks" / "tracks.txt")  # tracks.txt alone looked like an earlier run
+    out = run_in_process(["demo", "--out", str(tmp_path / "x"), "--frames", "2"], capfd)
+    refused(out, "tracks", "summary.json")
+    assert theirs.read_text(encoding="utf-8") == MINE
+    assert not (tmp_path / "x" / "demo").exists()
+
