@@ -4,12 +4,15 @@ training the networks that do it."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from crowdtrack.cli._common import HeldOut, Seed, TrainingData, warn, write_json
 from crowdtrack.errors import ConfigError, check_range
+
+if TYPE_CHECKING:
+    from crowdtrack.track.classify_train import ClassifierTrainConfig
 
 
 def localise_command(
@@ -119,15 +122,27 @@ def train_classifier_command(
     random weights or, with --init, from the shipped ones (fine-tuning to your footage)."""
     from crowdtrack.cli.evaluate import check_json
     from crowdtrack.jobs.train import check_apart, train_crop_classifier
-    from crowdtrack.track.classify_train import ClassifierTrainConfig
 
     if val is not None:
         check_apart(data, val)
     check_json(json_out, {"--data": data, "--val": val, "--out": out})
-    cfg = ClassifierTrainConfig(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
-                                hard_negatives=hard_negatives)
+    cfg = _classifier_config(epochs=epochs, every=every, batch=batch, lr=lr, seed=seed,
+                             hard_negatives=hard_negatives)
     report = train_crop_classifier(data, val, out, cfg, log=typer.echo, init=init, overwrite=overwrite)
     typer.echo(f"validation accuracy: background {report['background']:.3f}, person {report['person']:.3f}, "
                f"total {report['total']:.3f} ({report['crops']} crops); weights: {out}")
     if json_out is not None:
         write_json(json_out, report)
+
+
+def _classifier_config(**options: float | bool) -> ClassifierTrainConfig:
+    """The classifier's training configuration from the command's options. Its range checks name its
+    fields (``batch``); the user typed options (``--batch``), so an error names those."""
+    from crowdtrack.track.classify_train import ClassifierTrainConfig
+
+    try:
+        return ClassifierTrainConfig(**options)
+    except ConfigError as err:
+        if err.field not in options:  # a field the command does not set: its default is at fault, not the user
+            raise
+        raise ConfigError(f"--{err.field.replace('_', '-')}", err.problem) from None

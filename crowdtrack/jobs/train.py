@@ -158,9 +158,9 @@ def train_crop_classifier(data: Path, val: Path | None, out: Path,
             classifier shipped with crowdtrack) or a classifier file (ours, or the authors' BGR ones).
 
     Raises:
-        InputError: bad training folders, an ``out`` that cannot be written, lies inside ``data`` or
-            ``val``, or is a file other than a crowdtrack classifier without ``overwrite`` (all checked
-            first), or an ``init`` that is not a crop classifier.
+        InputError: bad training folders (or training or validation frames without people), an ``out``
+            that cannot be written, lies inside ``data`` or ``val``, or is a file other than a crowdtrack
+            classifier without ``overwrite`` (all checked first), or an ``init`` that is not a crop classifier.
     """
     from crowdtrack.io.weights import load_classifier
 
@@ -172,6 +172,9 @@ def train_crop_classifier(data: Path, val: Path | None, out: Path,
                               "--overwrite to replace it (--out)")
     start = load_classifier(None if str(init) == "shipped" else Path(init)) if init is not None else None
     train_frames, val_frames = training_split(data, val, lambda _: None)
+    check_has_people(train_frames, data, "training", "a classifier trained without people teaches nothing")
+    check_has_people(val_frames, val if val is not None else data, "validation",
+                     "the accuracy on people cannot be scored without people")
     classifier, report = train_classifier(train_frames, val_frames, config, source=str(out), log=log, init=start)
     make_output_folder(out.parent)
     save_classifier(classifier, out)

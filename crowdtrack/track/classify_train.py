@@ -32,6 +32,9 @@ from crowdtrack.localise.train import LabelledFrames
 from crowdtrack.track.assign import gated_pairs
 from crowdtrack.track.classify import CropClassifier, CropNet, crops, object_radius
 
+#: The largest random seed training takes: 2**32 - 1, the most numpy and torch both accept everywhere.
+MAX_SEED = 2**32 - 1
+
 
 @dataclass(frozen=True, slots=True)
 class ClassifierTrainConfig:
@@ -63,7 +66,9 @@ class ClassifierTrainConfig:
         require(self, ("batch",), lambda v: 1 <= v <= 65_536, "from 1 to 65,536 crops")
         require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
         require(self, ("clearance_radii",), lambda v: 0 < v <= 1000, "in (0, 1000]")
-        require(self, ("seed",), lambda v: v >= 0, ">= 0")
+        # numpy's generators take any seed >= 0, but torch.manual_seed only one that fits 64 bits (and older
+        # numpy and torch builds 32): bound it where both accept it on every platform.
+        require(self, ("seed",), lambda v: 0 <= v <= MAX_SEED, f"from 0 to {MAX_SEED:,}")
 
 
 def spread_negatives(people: np.ndarray, width: int, height: int, count: int, clearance: float,
