@@ -78,9 +78,13 @@ def train_localiser_command(
     if config != "dot-lite":
         raise ConfigError("--config", f"only dot-lite trains here so far, got {config!r}")
     tune = init is not None
-    cfg = TrainConfig(epochs=epochs or (4 if tune else 10), steps_per_epoch=steps or (50 if tune else 100),
-                      batch=batch, crop=crop, lr=lr if lr is not None else (5e-4 if tune else 2e-3), seed=seed,
-                      augment=augment)
+    try:
+        cfg = TrainConfig(epochs=epochs or (4 if tune else 10), steps_per_epoch=steps or (50 if tune else 100),
+                          batch=batch, crop=crop, lr=lr if lr is not None else (5e-4 if tune else 2e-3), seed=seed,
+                          augment=augment)
+    except ConfigError as err:  # its checks name its fields; the user typed the options
+        option = {"steps_per_epoch": "--steps"}.get(err.field, f"--{err.field.replace('_', '-')}")
+        raise ConfigError(option, err.problem) from None
     bar = Progress()
     task = bar.add_task("training", total=cfg.epochs * cfg.steps_per_epoch)
 

@@ -73,7 +73,9 @@ class TrainConfig:
         require(self, ("crop",), lambda v: 32 <= v <= 4096 and v % 32 == 0, "a multiple of 32 from 32 to 4096")
         require(self, ("lr",), lambda v: 0 < v <= 10, "in (0, 10]")
         require(self, ("weight_decay",), lambda v: 0 <= v <= 10, "in [0, 10]")
-        require(self, ("seed",), lambda v: v >= 0, ">= 0")
+        # torch.manual_seed takes only a seed that fits 64 bits (older builds 32): bound it where both
+        # numpy and torch accept it everywhere, as the crop classifier's training does
+        require(self, ("seed",), lambda v: 0 <= v <= 2**32 - 1, "from 0 to 4,294,967,295")
         if self.batch * self.crop**2 > MAX_BATCH_PIXELS:
             raise ConfigError("batch", f"{self.batch} crops of {self.crop} px are {self.batch * self.crop**2:,} pixels "
                                        f"a step, more than {MAX_BATCH_PIXELS:,} (memory): give a smaller --batch or "

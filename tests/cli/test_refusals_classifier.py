@@ -67,3 +67,15 @@ def test_an_option_out_of_range_is_named_as_typed(option: str, value: str, world
     out = tmp_path / "w.pt"
     line = refused(["--data", str(world.train), option, value, "--out", str(out)], capfd, f"error: {option}: ", out)
     assert "must be" in line
+
+
+@pytest.mark.parametrize(("option", "value"), [("--seed", "99999999999999999999999"), ("--seed", str(2**32)),
+                                               ("--batch", "100000000"), ("--lr", "-1")])
+def test_the_localisers_training_options_are_named_as_typed(option: str, value: str, world: b.World, tmp_path: Path,
+                                                              capfd: pytest.CaptureFixture[str]) -> None:
+    # the seed ended in torch's overflow traceback; the others named the config's fields (batch:, lr:)
+    out = run_in_process(["train", "localiser", "--data", str(world.train), option, value, "--out",
+                          str(tmp_path / "o")], capfd)
+    lines = out.stderr.strip().splitlines()
+    assert out.code == 2 and len(lines) == 1 and lines[0].startswith(f"crowdtrack: error: {option}: "), out.stderr
+    assert not (tmp_path / "o").exists()
