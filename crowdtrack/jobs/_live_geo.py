@@ -35,13 +35,25 @@ class LiveGeo:
 
 
 def live_geo(source: str, telemetry: Path, camera: Path | None, options: object, shapes: object | None,
-             frame_count: int, fps: float, size: tuple[int, int] | None) -> LiveGeo:
+             frame_count: int, fps: float, size: tuple[int, int] | None, lines: Path | None = None) -> LiveGeo:
     """The poses of the flight for the live map, read as ``crowdtrack geo`` reads them (the camera file,
     or one beside the source, or ``--hfov``; the telemetry aligned to the frames); a live stream, whose
-    length is unknown, gets as many frames as the log covers."""
+    length is unknown, gets as many frames as the log covers.
+
+    A stream skips the checks a file gets before its first frame, so the ones that need no video are
+    made here: a camera origin and lines (``shapes``, read from ``lines``) far from the flight, and
+    positions that jump faster than a drone flies.
+    """
     from crowdtrack.geo.georef import footprints, poses_from_telemetry
-    from crowdtrack.io.telemetry import align, read_telemetry
-    from crowdtrack.jobs.georeference import VideoFacts, camera_for, find_camera, telemetry_frames
+    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
+    from crowdtrack.jobs.georeference import (
+        VideoFacts,
+        camera_for,
+        check_origin,
+        check_shapes_near,
+        find_camera,
+        telemetry_frames,
+    )
 
     hfov = options.hfov_deg  # type: ignore[attr-defined]
     camera = camera or (find_camera(source) if hfov is None else None)
@@ -49,9 +61,15 @@ def live_geo(source: str, telemetry: Path, camera: Path | None, options: object,
     cam = camera_for(camera, VideoFacts(frame_count, fps, width, height), hfov)
     tel = read_telemetry(telemetry, options.telemetry_format)  # type: ignore[attr-defined]
     offset = options.offset_s  # type: ignore[attr-defined]
-    frames = align(tel, frame_count or telemetry_frames(tel, fps, offset), fps, offset_s=offset,
+    if camera is not None:
+        check_origin(cam, camera, tel.lat, tel.lon)
+    if shapes is not None and lines is not None:
+        check_shapes_near(shapes, lines, tel.lat, tel.lon)  # type: ignore[arg-type]
+    count = frame_count or telemetry_frames(tel, fps, offset)
+    frames = align(tel, count, fps, offset_s=offset,
                    heading_deg=options.heading_deg, pitch_deg=options.pitch_deg,  # type: ignore[attr-defined]
                    roll_deg=options.roll_deg)  # type: ignore[attr-defined]
+    check_flight_speed(tel, count, fps, offset)
     origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None and cam.origin_lon is not None else None
     poses = poses_from_telemetry(frames, cam.intr, fps, origin)
     given = options.head_height_m  # type: ignore[attr-defined]

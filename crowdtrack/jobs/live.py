@@ -448,7 +448,7 @@ def plan_live(request: LiveRequest, source: str, frames: object, telemetry: Path
     live_map = None
     if telemetry is not None and not unmapped:
         live_map = live_geo(source, telemetry, geo.camera, geo.options, shapes,  # type: ignore[attr-defined]
-                            frames.frame_count, frames.fps, frames.size)  # type: ignore[attr-defined]
+                            frames.frame_count, frames.fps, frames.size, geo.lines)  # type: ignore[attr-defined]
     elif shapes is not None and shapes.alerts:
         note("warning: the alerts of --lines need the people on the map (--telemetry and a camera); they will not "
              "be raised")
