@@ -45,12 +45,12 @@ def live_geo(source: str, telemetry: Path, camera: Path | None, options: object,
     positions that jump faster than a drone flies.
     """
     from crowdtrack.geo.georef import footprints, poses_from_telemetry
-    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
+    from crowdtrack.io.telemetry import read_telemetry
     from crowdtrack.jobs.georeference import (
         VideoFacts,
+        aligned_poses,
         camera_for,
-        check_origin,
-        check_shapes_near,
+        check_near_flight,
         find_camera,
         telemetry_frames,
     )
@@ -60,16 +60,9 @@ def live_geo(source: str, telemetry: Path, camera: Path | None, options: object,
     width, height = size or (None, None)
     cam = camera_for(camera, VideoFacts(frame_count, fps, width, height), hfov)
     tel = read_telemetry(telemetry, options.telemetry_format)  # type: ignore[attr-defined]
-    offset = options.offset_s  # type: ignore[attr-defined]
-    if camera is not None:
-        check_origin(cam, camera, tel.lat, tel.lon)
-    if shapes is not None and lines is not None:
-        check_shapes_near(shapes, lines, tel.lat, tel.lon)  # type: ignore[arg-type]
-    count = frame_count or telemetry_frames(tel, fps, offset)
-    frames = align(tel, count, fps, offset_s=offset,
-                   heading_deg=options.heading_deg, pitch_deg=options.pitch_deg,  # type: ignore[attr-defined]
-                   roll_deg=options.roll_deg)  # type: ignore[attr-defined]
-    check_flight_speed(tel, count, fps, offset)
+    check_near_flight(cam, camera, shapes, lines, tel.lat, tel.lon)  # type: ignore[arg-type]
+    frames = aligned_poses(tel, frame_count or telemetry_frames(tel, fps, options.offset_s),  # type: ignore
+                           fps, options)  # type: ignore[arg-type]
     origin = (cam.origin_lat, cam.origin_lon) if cam.origin_lat is not None and cam.origin_lon is not None else None
     poses = poses_from_telemetry(frames, cam.intr, fps, origin)
     given = options.head_height_m  # type: ignore[attr-defined]

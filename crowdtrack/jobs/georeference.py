@@ -244,7 +244,7 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
             in some frame (naming the telemetry file and the frame).
     """
     from crowdtrack.io.mot import read_mot
-    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
+    from crowdtrack.io.telemetry import read_telemetry
 
     table = read_mot(tracks_path, what="tracks")
     cam = camera_for(camera_path, facts, options.hfov_deg)
@@ -260,11 +260,8 @@ def georeference_files(tracks_path: Path, telemetry_path: Path, camera_path: Pat
     num_frames = max(facts.num_frames, last)
     if num_frames == 0:
         raise InputError(tracks_path, "no frames: the tracks are empty and the frame count is unknown (--frames)")
-    frames = align(tel, num_frames, facts.fps, offset_s=options.offset_s, heading_deg=options.heading_deg,
-                   pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
-    check_flight_speed(tel, num_frames, facts.fps, options.offset_s)
-    if camera_path is not None:
-        check_origin(cam, camera_path, tel.lat, tel.lon)
+    frames = aligned_poses(tel, num_frames, facts.fps, options)
+    check_near_flight(cam, camera_path, None, None, tel.lat, tel.lon)
     height = cam.head_height_m if options.head_height_m is None else options.head_height_m
     low = np.flatnonzero(frames.alt_m <= height)
     if len(low):
@@ -317,6 +314,29 @@ def check_shapes_near(shapes: LinesAndZones, lines_path: Path, lat: np.ndarray, 
                     else " Is it another place's file?")
             raise InputError(lines_path, f"{kind} {item.name!r} is {far / 1000:,.0f} km from the flight (more "
                                          f"than {MAX_DISTANCE_FROM_FLIGHT_M / 1000:g} km).{hint}")
+
+
+def check_near_flight(cam: CameraFile, camera_path: Path | None, shapes: LinesAndZones | None,
+                      lines_path: Path | None, lat: np.ndarray, lon: np.ndarray) -> None:
+    """Refuse a camera origin (:func:`check_origin`) or lines and zones (:func:`check_shapes_near`)
+    far from the drone's positions ``lat``, ``lon``: the checks a run makes of the flight's
+    surroundings before its first frame, whatever its source (each is skipped when not given)."""
+    if camera_path is not None:
+        check_origin(cam, camera_path, lat, lon)
+    if shapes is not None and lines_path is not None:
+        check_shapes_near(shapes, lines_path, lat, lon)
+
+
+def aligned_poses(tel: object, num_frames: int, fps: float, options: GeoOptions) -> object:
+    """The telemetry aligned to ``num_frames`` frames at ``fps`` with the options' offset and angles
+    (``align``), refused where it jumps faster than a drone flies (``check_flight_speed``): every
+    reader of the flight for the map aligns it this way."""
+    from crowdtrack.io.telemetry import align, check_flight_speed
+
+    frames = align(tel, num_frames, fps, offset_s=options.offset_s, heading_deg=options.heading_deg,  # type: ignore
+                   pitch_deg=options.pitch_deg, roll_deg=options.roll_deg)
+    check_flight_speed(tel, num_frames, fps, options.offset_s)  # type: ignore[arg-type]
+    return frames
 
 
 def options_dict(options: GeoOptions) -> dict:

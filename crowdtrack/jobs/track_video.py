@@ -579,22 +579,16 @@ def check_map_inputs(source: str, telemetry: Path, geo: GeoRequest, frames: Fram
     """Read what the map step after tracking will read (the camera file, the lines, the telemetry against
     the video's length, the camera's origin and the lines against the flight's positions) and refuse
     what it would refuse, before the first frame."""
-    from crowdtrack.io.telemetry import align, check_flight_speed, read_telemetry
+    from crowdtrack.io.telemetry import read_telemetry
     from crowdtrack.io.zones import read_lines_and_zones
-    from crowdtrack.jobs.georeference import check_origin, check_shapes_near
+    from crowdtrack.jobs.georeference import aligned_poses, check_near_flight
 
     cam = source_camera(source, geo, frames)
     shapes = read_lines_and_zones(geo.lines) if geo.lines is not None else None
     tel = read_telemetry(telemetry, geo.options.telemetry_format)
-    path = camera_path(source, geo)
-    if path is not None:
-        check_origin(cam, path, tel.lat, tel.lon)
-    if shapes is not None and geo.lines is not None:
-        check_shapes_near(shapes, geo.lines, tel.lat, tel.lon)
+    check_near_flight(cam, camera_path(source, geo), shapes, geo.lines, tel.lat, tel.lon)
     if frames.frame_count > 0:
-        align(tel, frames.frame_count, frames.fps, offset_s=geo.options.offset_s, heading_deg=geo.options.heading_deg,
-              pitch_deg=geo.options.pitch_deg, roll_deg=geo.options.roll_deg)
-        check_flight_speed(tel, frames.frame_count, frames.fps, geo.options.offset_s)
+        aligned_poses(tel, frames.frame_count, frames.fps, geo.options)
 
 
 def _is_stream(source: str) -> bool:
