@@ -97,6 +97,23 @@ def build_world(root: Path) -> World:
 # ---- helpers that write one bad thing into a case folder ------------------------------------------------------
 
 
+def refused(outcome: object, *names: str) -> str:
+    """The one stderr line of a refusal (exit code 2, no traceback) that names every one of ``names``.
+
+    ``outcome`` is a finished command (its ``code``, ``stdout`` and ``stderr``), as the refusal
+    tests' runners return it.
+    """
+    code, stdout, stderr = outcome.code, outcome.stdout, outcome.stderr  # type: ignore[attr-defined]
+    seen = f"exit {code}; stdout {stdout[-500:]!r}; stderr {stderr[-1000:]!r}"
+    assert "Traceback" not in stderr + stdout, seen
+    assert code == 2, seen
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("crowdtrack: error: "), seen
+    for name in names:
+        assert name in lines[0], f"{seen}; expected it to name {name}"
+    return lines[0]
+
+
 def write(path: Path, content: str | bytes) -> str:
     """Write ``content`` (text as UTF-8) to ``path``, making folders; returns the path as text."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -13,11 +13,6 @@ from tests.cli import bad_inputs as b
 from tests.cli.test_bad_inputs import run_in_process
 
 
-@pytest.fixture(scope="module")
-def world(tmp_path_factory: pytest.TempPathFactory) -> b.World:
-    return b.build_world(tmp_path_factory.mktemp("classifier"))
-
-
 def no_people(w: b.World, t: Path) -> Path:
     """A training folder of one sequence whose gt.txt is empty."""
     folder = t / "nopeople"
@@ -30,12 +25,10 @@ def refused(argv: list[str], capfd: pytest.CaptureFixture[str], names: str, *abs
     """Run ``train classifier argv``; assert exit code 2, one stderr line naming ``names``, nothing at ``absent``
     and no training output."""
     out = run_in_process(["train", "classifier", "--epochs", "1", *argv], capfd)
-    lines = out.stderr.strip().splitlines()
-    assert out.code == 2 and len(lines) == 1, (out.code, out.stderr)
-    assert lines[0].startswith("crowdtrack: error: ") and names in lines[0], lines[0]
+    line = b.refused(out, names)
     assert not any(path.exists() for path in absent), absent
     assert "epoch" not in out.stdout and "crops" not in out.stdout, out.stdout
-    return lines[0]
+    return line
 
 
 def test_training_frames_without_people_are_refused(world: b.World, tmp_path: Path,
@@ -76,6 +69,5 @@ def test_the_localisers_training_options_are_named_as_typed(option: str, value: 
     # the seed ended in torch's overflow traceback; the others named the config's fields (batch:, lr:)
     out = run_in_process(["train", "localiser", "--data", str(world.train), option, value, "--out",
                           str(tmp_path / "o")], capfd)
-    lines = out.stderr.strip().splitlines()
-    assert out.code == 2 and len(lines) == 1 and lines[0].startswith(f"crowdtrack: error: {option}: "), out.stderr
+    b.refused(out, f"crowdtrack: error: {option}: ")
     assert not (tmp_path / "o").exists()

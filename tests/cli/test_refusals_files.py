@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from crowdtrack.cli.app import app
+from tests.cli import bad_inputs as b
 from tests.cli.test_bad_inputs import run_in_process
 
 
@@ -31,12 +32,9 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def refused(argv: list[str], capfd: pytest.CaptureFixture[str], names: str, absent: Path | None = None) -> str:
     """Run ``argv``; assert exit code 2 and one stderr line naming ``names``; return that line."""
-    out = run_in_process(argv, capfd)
-    lines = out.stderr.strip().splitlines()
-    assert out.code == 2 and len(lines) == 1, (out.code, out.stderr)
-    assert lines[0].startswith("crowdtrack: error: ") and names in lines[0], lines[0]
+    line = b.refused(run_in_process(argv, capfd), names)
     assert absent is None or not absent.exists()
-    return lines[0]
+    return line
 
 
 def gt_copy(world: Path, tmp_path: Path) -> Path:

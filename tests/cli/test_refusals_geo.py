@@ -13,25 +13,8 @@ import pytest
 
 from crowdtrack.io.telemetry import check_flight_speed, read_telemetry
 from tests.cli import bad_inputs as b
-from tests.cli.bad_inputs import World
-from tests.cli.test_bad_inputs import Outcome, run_in_process
-
-
-@pytest.fixture(scope="module")
-def world(tmp_path_factory: pytest.TempPathFactory) -> World:
-    return b.build_world(tmp_path_factory.mktemp("refusals-geo-world"))
-
-
-def refused(outcome: Outcome, *names: str) -> str:
-    """The one stderr line of a refusal (exit code 2) that names every one of ``names``."""
-    seen = f"exit {outcome.code}; stdout {outcome.stdout[-500:]!r}; stderr {outcome.stderr[-1000:]!r}"
-    assert "Traceback" not in outcome.stderr + outcome.stdout, seen
-    assert outcome.code == 2, seen
-    lines = [ln for ln in outcome.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("crowdtrack: error: "), seen
-    for name in names:
-        assert name in lines[0], f"{seen}; expected it to name {name}"
-    return lines[0]
+from tests.cli.bad_inputs import World, refused
+from tests.cli.test_bad_inputs import run_in_process
 
 
 def geo(w: World, t: Path, *extra: str, tracks: Path | None = None, telemetry: Path | None = None,

@@ -21,20 +21,13 @@ from tests.cli import bad_inputs as b
 from tests.cli.test_bad_inputs import run_in_process
 
 
-@pytest.fixture(scope="module")
-def world(tmp_path_factory: pytest.TempPathFactory) -> b.World:
-    return b.build_world(tmp_path_factory.mktemp("weights"))
-
-
 def refused(argv: list[str], capfd: pytest.CaptureFixture[str], names: str, absent: Path | None = None) -> str:
     """Run ``argv``; assert exit code 2, one stderr line naming ``names`` and nothing at ``absent``."""
     out = run_in_process(argv, capfd)
-    lines = out.stderr.strip().splitlines()
-    assert out.code == 2 and len(lines) == 1, (out.code, out.stderr)
-    assert lines[0].startswith("crowdtrack: error: ") and names in lines[0], lines[0]
+    line = b.refused(out, names)
     assert absent is None or not absent.exists()
     assert "training" not in out.stdout, out.stdout  # no progress bar before a refusal
-    return lines[0]
+    return line
 
 
 def shipped() -> dict:
