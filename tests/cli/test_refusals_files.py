@@ -175,22 +175,21 @@ def test_allow_missing_still_scores_a_missing_file_as_empty(world: Path, tmp_pat
 # ---- 6: seqinfo.ini against its ground truth ------------------------------------------------------------------------
 
 
-def test_eval_refuses_a_seqinfo_whose_image_is_too_small(world: Path, tmp_path: Path,
-                                                         capfd: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(("edits", "says"), [
+    ((("imWidth=320", "imWidth=50"), ("imHeight=180", "imHeight=50")), "imWidth = 50"),  # an image too small
+    ((("seqLength=5", "seqLength=3"),), "seqLength = 3"),  # ground truth beyond its length
+], ids=["image-too-small", "beyond-seq-length"])
+def test_eval_refuses_a_seqinfo_its_ground_truth_contradicts(edits: tuple[tuple[str, str], ...], says: str,
+                                                             world: Path, tmp_path: Path,
+                                                             capfd: pytest.CaptureFixture[str]) -> None:
     gt = gt_copy(world, tmp_path)
     ini = gt / "tiny" / "seqinfo.ini"
-    ini.write_text(ini.read_text().replace("imWidth=320", "imWidth=50").replace("imHeight=180", "imHeight=50"))
+    text = ini.read_text()
+    for old, new in edits:
+        text = text.replace(old, new)
+    ini.write_text(text)
     line = refused(["eval", "--gt", str(gt), "--pred", str(world / "pred")], capfd, "seqinfo.ini")
-    assert "imWidth = 50" in line
-
-
-def test_eval_refuses_ground_truth_beyond_seq_length(world: Path, tmp_path: Path,
-                                                     capfd: pytest.CaptureFixture[str]) -> None:
-    gt = gt_copy(world, tmp_path)
-    ini = gt / "tiny" / "seqinfo.ini"
-    ini.write_text(ini.read_text().replace("seqLength=5", "seqLength=3"))
-    line = refused(["eval", "--gt", str(gt), "--pred", str(world / "pred")], capfd, "seqinfo.ini")
-    assert "seqLength = 3" in line
+    assert says in line
 
 
 def test_a_longer_seq_length_is_frames_with_nobody(world: Path, tmp_path: Path,

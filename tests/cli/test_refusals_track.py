@@ -50,21 +50,15 @@ def test_track_camera_that_does_not_exist_is_refused_without_telemetry(
     assert not (tmp_path / "run").exists()
 
 
-def test_batch_row_camera_that_does_not_parse_is_refused_before_ray(
-        world: World, tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
-    b.write(tmp_path / "badcam.json", '{"model": ')
-    manifest = b.write(tmp_path / "list.csv", f"source,camera\n{world.video},badcam.json\n")
+@pytest.mark.parametrize(("column", "name", "content"), [("camera", "badcam.json", '{"model": '),
+                                                       ("telemetry", "tel.csv", "frame,alt_m\n1,abc\n")])
+def test_batch_row_file_that_does_not_parse_is_refused_before_ray(
+        column: str, name: str, content: str, world: World, tmp_path: Path,
+        capfd: pytest.CaptureFixture[str]) -> None:
+    b.write(tmp_path / name, content)
+    manifest = b.write(tmp_path / "list.csv", f"source,{column}\n{world.video},{name}\n")
     out = run_in_process(["batch", manifest, "--out", str(tmp_path / "runs"), "--workers", "1"], capfd)
-    refused(out, "list.csv", "source tiny", "badcam.json")
-    assert not (tmp_path / "runs").exists()
-
-
-def test_batch_row_telemetry_that_does_not_parse_is_refused_before_ray(
-        world: World, tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
-    b.write(tmp_path / "tel.csv", "frame,alt_m\n1,abc\n")
-    manifest = b.write(tmp_path / "list.csv", f"source,telemetry\n{world.video},tel.csv\n")
-    out = run_in_process(["batch", manifest, "--out", str(tmp_path / "runs"), "--workers", "1"], capfd)
-    refused(out, "list.csv", "source tiny", "tel.csv")
+    refused(out, "list.csv", "source tiny", name)
     assert not (tmp_path / "runs").exists()
 
 
